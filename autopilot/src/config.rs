@@ -1,0 +1,392 @@
+//! Autopilot configuration: control law, gains (Table 2 and tuned presets), loop rates, filters,
+//! observer, potential and actuator limits; loadable from TOML.
+
+use crate::filter::StageParams;
+use crate::observer::ObserverGains;
+use crate::potential::PotentialParams;
+use plant::ActuatorLimits;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Which control law the autopilot flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// The paper's law (eq. 19-30) with E6-E12 applied.
+    Paper,
+    /// The paper's law plus finite-time disturbance observers on the velocity and rate dynamics and
+    /// the reference acceleration fed forward outside the filter (see [`crate::observer`]). Default.
+    #[default]
+    Extended,
+    /// Eq. 23, 24 and 26 exactly as printed (E6), to show that they fail. Eq. 24's `sqrt(UᵀU/Z_col)`
+    /// is imaginary since `Z_col < 0`; `|Z_col|` is used so the law can run at all.
+    Printed,
+}
+
+impl std::str::FromStr for Law {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "paper" => Ok(Self::Paper),
+            "extended" => Ok(Self::Extended),
+            "printed" => Ok(Self::Printed),
+            _ => Err(format!("unknown law `{s}` (expected paper, extended or printed)")),
+        }
+    }
+}
+
+/// Outer-loop gains (eq. 22-23).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OuterGains {
+    pub k1v: f64,
+    pub k2v: f64,
+    pub k3v: f64,
+    pub k4v: f64,
+}
+
+/// Inner-loop gains (eq. 28-30).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InnerGains {
+    pub beta2: f64,
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    pub k4: f64,
+}
+
+/// Controller gains.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    pub outer: OuterGains,
+    pub inner: InnerGains,
+}
+
+impl Gains {
+    /// Table 2 of the paper. With these the loop limit-cycles at about 5 Hz (E13).
+    pub fn paper() -> Self {
+        Self {
+            outer: OuterGains {
+                k1v: 1.0,
+                k2v: 0.001,
+                k3v: 1.0,
+                k4v: 1.0,
+            },
+            inner: InnerGains {
+                beta2: 1.0,
+                k1: 0.001,
+                k2: 18.0,
+                k3: 0.001,
+                k4: 18.0,
+            },
+        }
+    }
+
+    /// Tuned outer gains (E13: k1V = k3V = 0.3, k4V = 0.01, k2V = 0.001) with Table 2's attitude gains.
+    pub fn tuned() -> Self {
+        Self {
+            outer: OuterGains {
+                k1v: 0.3,
+                k2v: 0.0,
+                k3v: 0.3,
+                k4v: 0.01,
+            },
+            ..Self::paper()
+        }
+    }
+
+    /// A preset by name (`paper` or `tuned`).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Self::paper()),
+            "tuned" => Some(Self::tuned()),
+            _ => None,
+        }
+    }
+
+    fn validate(&self) -> Result<(), (String, f64, &'static str)> {
+        let o = &self.outer;
+        let i = &self.inner;
+        let all = [
+            ("gains.outer.k1v", o.k1v),
+            ("gains.outer.k2v", o.k2v),
+            ("gains.outer.k3v", o.k3v),
+            ("gains.outer.k4v", o.k4v),
+            ("gains.inner.beta2", i.beta2),
+            ("gains.inner.k1", i.k1),
+            ("gains.inner.k2", i.k2),
+            ("gains.inner.k3", i.k3),
+            ("gains.inner.k4", i.k4),
+        ];
+        for (f, v) in all {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((f.into(), v, "must be finite and >= 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Loop rates (E14): inner (attitude) and outer (position), an integer ratio apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rates {
+    pub inner_hz: u32,
+    pub outer_hz: u32,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Self {
+            inner_hz: 1000,
+            outer_hz: 250,
+        }
+    }
+}
+
+impl Rates {
+    /// Inner steps per outer step.
+    pub fn ratio(&self) -> u32 {
+        self.inner_hz / self.outer_hz
+    }
+
+    /// Inner period (s).
+    pub fn inner_dt_s(&self) -> f64 {
+        1.0 / self.inner_hz as f64
+    }
+
+    /// Outer period (s).
+    pub fn outer_dt_s(&self) -> f64 {
+        1.0 / self.outer_hz as f64
+    }
+
+    fn validate(&self) -> Result<(), (String, f64, &'static str)> {
+        if self.inner_hz == 0 || self.inner_hz > 100_000 {
+            return Err(("rates.inner_hz".into(), self.inner_hz as f64, "must be in 1..=100000"));
+        }
+        if self.outer_hz == 0 || self.outer_hz > self.inner_hz || self.inner_hz % self.outer_hz != 0 {
+            return Err((
+                "rates.outer_hz".into(),
+                self.outer_hz as f64,
+                "must divide inner_hz (integer ratio, zero-order hold between)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Finite-time filter constants, with τ in loop periods so they follow the rates (E9).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Filters {
+    /// τ of the velocity filter (eq. 25) in outer periods.
+    pub outer_tau_periods: f64,
+    /// τ of the attitude filter (eq. 27) in inner periods.
+    pub inner_tau_periods: f64,
+    /// `l` of every stage.
+    pub l: f64,
+    /// `m` of every stage.
+    pub m: f64,
+}
+
+impl Default for Filters {
+    fn default() -> Self {
+        Self {
+            outer_tau_periods: 2.5,
+            inner_tau_periods: 5.0,
+            l: 1.0,
+            m: 0.1,
+        }
+    }
+}
+
+impl Filters {
+    /// Stage constants of the velocity filter at `rates`.
+    pub fn outer(&self, rates: &Rates) -> StageParams {
+        StageParams {
+            tau_s: self.outer_tau_periods * rates.outer_dt_s(),
+            l: self.l,
+            m: self.m,
+        }
+    }
+
+    /// Stage constants of the attitude filter at `rates`.
+    pub fn inner(&self, rates: &Rates) -> StageParams {
+        StageParams {
+            tau_s: self.inner_tau_periods * rates.inner_dt_s(),
+            l: self.l,
+            m: self.m,
+        }
+    }
+}
+
+/// Everything an [`crate::Autopilot`] needs besides the nominal model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AutopilotConfig {
+    pub law: Law,
+    pub gains: Gains,
+    pub rates: Rates,
+    pub filters: Filters,
+    /// Observer on the velocity dynamics (extended law).
+    pub observer_v: ObserverGains,
+    /// Observer on the body-rate dynamics (extended law).
+    pub observer_omega: ObserverGains,
+    pub potential: PotentialParams,
+    /// The autopilot clips its own commands to these, so it knows what the plant applies.
+    pub limits: ActuatorLimits,
+    /// ε of the regularised `sig½` in the attitude surface (E11).
+    pub sig_eps: f64,
+    /// Largest commanded roll or pitch (rad); a safety clamp, not a tuning knob.
+    pub max_tilt_cmd_rad: f64,
+    /// Bound on each component of the inner loop's integral term (rad/s², anti-windup).
+    pub integral_limit: f64,
+}
+
+impl Default for AutopilotConfig {
+    fn default() -> Self {
+        Self {
+            law: Law::Extended,
+            gains: Gains::tuned(),
+            rates: Rates::default(),
+            filters: Filters::default(),
+            observer_v: ObserverGains {
+                l1: 3.4,
+                l2: 40.0,
+                l3: 5.0,
+                l4: 400.0,
+            },
+            observer_omega: ObserverGains {
+                l1: 6.0,
+                l2: 80.0,
+                l3: 10.0,
+                l4: 1600.0,
+            },
+            potential: PotentialParams::default(),
+            limits: ActuatorLimits::default(),
+            sig_eps: 1e-3,
+            max_tilt_cmd_rad: 45f64.to_radians(),
+            integral_limit: 200.0,
+        }
+    }
+}
+
+/// Why an autopilot configuration could not be loaded.
+#[derive(Debug)]
+pub enum ConfigError {
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    Parse {
+        path: PathBuf,
+        message: String,
+    },
+    Invalid {
+        path: PathBuf,
+        field: String,
+        value: f64,
+        reason: &'static str,
+    },
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Parse { path, message } => write!(f, "{}: {message}", path.display()),
+            Self::Invalid {
+                path,
+                field,
+                value,
+                reason,
+            } => {
+                write!(f, "{}: field `{field}` = {value}: {reason}", path.display())
+            }
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+impl AutopilotConfig {
+    /// Parses and validates TOML text (`path` names it in errors). Missing tables take the defaults.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        cfg.validate().map_err(|(field, value, reason)| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            value,
+            reason,
+        })?;
+        Ok(cfg)
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Checks every field; the error gives field, value and reason.
+    pub fn validate(&self) -> Result<(), (String, f64, &'static str)> {
+        self.gains.validate()?;
+        self.rates.validate()?;
+        let f = &self.filters;
+        for (n, v) in [
+            ("filters.outer_tau_periods", f.outer_tau_periods),
+            ("filters.inner_tau_periods", f.inner_tau_periods),
+            ("filters.m", f.m),
+        ] {
+            // τ below one period makes the explicit-Euler filter unstable.
+            if !(v.is_finite() && v > 0.0) || (n.contains("tau") && v < 1.0) {
+                return Err((n.into(), v, "must be finite and > 0 (τ at least one period)"));
+            }
+        }
+        if !(f.l.is_finite() && f.l >= 0.0) {
+            return Err(("filters.l".into(), f.l, "must be finite and >= 0"));
+        }
+        for (name, o) in [
+            ("observer_v", &self.observer_v),
+            ("observer_omega", &self.observer_omega),
+        ] {
+            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err((format!("{name}.{k}"), v, "must be finite and >= 0"));
+                }
+            }
+        }
+        self.potential
+            .validate()
+            .map_err(|(f, v, r)| (format!("potential.{f}"), v, r))?;
+        let l = &self.limits;
+        for (n, v) in [
+            ("limits.col_rad", l.col_rad),
+            ("limits.lon_rad", l.lon_rad),
+            ("limits.lat_rad", l.lat_rad),
+            ("limits.ped_rad", l.ped_rad),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((n.into(), v, "must be finite and > 0"));
+            }
+        }
+        if !(self.sig_eps.is_finite() && self.sig_eps > 0.0) {
+            return Err(("sig_eps".into(), self.sig_eps, "must be finite and > 0"));
+        }
+        if !(self.max_tilt_cmd_rad > 0.0 && self.max_tilt_cmd_rad < 1.5) {
+            return Err(("max_tilt_cmd_rad".into(), self.max_tilt_cmd_rad, "must be in (0, 1.5)"));
+        }
+        if !(self.integral_limit.is_finite() && self.integral_limit > 0.0) {
+            return Err(("integral_limit".into(), self.integral_limit, "must be finite and > 0"));
+        }
+        Ok(())
+    }
+}

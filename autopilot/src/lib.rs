@@ -1,0 +1,52 @@
+//! Finite-time sliding-mode autopilot of section III.B, and its extension.
+//!
+//! * [`outer`]: position tracking through the virtual velocity (eq. 19-23), the finite-time filter of
+//!   eq. 25 and the attitude resolution of eq. 26 as resolved in E6.
+//! * [`inner`]: the attitude sliding mode (eq. 27-30, E9-E12).
+//! * [`observer`]: the finite-time disturbance observers of the extended (default) law.
+//! * [`potential`]: the C¹ collision potential (eq. 20-21, E7-E8).
+//! * [`Autopilot`]: the loop pair at an integer rate ratio with zero-order hold.
+//! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.
+//!
+//! Everything here is pure: controllers are structs whose `step` methods take the measurement and the
+//! reference and return the command, with no allocation, I/O, clock reads or locks. The processes in
+//! `src/bin/` wire them to iceoryx2 and the clock.
+//!
+//! ```
+//! use autopilot::{Autopilot, AutopilotConfig, Quintic};
+//! use ipc_types::Reference;
+//! use nalgebra::Vector3;
+//! use plant::{Fleet, HeliParams, PlantConfig};
+//!
+//! let cfg = AutopilotConfig::default();
+//! let mut ap = Autopilot::new(&cfg, HeliParams::table1());
+//! let reference = Quintic {
+//!     p0_ned: Vector3::zeros(),
+//!     p1_ned: Vector3::new(10.0, 0.0, -5.0),
+//!     t0_s: 0.0,
+//!     duration_s: 10.0,
+//!     yaw_rad: 0.0,
+//! };
+//! let mut fleet = Fleet::new(&PlantConfig::default(), &[Vector3::zeros()], cfg.rates.inner_dt_s());
+//! for _ in 0..12_000 {
+//!     let r = reference.sample(fleet.t_s);
+//!     let u = ap.step(&fleet.airframes[0].state, &r, &[]);
+//!     fleet.step(&[u]);
+//! }
+//! let err = (fleet.airframes[0].state.p_ned - Vector3::new(10.0, 0.0, -5.0)).norm();
+//! assert!(err < 1e-3, "final error {err} m");
+//! ```
+
+pub mod autopilot;
+pub mod config;
+pub mod filter;
+pub mod inner;
+pub mod observer;
+pub mod outer;
+pub mod potential;
+pub mod reference;
+pub mod sig;
+
+pub use crate::autopilot::Autopilot;
+pub use config::{AutopilotConfig, ConfigError, Gains, Law, Rates};
+pub use reference::Quintic;

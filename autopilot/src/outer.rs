@@ -1,0 +1,163 @@
+//! Outer loop: position tracking through a virtual velocity, eq. 19-26 with E6-E9.
+
+use crate::config::{AutopilotConfig, Law, OuterGains};
+use crate::filter::FiniteTimeFilter;
+use crate::potential::PotentialParams;
+use crate::sig::{sig_half, sign};
+use ipc_types::RefPoint;
+use nalgebra::Vector3;
+use plant::kinematics::{e3, thrust_axis};
+use plant::{HeliParams, State};
+
+/// What the outer loop hands to the inner loop (held between outer steps), with its diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OuterOutput {
+    /// Desired attitude `Θ_d = [φ_d, θ_d, ψ_d]` (rad).
+    pub theta_d_rad: Vector3<f64>,
+    /// Collective `δcol` (rad, deviation from trim).
+    pub col_rad: f64,
+    /// Position error `ē_P = P_d - P` (eq. 19, m).
+    pub e_p_m: Vector3<f64>,
+    /// Velocity error `e_V = V_d - V` (eq. 31, m/s).
+    pub e_v_m_s: Vector3<f64>,
+    /// Virtual velocity `V_d` (eq. 22, m/s).
+    pub v_d_m_s: Vector3<f64>,
+}
+
+/// The outer (position / virtual-velocity) controller. Pure: no allocation, I/O or clock.
+#[derive(Debug, Clone)]
+pub struct OuterLoop {
+    law: Law,
+    gains: OuterGains,
+    potential: PotentialParams,
+    model: HeliParams,
+    dt_s: f64,
+    max_tilt_rad: f64,
+    /// Eq. 25: `ξ1 → V_d` (or its feedback part, extended law), `ξ2 ≈ its derivative`.
+    xi: FiniteTimeFilter<2>,
+    /// Extended law: the held feedback acceleration `k3V sig½(e_V) + k4V sign(e_V) + ξ2`.
+    nu_fb: Vector3<f64>,
+    out: OuterOutput,
+}
+
+impl OuterLoop {
+    pub fn new(cfg: &AutopilotConfig, model: HeliParams) -> Self {
+        Self {
+            law: cfg.law,
+            gains: cfg.gains.outer,
+            potential: cfg.potential,
+            model,
+            dt_s: cfg.rates.outer_dt_s(),
+            max_tilt_rad: cfg.max_tilt_cmd_rad,
+            xi: FiniteTimeFilter::new(cfg.filters.outer(&cfg.rates)),
+            nu_fb: Vector3::zeros(),
+            out: OuterOutput::default(),
+        }
+    }
+
+    /// One outer step. `neighbors` are the other airframes' positions (for eq. 20), `d_hat_v` the
+    /// observer's estimate of the lumped velocity disturbance (used by the extended law only).
+    pub fn step(&mut self, x: &State, r: &RefPoint, neighbors: &[Vector3<f64>], d_hat_v: &Vector3<f64>) -> OuterOutput {
+        let k = &self.gains;
+        let p_d = Vector3::from(r.p_ned);
+        let pd_dot = Vector3::from(r.v_ned);
+        let e_bar = p_d - x.p_ned; // eq. 19
+                                   // eq. 20 (E7): the assist error, minus Σ_j ∂γ_ij/∂P_i.
+        let e_p = e_bar - self.potential.gradient(&x.p_ned, neighbors);
+        let fb = sig_half(&e_p) * k.k1v + sign(&e_p) * k.k2v;
+        let v_d = fb + pd_dot; // eq. 22
+        let e_v = v_d - x.v_ned; // eq. 31
+        let sm = sig_half(&e_v) * k.k3v + sign(&e_v) * k.k4v;
+        self.out.e_p_m = e_bar;
+        self.out.e_v_m_s = e_v;
+        self.out.v_d_m_s = v_d;
+        match self.law {
+            Law::Extended => {
+                // The reference acceleration is known exactly: filter only the feedback part of V_d
+                // (so the filter lag acts on the small term only) and hold the feedback acceleration;
+                // `refresh` adds P̈_d and the disturbance estimate at the inner rate.
+                self.xi.step(&fb, self.dt_s);
+                self.nu_fb = sm + self.xi.output(1);
+                self.refresh(x, r, d_hat_v)
+            }
+            Law::Paper | Law::Printed => {
+                // ν: the commanded acceleration V̇ (eq. 23 rearranged, E6); ξ2 stands for V̇_d (E9).
+                self.xi.step(&v_d, self.dt_s);
+                let nu = sm + self.xi.output(1);
+                self.resolve(x, &nu, r.yaw_rad);
+                self.out
+            }
+        }
+    }
+
+    /// Extended law, every inner period: `ν = ν_fb + P̈_d(t) - Δ̂_V(t)` with the held feedback part, and
+    /// the attitude and collective resolved from it at the inner rate. The dominant, smooth terms then
+    /// reach the attitude loop without the outer loop's staircase, which the attitude filter of eq. 27
+    /// would otherwise differentiate twice. Paper/printed laws: returns the held output.
+    pub fn refresh(&mut self, x: &State, r: &RefPoint, d_hat_v: &Vector3<f64>) -> OuterOutput {
+        if self.law == Law::Extended {
+            let nu = self.nu_fb + Vector3::from(r.a_ned) - d_hat_v;
+            self.resolve(x, &nu, r.yaw_rad);
+        }
+        self.out
+    }
+
+    /// Attitude and collective from the commanded acceleration `nu` (eq. 24 and 26 as resolved in E6,
+    /// or as printed for [`Law::Printed`]).
+    fn resolve(&mut self, x: &State, nu: &Vector3<f64>, yaw_d: f64) {
+        let psi = x.theta_rad[2];
+        let (sp, cp) = psi.sin_cos();
+        let m = &self.model;
+        let w = x.v_ned[2];
+        let (phi_d, theta_d, col) = match self.law {
+            Law::Paper | Law::Extended => {
+                // E6: resolve the attitude from the total specific force f = ν - g e3 (f = R e3 T, T < 0).
+                let f = nu - e3() * m.g_m_s2;
+                let fn_ = f.norm();
+                if fn_ < 1e-6 {
+                    // Commanded free fall: no thrust direction; hold the last attitude.
+                    (
+                        self.out.theta_d_rad[0],
+                        self.out.theta_d_rad[1],
+                        (m.trim_thrust_m_s2 - m.z_w_per_s * w) / m.z_col,
+                    )
+                } else {
+                    let phi = ((sp * f[0] - cp * f[1]) / -fn_).clamp(-1.0, 1.0).asin();
+                    let theta = (-(cp * f[0] + sp * f[1])).atan2(-f[2]);
+                    let col = (m.trim_thrust_m_s2 - m.z_w_per_s * w - fn_) / m.z_col;
+                    (phi, theta, col)
+                }
+            }
+            Law::Printed => {
+                // Eq. 23, 24, 26 as printed (E6), with |Z_col| so that eq. 24 is real.
+                let u1 = -e3() * m.g_m_s2 - thrust_axis(&x.theta_rad) * (-m.g_m_s2 + m.z_w_per_s * w) + nu;
+                let n = u1.norm().max(1e-12);
+                let col = (u1.dot(&u1) / m.z_col.abs()).sqrt();
+                let phi = ((sp * u1[0] - cp * u1[1]) / n).clamp(-1.0, 1.0).asin();
+                let theta = ((cp * u1[0] + sp * u1[1]) / u1[2]).atan();
+                (phi, theta, col)
+            }
+        };
+        let lim = self.max_tilt_rad;
+        self.out.theta_d_rad = Vector3::new(phi_d.clamp(-lim, lim), theta_d.clamp(-lim, lim), yaw_d);
+        self.out.col_rad = col;
+    }
+
+    /// Level-attitude safe state (stale input): `Θ_d = [0, 0, ψ]`, collective holding the vertical
+    /// speed at zero with the current disturbance estimate. Resets nothing, so tracking can resume.
+    pub fn level_hold(&mut self, x: &State, d_hat_v: &Vector3<f64>) -> OuterOutput {
+        let m = &self.model;
+        let w = x.v_ned[2];
+        // Vertical specific force that damps w (1/s) and cancels the estimated disturbance.
+        let f_z = -w - d_hat_v[2] - m.g_m_s2;
+        let col = (m.trim_thrust_m_s2 - m.z_w_per_s * w - f_z.abs()) / m.z_col;
+        self.out.theta_d_rad = Vector3::new(0.0, 0.0, x.theta_rad[2]);
+        self.out.col_rad = col;
+        self.out
+    }
+
+    /// The last output.
+    pub fn output(&self) -> &OuterOutput {
+        &self.out
+    }
+}

@@ -1,0 +1,18 @@
+//! Types shared by every part of the flight stack.
+//!
+//! * [`RefPoint`] and [`Reference`]: what an autopilot tracks (position, velocity, acceleration and
+//!   yaw as functions of time, NED frame, SI units).
+//! * [`Trajectory`]: one airframe's planned trajectory as the planner produces it (node times, states
+//!   and controls of the Gauss pseudospectral solution), evaluated anywhere by barycentric Lagrange
+//!   interpolation (eq. 13-14 of the paper).
+//! * [`Plan`]: the trajectories of a whole formation, the JSON file the planner writes.
+
+mod barycentric;
+mod plan;
+mod reference;
+mod trajectory;
+
+pub use barycentric::Barycentric;
+pub use plan::{Plan, PlanFileError};
+pub use reference::{RefPoint, Reference};
+pub use trajectory::{Trajectory, TrajectoryData, TrajectoryError};

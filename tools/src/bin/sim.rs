@@ -1,0 +1,210 @@
+//! `sim`: flies N airframes in deterministic lock-step, faster than real time, and prints one JSON
+//! summary. See README.md ("Lock-step simulation") for the options and the metrics.
+
+use autopilot::{AutopilotConfig, Gains, Law, Rates};
+use clap::{Parser, ValueEnum};
+use nalgebra::Vector3;
+use plant::{Disturbance, PlantConfig, Uncertainty};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tools::lockstep::{self, cases, References};
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum Case {
+    /// Nominal plant, no disturbance.
+    A,
+    /// 30 % mass/inertia bias, section IV disturbance at scale 0.05.
+    B,
+}
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sim",
+    about = "Deterministic lock-step flight of plant and autopilots",
+    allow_negative_numbers = true
+)]
+struct Args {
+    /// Preset plant case (reference: quintic (0,0,0) -> (240,240,-20) m in 35 s, offset (1,-1,0.5) m).
+    #[arg(long, value_enum, default_value = "a")]
+    case: Case,
+    /// Control law: extended (default), paper, or printed (eq. 23/24/26 as printed; diverges).
+    #[arg(long, default_value = "extended")]
+    law: Law,
+    /// Gains: `paper` (Table 2), `tuned`, or a TOML file with [gains.outer] and [gains.inner] tables
+    /// (see autopilot/gains/).
+    #[arg(long, default_value = "tuned")]
+    gains: String,
+    /// Relative mass and inertia bias of the plant (overrides the case).
+    #[arg(long)]
+    bias: Option<f64>,
+    /// Scale of the section IV disturbance (overrides the case; 0 = none).
+    #[arg(long)]
+    disturbance_scale: Option<f64>,
+    /// Loop rates as INNER_HZ,OUTER_HZ (integer ratio).
+    #[arg(long, default_value = "1000,250")]
+    rates: String,
+    /// Run length (s); default 40, or the plan's t_f + 10 with --plan.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Number of airframes flying the case reference side by side, 10 m apart.
+    #[arg(long, default_value_t = 1)]
+    airframes: usize,
+    /// Fly a planner's plan (JSON) instead of the case reference.
+    #[arg(long)]
+    plan: Option<PathBuf>,
+    /// Autopilot TOML configuration (the other options override its law, gains and rates).
+    #[arg(long)]
+    autopilot_config: Option<PathBuf>,
+    /// Plant TOML configuration (the other options override its bias and disturbance).
+    #[arg(long)]
+    plant_config: Option<PathBuf>,
+    /// Print the summary as one JSON object (otherwise a readable table).
+    #[arg(long)]
+    json: bool,
+    /// Write per-airframe CSV logs into this directory.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Log every n-th inner step.
+    #[arg(long, default_value_t = 1)]
+    log_every: u32,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sim: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn parse_rates(s: &str) -> Result<Rates, String> {
+    let bad = || format!("--rates `{s}`: expected INNER_HZ,OUTER_HZ, e.g. 1000,250");
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let inner_hz = a.trim().parse().map_err(|_| bad())?;
+    let outer_hz = b.trim().parse().map_err(|_| bad())?;
+    Ok(Rates { inner_hz, outer_hz })
+}
+
+fn load_gains(s: &str) -> Result<Gains, String> {
+    if let Some(g) = Gains::preset(s) {
+        return Ok(g);
+    }
+    let path = PathBuf::from(s);
+    if !path.exists() {
+        return Err(format!(
+            "--gains `{s}`: neither a preset (paper, tuned) nor an existing file"
+        ));
+    }
+    // A gains file is an autopilot configuration fragment with [gains.outer] and [gains.inner].
+    Ok(AutopilotConfig::load(&path).map_err(|e| e.to_string())?.gains)
+}
+
+fn run(a: &Args) -> Result<(), String> {
+    let mut ap = match &a.autopilot_config {
+        Some(p) => AutopilotConfig::load(p).map_err(|e| e.to_string())?,
+        None => AutopilotConfig::default(),
+    };
+    ap.law = a.law;
+    ap.gains = load_gains(&a.gains)?;
+    ap.rates = parse_rates(&a.rates)?;
+    ap.validate()
+        .map_err(|(f, v, r)| format!("autopilot configuration: `{f}` = {v}: {r}"))?;
+
+    let mut plant = match (&a.plant_config, a.case) {
+        (Some(p), _) => PlantConfig::load(p).map_err(|e| e.to_string())?,
+        (None, Case::A) => cases::plant_a(),
+        (None, Case::B) => cases::plant_b(),
+    };
+    if let Some(b) = a.bias {
+        plant.uncertainty = Uncertainty::uniform(b);
+    }
+    if let Some(s) = a.disturbance_scale {
+        plant.disturbance = if s == 0.0 {
+            Disturbance::None
+        } else {
+            Disturbance::paper(s)
+        };
+    }
+    plant
+        .validate()
+        .map_err(|(f, v, r)| format!("plant: `{f}` = {v}: {r} (from --bias/--disturbance-scale)"))?;
+
+    let mut spec = match &a.plan {
+        Some(p) => {
+            let plan = lockstep::load_plan(p).map_err(|e| e.to_string())?;
+            let n = plan.trajectories.len();
+            let duration = a.duration.unwrap_or(plan.tf_s + 10.0);
+            lockstep::SimSpec {
+                plant,
+                autopilot: ap,
+                references: References::Plan(plan),
+                initial_offsets_m: vec![Vector3::zeros(); n],
+                duration_s: duration,
+                transient_s: 0.0,
+                log_dir: None,
+                log_every: 1,
+            }
+        }
+        None => {
+            if a.airframes == 0 || a.airframes > 1000 {
+                return Err(format!("--airframes {}: must be in 1..=1000", a.airframes));
+            }
+            cases::spec(plant, ap, a.airframes, a.duration.unwrap_or(40.0))
+        }
+    };
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!("--duration {d}: must be finite and > 0"));
+        }
+        spec.duration_s = d;
+    }
+    spec.log_dir = a.log.clone();
+    spec.log_every = a.log_every;
+    let report = lockstep::run(&spec).map_err(|e| e.to_string())?;
+    if a.json {
+        println!("{}", lockstep::report_json(&report));
+    } else {
+        print_table(&report);
+    }
+    if let Some(d) = &a.log {
+        eprintln!("sim: logs in {}", d.display());
+    }
+    Ok(())
+}
+
+fn print_table(r: &lockstep::SimReport) {
+    println!("airframes            {}", r.airframes_n);
+    println!("diverged             {}", r.diverged);
+    println!(
+        "max_pos_err_m        {:.3e}   (t >= {} s)",
+        r.max_pos_err_m, r.transient_s
+    );
+    println!("rms_pos_err_m        {:.3e}", r.rms_pos_err_m);
+    println!("settle_time_s        {:.3}", r.settle_time_s);
+    println!(
+        "max_att_err_rad      phi {:.4}  theta {:.4}  psi {:.4}",
+        r.max_att_err_rad[0], r.max_att_err_rad[1], r.max_att_err_rad[2]
+    );
+    println!("max_tilt_deg         {:.2}", r.max_tilt_deg);
+    println!(
+        "peak_cmd (limit)     col {:.4} ({})  lon {:.4} ({})  lat {:.4} ({})  ped {:.4} ({})",
+        r.peak_cmd[0],
+        r.cmd_limits[0],
+        r.peak_cmd[1],
+        r.cmd_limits[1],
+        r.peak_cmd[2],
+        r.cmd_limits[2],
+        r.peak_cmd[3],
+        r.cmd_limits[3]
+    );
+    println!(
+        "cmd_reversals_per_s  col {:.1}  lon {:.1}  lat {:.1}  ped {:.1}",
+        r.cmd_reversals_per_s[0], r.cmd_reversals_per_s[1], r.cmd_reversals_per_s[2], r.cmd_reversals_per_s[3]
+    );
+    if let Some(s) = r.min_separation_m {
+        println!("min_separation_m     {s:.3}");
+    }
+}

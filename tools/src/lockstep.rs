@@ -1,0 +1,499 @@
+//! Deterministic lock-step flight of N airframes: the plant emulator and one autopilot per airframe in
+//! one thread, the plant advancing one inner period per autopilot step. No clock is read, so two runs
+//! with the same inputs give bit-identical logs, and the run goes as fast as the CPU allows.
+
+use autopilot::{Autopilot, AutopilotConfig, Quintic};
+use ipc_types::{Plan, RefPoint, Reference};
+use nalgebra::Vector3;
+use plant::kinematics::tilt;
+use plant::{Command, Fleet, PlantConfig};
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Where the airframes' references come from.
+#[derive(Debug, Clone)]
+pub enum References {
+    /// Analytic rest-to-rest quintics, one per airframe.
+    Quintics(Vec<Quintic>),
+    /// A planner's plan, one trajectory per airframe.
+    Plan(Plan),
+}
+
+impl References {
+    /// Number of airframes.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::Quintics(q) => q.len(),
+            Self::Plan(p) => p.trajectories.len(),
+        }
+    }
+
+    /// True if there are no airframes.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Airframe `i`'s reference at `t_s`.
+    pub fn sample(&self, i: usize, t_s: f64) -> RefPoint {
+        match self {
+            Self::Quintics(q) => q[i].sample(t_s),
+            Self::Plan(p) => p.trajectories[i].sample(t_s),
+        }
+    }
+
+    /// The latest end time over all airframes (s).
+    pub fn end_time_s(&self) -> f64 {
+        match self {
+            Self::Quintics(q) => q.iter().map(|r| r.end_time_s()).fold(0.0, f64::max),
+            Self::Plan(p) => p.trajectories.iter().map(|r| r.end_time_s()).fold(0.0, f64::max),
+        }
+    }
+}
+
+/// A lock-step simulation to run.
+#[derive(Debug, Clone)]
+pub struct SimSpec {
+    pub plant: PlantConfig,
+    pub autopilot: AutopilotConfig,
+    pub references: References,
+    /// Initial position of each airframe relative to its reference at t = 0 (m, NED).
+    pub initial_offsets_m: Vec<Vector3<f64>>,
+    /// Run length (s).
+    pub duration_s: f64,
+    /// Errors are judged from this time on (s); the initial transient is excluded.
+    pub transient_s: f64,
+    /// Write `airframe-<i>.csv` logs here, if given.
+    pub log_dir: Option<PathBuf>,
+    /// Log every n-th inner step.
+    pub log_every: u32,
+}
+
+/// Figures of one airframe's flight.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AirframeReport {
+    pub airframe: usize,
+    /// Largest ‖e_P‖ for t ≥ transient (m).
+    pub max_pos_err_m: f64,
+    /// RMS of ‖e_P‖ for t ≥ transient (m).
+    pub rms_pos_err_m: f64,
+    /// ‖e_P‖ at the end of the run (m).
+    pub final_pos_err_m: f64,
+    /// Last time ‖e_P‖∞ exceeded 1 cm (s); 0 if it never did.
+    pub settle_time_s: f64,
+    /// Largest |Θ_d - Θ| per axis [φ, θ, ψ] for t ≥ transient (rad); Θ_d is the outer loop's output.
+    pub max_att_err_rad: [f64; 3],
+    /// The same over the whole run, transient included (rad).
+    pub max_att_err_all_rad: [f64; 3],
+    /// Largest tilt of the thrust axis from vertical over the run (deg).
+    pub max_tilt_deg: f64,
+    /// Largest demanded |command| per channel [col, lon, lat, ped] before saturation (rad).
+    pub peak_cmd: [f64; 4],
+    /// Fraction of steps each channel's demand exceeded its actuator limit.
+    pub saturated_fraction: [f64; 4],
+    /// Sign changes of Δu per second per channel, for t ≥ transient.
+    pub cmd_reversals_per_s: [f64; 4],
+    /// True if the flight was stopped: non-finite state, ‖e_P‖ > 50 m or tilt > 80°.
+    pub diverged: bool,
+}
+
+/// Figures of a whole run: the worst airframe for every figure, and each airframe's own.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimReport {
+    pub airframes_n: usize,
+    pub duration_s: f64,
+    pub transient_s: f64,
+    pub max_pos_err_m: f64,
+    pub rms_pos_err_m: f64,
+    pub settle_time_s: f64,
+    pub max_att_err_rad: [f64; 3],
+    pub max_tilt_deg: f64,
+    pub peak_cmd: [f64; 4],
+    /// The actuator limits the peaks compare with [col, lon, lat, ped] (rad).
+    pub cmd_limits: [f64; 4],
+    pub cmd_reversals_per_s: [f64; 4],
+    pub diverged: bool,
+    /// Smallest distance between any two airframes over the run (m); absent for one airframe.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_separation_m: Option<f64>,
+    pub airframes: Vec<AirframeReport>,
+}
+
+/// Why a simulation could not run.
+#[derive(Debug)]
+pub enum SimError {
+    /// The spec is inconsistent (the message says how).
+    Spec(String),
+    /// A log file could not be written.
+    Log { path: PathBuf, source: std::io::Error },
+}
+
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Spec(m) => write!(f, "{m}"),
+            Self::Log { path, source } => write!(f, "cannot write log {}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// Running figures of one airframe.
+struct Acc {
+    max_e: f64,
+    sum_e2: f64,
+    n_e: u64,
+    settle: f64,
+    att: [f64; 3],
+    att_all: [f64; 3],
+    tilt: f64,
+    peak: [f64; 4],
+    sat: [u64; 4],
+    rev: [u64; 4],
+    prev_u: Option<[f64; 4]>,
+    prev_du: [f64; 4],
+    diverged: bool,
+    last_e: f64,
+}
+
+impl Acc {
+    fn new() -> Self {
+        Self {
+            max_e: 0.0,
+            sum_e2: 0.0,
+            n_e: 0,
+            settle: 0.0,
+            att: [0.0; 3],
+            att_all: [0.0; 3],
+            tilt: 0.0,
+            peak: [0.0; 4],
+            sat: [0; 4],
+            rev: [0; 4],
+            prev_u: None,
+            prev_du: [0.0; 4],
+            diverged: false,
+            last_e: 0.0,
+        }
+    }
+}
+
+const CSV_HEADER: &str = "t_s,pd_n,pd_e,pd_d,vd_n,vd_e,vd_d,p_n,p_e,p_d,v_n,v_e,v_d,phi_rad,theta_rad,psi_rad,p_rad_s,q_rad_s,r_rad_s,e_n,e_e,e_d,phid_rad,thetad_rad,psid_rad,col_rad,lon_rad,lat_rad,ped_rad,dhat_v_n,dhat_v_e,dhat_v_d";
+
+/// Runs the simulation.
+pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
+    let n = spec.references.len();
+    if n == 0 {
+        return Err(SimError::Spec("no airframes to fly".into()));
+    }
+    if spec.initial_offsets_m.len() != n {
+        return Err(SimError::Spec(format!(
+            "{} initial offsets for {n} airframes",
+            spec.initial_offsets_m.len()
+        )));
+    }
+    if !(spec.duration_s.is_finite() && spec.duration_s > 0.0) {
+        return Err(SimError::Spec(format!(
+            "duration {} s must be finite and > 0",
+            spec.duration_s
+        )));
+    }
+    if spec.log_every == 0 {
+        return Err(SimError::Spec("log_every must be >= 1".into()));
+    }
+    let dt = spec.autopilot.rates.inner_dt_s();
+    let starts: Vec<Vector3<f64>> = (0..n)
+        .map(|i| Vector3::from(spec.references.sample(i, 0.0).p_ned) + spec.initial_offsets_m[i])
+        .collect();
+    let mut fleet = Fleet::new(&spec.plant, &starts, dt);
+    let model = spec.plant.params; // the controller keeps the nominal values (E4)
+    let mut aps: Vec<Autopilot> = (0..n).map(|_| Autopilot::new(&spec.autopilot, model)).collect();
+    let mut logs = open_logs(spec, n)?;
+    let steps = (spec.duration_s / dt).round() as u64;
+    let limits = spec.plant.limits.as_array();
+    let mut acc: Vec<Acc> = (0..n).map(|_| Acc::new()).collect();
+    let mut cmds = vec![Command::default(); n];
+    let mut neighbors: Vec<Vector3<f64>> = Vec::with_capacity(n);
+    let mut min_sep = f64::INFINITY;
+    let mut line = String::with_capacity(512);
+    'run: for k in 0..steps {
+        let t = k as f64 * dt;
+        for i in 0..n {
+            let x = fleet.airframes[i].state;
+            neighbors.clear();
+            neighbors.extend(
+                fleet
+                    .airframes
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .map(|(_, a)| a.state.p_ned),
+            );
+            let r = spec.references.sample(i, t);
+            cmds[i] = aps[i].step(&x, &r, &neighbors);
+            let o = *aps[i].outer_output();
+            let u2 = aps[i].inner_output().u2_rad;
+            let demand = [o.col_rad, u2[0], u2[1], u2[2]];
+            let e = Vector3::from(r.p_ned) - x.p_ned;
+            let a = &mut acc[i];
+            let en = e.norm();
+            a.last_e = en;
+            let tl = tilt(&x.theta_rad);
+            if !x.is_finite() || en > 50.0 || tl > 80f64.to_radians() || demand.iter().any(|v| !v.is_finite()) {
+                a.diverged = true;
+            }
+            if e.amax() > 0.01 {
+                a.settle = t;
+            }
+            let att_err = o.theta_d_rad - x.theta_rad;
+            for m in 0..3 {
+                a.att_all[m] = a.att_all[m].max(att_err[m].abs());
+            }
+            a.tilt = a.tilt.max(tl);
+            let u = cmds[i].as_array();
+            for c in 0..4 {
+                a.peak[c] = a.peak[c].max(demand[c].abs());
+                if demand[c].abs() > limits[c] {
+                    a.sat[c] += 1;
+                }
+            }
+            if t >= spec.transient_s {
+                a.max_e = a.max_e.max(en);
+                a.sum_e2 += en * en;
+                a.n_e += 1;
+                for m in 0..3 {
+                    a.att[m] = a.att[m].max(att_err[m].abs());
+                }
+                if let Some(pu) = a.prev_u {
+                    for c in 0..4 {
+                        let du = u[c] - pu[c];
+                        if du != 0.0 {
+                            if du * a.prev_du[c] < 0.0 {
+                                a.rev[c] += 1;
+                            }
+                            a.prev_du[c] = du;
+                        }
+                    }
+                }
+            }
+            a.prev_u = Some(u);
+            if let Some(logs) = logs.as_mut() {
+                if k % spec.log_every as u64 == 0 {
+                    let (dh, _) = aps[i].disturbance_estimates();
+                    line.clear();
+                    csv_row(&mut line, t, &r, &x, &e, &o.theta_d_rad, &u, &dh);
+                    let (path, w) = &mut logs[i];
+                    w.write_all(line.as_bytes()).map_err(|source| SimError::Log {
+                        path: path.clone(),
+                        source,
+                    })?;
+                }
+            }
+        }
+        if n > 1 {
+            for i in 0..n {
+                for j in i + 1..n {
+                    min_sep = min_sep.min((fleet.airframes[i].state.p_ned - fleet.airframes[j].state.p_ned).norm());
+                }
+            }
+        }
+        if acc.iter().any(|a| a.diverged) {
+            break 'run;
+        }
+        fleet.step(&cmds);
+    }
+    if let Some(logs) = logs.as_mut() {
+        for (path, w) in logs.iter_mut() {
+            w.flush().map_err(|source| SimError::Log {
+                path: path.clone(),
+                source,
+            })?;
+        }
+    }
+    let window_s = (spec.duration_s - spec.transient_s).max(dt);
+    let reports: Vec<AirframeReport> = acc
+        .iter()
+        .enumerate()
+        .map(|(i, a)| AirframeReport {
+            airframe: i,
+            max_pos_err_m: a.max_e,
+            rms_pos_err_m: if a.n_e > 0 {
+                (a.sum_e2 / a.n_e as f64).sqrt()
+            } else {
+                0.0
+            },
+            final_pos_err_m: a.last_e,
+            settle_time_s: a.settle,
+            max_att_err_rad: a.att,
+            max_att_err_all_rad: a.att_all,
+            max_tilt_deg: a.tilt.to_degrees(),
+            peak_cmd: a.peak,
+            saturated_fraction: a.sat.map(|s| s as f64 / steps.max(1) as f64),
+            cmd_reversals_per_s: a.rev.map(|r| r as f64 / window_s),
+            diverged: a.diverged,
+        })
+        .collect();
+    let worst = |f: &dyn Fn(&AirframeReport) -> f64| reports.iter().map(f).fold(0.0, f64::max);
+    let worst_arr3 = |f: &dyn Fn(&AirframeReport) -> [f64; 3]| {
+        let mut m = [0.0; 3];
+        for r in &reports {
+            for (k, v) in f(r).iter().enumerate() {
+                m[k] = f64::max(m[k], *v);
+            }
+        }
+        m
+    };
+    let worst_arr4 = |f: &dyn Fn(&AirframeReport) -> [f64; 4]| {
+        let mut m = [0.0; 4];
+        for r in &reports {
+            for (k, v) in f(r).iter().enumerate() {
+                m[k] = f64::max(m[k], *v);
+            }
+        }
+        m
+    };
+    Ok(SimReport {
+        airframes_n: n,
+        duration_s: spec.duration_s,
+        transient_s: spec.transient_s,
+        max_pos_err_m: worst(&|r| r.max_pos_err_m),
+        rms_pos_err_m: worst(&|r| r.rms_pos_err_m),
+        settle_time_s: worst(&|r| r.settle_time_s),
+        max_att_err_rad: worst_arr3(&|r| r.max_att_err_rad),
+        max_tilt_deg: worst(&|r| r.max_tilt_deg),
+        peak_cmd: worst_arr4(&|r| r.peak_cmd),
+        cmd_limits: limits,
+        cmd_reversals_per_s: worst_arr4(&|r| r.cmd_reversals_per_s),
+        diverged: reports.iter().any(|r| r.diverged),
+        min_separation_m: (n > 1).then_some(min_sep),
+        airframes: reports,
+    })
+}
+
+type Logs = Vec<(PathBuf, std::io::BufWriter<std::fs::File>)>;
+
+fn open_logs(spec: &SimSpec, n: usize) -> Result<Option<Logs>, SimError> {
+    let Some(dir) = &spec.log_dir else { return Ok(None) };
+    std::fs::create_dir_all(dir).map_err(|source| SimError::Log {
+        path: dir.clone(),
+        source,
+    })?;
+    let mut v = Vec::with_capacity(n);
+    for i in 0..n {
+        let path = dir.join(format!("airframe-{i}.csv"));
+        let f = std::fs::File::create(&path).map_err(|source| SimError::Log {
+            path: path.clone(),
+            source,
+        })?;
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+        writeln!(w, "{CSV_HEADER}").map_err(|source| SimError::Log {
+            path: path.clone(),
+            source,
+        })?;
+        v.push((path, w));
+    }
+    Ok(Some(v))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn csv_row(
+    s: &mut String,
+    t: f64,
+    r: &RefPoint,
+    x: &plant::State,
+    e: &Vector3<f64>,
+    theta_d: &Vector3<f64>,
+    u: &[f64; 4],
+    dh: &Vector3<f64>,
+) {
+    use std::fmt::Write as _;
+    let _ = write!(s, "{t:.6}");
+    let vals = r
+        .p_ned
+        .iter()
+        .chain(&r.v_ned)
+        .chain(x.p_ned.iter())
+        .chain(x.v_ned.iter())
+        .chain(x.theta_rad.iter())
+        .chain(x.omega_rad_s.iter())
+        .chain(e.iter())
+        .chain(theta_d.iter())
+        .chain(u.iter())
+        .chain(dh.iter());
+    for v in vals {
+        // Shortest representation that round-trips: logs are exact, so determinism is checkable.
+        let _ = write!(s, ",{v:e}");
+    }
+    s.push('\n');
+}
+
+/// The presets of the control-core issue.
+pub mod cases {
+    use super::*;
+    use plant::{Disturbance, Uncertainty};
+
+    /// The quintic of cases A and B: (0,0,0) to (240,240,-20) m in 35 s, yaw 0.
+    pub fn quintic() -> Quintic {
+        Quintic {
+            p0_ned: Vector3::zeros(),
+            p1_ned: Vector3::new(240.0, 240.0, -20.0),
+            t0_s: 0.0,
+            duration_s: 35.0,
+            yaw_rad: 0.0,
+        }
+    }
+
+    /// Initial offset of cases A and B (m).
+    pub fn offset() -> Vector3<f64> {
+        Vector3::new(1.0, -1.0, 0.5)
+    }
+
+    /// Case A: nominal plant, no disturbance.
+    pub fn plant_a() -> PlantConfig {
+        PlantConfig::default()
+    }
+
+    /// Case B: 30 % mass and inertia bias, section IV disturbance at scale 0.05.
+    pub fn plant_b() -> PlantConfig {
+        PlantConfig {
+            uncertainty: Uncertainty::uniform(0.3),
+            disturbance: Disturbance::paper(0.05),
+            ..PlantConfig::default()
+        }
+    }
+
+    /// A spec for `n` airframes flying the case quintic side by side, 10 m apart along east.
+    pub fn spec(plant: PlantConfig, autopilot: AutopilotConfig, n: usize, duration_s: f64) -> SimSpec {
+        let q = quintic();
+        let refs = (0..n)
+            .map(|i| {
+                let d = Vector3::new(0.0, 10.0 * i as f64, 0.0);
+                Quintic {
+                    p0_ned: q.p0_ned + d,
+                    p1_ned: q.p1_ned + d,
+                    ..q
+                }
+            })
+            .collect();
+        SimSpec {
+            plant,
+            autopilot,
+            references: References::Quintics(refs),
+            initial_offsets_m: vec![offset(); n],
+            duration_s,
+            transient_s: 10.0,
+            log_dir: None,
+            log_every: 1,
+        }
+    }
+}
+
+/// Writes `report` as one JSON object.
+pub fn report_json(report: &SimReport) -> String {
+    serde_json::to_string(report).expect("a report always serialises")
+}
+
+/// Reads a plan for `--plan`.
+pub fn load_plan(path: &Path) -> Result<Plan, ipc_types::PlanFileError> {
+    Plan::read(path)
+}

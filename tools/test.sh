@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Runs every test of the workspace, after installing what the tests need.
+# Usage: tools/test.sh [extra cargo test args]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# Test peers from Debian (cyclictest is used by the latency baseline when present). Installed only if
+# missing and only when we can (root, apt available); tests that use them fall back without them.
+need=()
+command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)
+if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+  echo "tools/test.sh: installing ${need[*]}" >&2
+  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}") >/dev/null 2>&1 \
+    || echo "tools/test.sh: could not install ${need[*]}; continuing without" >&2
+fi
+
+exec cargo test --workspace --release "$@"
