@@ -7,20 +7,30 @@ use plant::{Fleet, HeliParams, PlantConfig};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Counts every allocation made by this test binary.
+/// Counts the allocations made by a thread while it has counting switched on (the test harness's
+/// own threads allocate at times of their own).
 struct Counting;
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
+thread_local! {
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+    }
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(p, l, n) }
     }
 }
@@ -46,6 +56,7 @@ fn steps_allocate_nothing_for_every_law() {
         let mut fleet = Fleet::new(&PlantConfig::default(), &[Vector3::new(1.0, 0.0, 0.0)], 1e-3);
         let neighbors = [Vector3::new(4.0, 0.0, 0.0), Vector3::new(0.0, 6.0, 0.0)];
         let before = ALLOCS.load(Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
         for k in 0..2000u32 {
             let x = fleet.airframes[0].state;
             let r = q.sample(f64::from(k) * 1e-3);
@@ -60,6 +71,7 @@ fn steps_allocate_nothing_for_every_law() {
             }
             fleet.step(&[u]);
         }
+        COUNTING.with(|c| c.set(false));
         let after = ALLOCS.load(Ordering::Relaxed);
         assert_eq!(
             after - before,
