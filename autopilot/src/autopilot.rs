@@ -1,5 +1,5 @@
 //! The loop pair: outer and inner controllers at an integer rate ratio, with zero-order hold between,
-//! and (extended law) the disturbance observers.
+//! and (extended law) the velocity disturbance observer.
 
 use crate::config::{AutopilotConfig, Law};
 use crate::inner::{InnerLoop, InnerOutput};
@@ -27,10 +27,8 @@ pub struct Autopilot {
     outer: OuterLoop,
     inner: InnerLoop,
     obs_v: DisturbanceObserver,
-    obs_omega: DisturbanceObserver,
-    /// Nominal accelerations predicted for the command applied since the last step.
+    /// Nominal acceleration predicted for the command applied since the last step.
     a_prev_v: Vector3<f64>,
-    a_prev_omega: Vector3<f64>,
     tick: u64,
     observed: bool,
     last_inner: InnerOutput,
@@ -49,9 +47,7 @@ impl Autopilot {
             outer: OuterLoop::new(cfg, model),
             inner: InnerLoop::new(cfg, model),
             obs_v: DisturbanceObserver::new(cfg.observer_v),
-            obs_omega: DisturbanceObserver::new(cfg.observer_omega),
             a_prev_v: Vector3::zeros(),
-            a_prev_omega: Vector3::zeros(),
             tick: 0,
             observed: false,
             last_inner: InnerOutput::default(),
@@ -75,8 +71,7 @@ impl Autopilot {
     /// The outer step alone (call before [`Autopilot::step_inner`] when [`Autopilot::outer_due`]).
     pub fn step_outer(&mut self, x: &State, r: &RefPoint, neighbors_p_ned: &[Vector3<f64>]) -> OuterOutput {
         self.observe(x);
-        let d_hat = self.d_hat_v();
-        self.outer.step(x, r, neighbors_p_ned, &d_hat)
+        self.outer.step(x, r, neighbors_p_ned)
     }
 
     /// The inner step alone, with the outer output held (the extended law refreshes its feed-forward
@@ -89,12 +84,7 @@ impl Autopilot {
     }
 
     fn inner_with(&mut self, x: &State, o: &OuterOutput) -> Command {
-        let d_hat_omega = if self.law == Law::Extended {
-            self.obs_omega.estimate()
-        } else {
-            Vector3::zeros()
-        };
-        let i = self.inner.step(x, &o.theta_d_rad, o.col_rad, &d_hat_omega);
+        let i = self.inner.step(x, &o.theta_d_rad, o.col_rad);
         let cmd = Command {
             col_rad: o.col_rad,
             lon_rad: i.u2_rad[0],
@@ -134,16 +124,10 @@ impl Autopilot {
         self.last_cmd
     }
 
-    /// Observer estimates `(Δ̂_V (m/s²), Δ̂_Ω (rad/s²))`; zero unless the extended law runs.
-    pub fn disturbance_estimates(&self) -> (Vector3<f64>, Vector3<f64>) {
-        (
-            self.d_hat_v(),
-            if self.law == Law::Extended {
-                self.obs_omega.estimate()
-            } else {
-                Vector3::zeros()
-            },
-        )
+    /// The observer's estimate of the lumped velocity disturbance `Δ̂_V` (m/s²); zero unless the
+    /// extended law runs.
+    pub fn disturbance_estimate(&self) -> Vector3<f64> {
+        self.d_hat_v()
     }
 
     /// Inner period (s).
@@ -164,25 +148,23 @@ impl Autopilot {
         }
     }
 
-    /// Feeds the new measurement to the observers, once per inner period.
+    /// Feeds the new measurement to the observer, once per inner period.
     fn observe(&mut self, x: &State) {
         if self.observed {
             return;
         }
         if self.law == Law::Extended {
             self.obs_v.update(&x.v_ned, &self.a_prev_v, self.dt_s);
-            self.obs_omega.update(&x.omega_rad_s, &self.a_prev_omega, self.dt_s);
         }
         self.observed = true;
     }
 
-    /// Nominal accelerations over the coming period for the command just decided.
+    /// Nominal acceleration over the coming period for the command just decided.
     fn predict(&mut self, x: &State, cmd: &Command) {
         if self.law != Law::Extended {
             return;
         }
         let m = &self.model;
         self.a_prev_v = e3() * m.g_m_s2 + thrust_axis(&x.theta_rad) * thrust_m_s2(m, x.v_ned[2], cmd.col_rad);
-        self.a_prev_omega = self.inner.nominal_omega_dot(x, cmd.col_rad, &cmd.u2());
     }
 }

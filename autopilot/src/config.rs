@@ -14,8 +14,9 @@ use std::path::{Path, PathBuf};
 pub enum Law {
     /// The paper's law (eq. 19-30) with E6-E12 applied.
     Paper,
-    /// The paper's law plus finite-time disturbance observers on the velocity and rate dynamics and
-    /// the reference acceleration fed forward outside the filter (see [`crate::observer`]). Default.
+    /// The paper's law plus a finite-time disturbance observer on the velocity dynamics, the reference
+    /// acceleration fed forward outside the eq. 25 filter, and the attitude resolved at the inner
+    /// rate (see [`crate::observer`] and [`crate::outer::OuterLoop::refresh`]). Default.
     #[default]
     Extended,
     /// Eq. 23, 24 and 26 exactly as printed (E6), to show that they fail. Eq. 24's `sqrt(UᵀU/Z_col)`
@@ -192,12 +193,27 @@ pub struct Filters {
 }
 
 impl Default for Filters {
+    /// E9's rule: τ = 2.5 outer periods, 5 inner periods, l = 1, m = 0.1.
     fn default() -> Self {
         Self {
             outer_tau_periods: 2.5,
             inner_tau_periods: 5.0,
             l: 1.0,
             m: 0.1,
+        }
+    }
+}
+
+impl Filters {
+    /// The extended law's attitude filter: τ = 10 inner periods. Measured on case A: with E9's 5
+    /// periods the attitude filter differentiates the outer loop's 250 Hz steps into a cyclic ripple
+    /// (peak demand 0.19 rad, > 1 mrad reversals 400/s); with 10 periods the peak is 0.05 rad and
+    /// the reversals 40/s, for 3e-5 m instead of 8e-6 m of error. (The paper's law, whose position
+    /// loop limit-cycles, needs E9's faster filter to stay inside 2e-4 m.)
+    pub fn extended() -> Self {
+        Self {
+            inner_tau_periods: 10.0,
+            ..Self::default()
         }
     }
 }
@@ -232,13 +248,18 @@ pub struct AutopilotConfig {
     pub filters: Filters,
     /// Observer on the velocity dynamics (extended law).
     pub observer_v: ObserverGains,
-    /// Observer on the body-rate dynamics (extended law).
-    pub observer_omega: ObserverGains,
     pub potential: PotentialParams,
     /// The autopilot clips its own commands to these, so it knows what the plant applies.
     pub limits: ActuatorLimits,
     /// ε of the regularised `sig½` in the attitude surface (E11).
     pub sig_eps: f64,
+    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) on
+    /// `[e_P (m), e_V (m/s)]` in eq. 22-23. The exact `sig½` has infinite gain at zero, which no loop
+    /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
+    /// 8 Hz (cyclic std 0.04 rad in hover). With ε = 1 mm the position loop's small-signal gain is
+    /// `k1V/√ε ≈ 9.5 /s`; convergence stays finite-time down to the ε-layer and exponential inside
+    /// it. Measured on case B: 1.4e-5 m instead of 1.2e-4 m, attitude error 0.0024 instead of 0.012 rad.
+    pub outer_sig_eps: [f64; 2],
     /// Largest commanded roll or pitch (rad); a safety clamp, not a tuning knob.
     pub max_tilt_cmd_rad: f64,
     /// Bound on each component of the inner loop's integral term (rad/s², anti-windup).
@@ -246,27 +267,37 @@ pub struct AutopilotConfig {
 }
 
 impl Default for AutopilotConfig {
+    /// The extended law with its defaults ([`AutopilotConfig::for_law`]).
     fn default() -> Self {
+        Self::for_law(Law::Extended)
+    }
+}
+
+impl AutopilotConfig {
+    /// Defaults for `law`: tuned gains, 1000/250 Hz, and the filters and regularisation each law
+    /// was measured to need (extended: [`Filters::extended`], `outer_sig_eps` = 1 mm and 1 mm/s;
+    /// paper and printed: E9's filters, exact `sig½`).
+    pub fn for_law(law: Law) -> Self {
+        let extended = law == Law::Extended;
         Self {
-            law: Law::Extended,
+            law,
             gains: Gains::tuned(),
             rates: Rates::default(),
-            filters: Filters::default(),
+            filters: if extended {
+                Filters::extended()
+            } else {
+                Filters::default()
+            },
             observer_v: ObserverGains {
                 l1: 3.4,
                 l2: 40.0,
                 l3: 5.0,
                 l4: 400.0,
             },
-            observer_omega: ObserverGains {
-                l1: 6.0,
-                l2: 80.0,
-                l3: 10.0,
-                l4: 1600.0,
-            },
             potential: PotentialParams::default(),
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
+            outer_sig_eps: if extended { [1e-3, 1e-3] } else { [0.0, 0.0] },
             max_tilt_cmd_rad: 45f64.to_radians(),
             integral_limit: 200.0,
         }
@@ -313,11 +344,20 @@ impl std::error::Error for ConfigError {}
 
 impl AutopilotConfig {
     /// Parses and validates TOML text (`path` names it in errors). Missing tables take the defaults.
+    /// Fields the file leaves out take the defaults of the file's `law` ([`AutopilotConfig::for_law`]).
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse = |message: String| ConfigError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let file: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let law = match file.get("law") {
+            Some(v) => Law::deserialize(v.clone()).map_err(|e| parse(format!("field `law`: {e}")))?,
+            None => Law::Extended,
+        };
+        let mut merged = toml::Table::try_from(Self::for_law(law)).expect("a configuration always serialises");
+        merge(&mut merged, file);
+        let cfg = Self::deserialize(merged).map_err(|e| parse(e.to_string()))?;
         cfg.validate().map_err(|(field, value, reason)| ConfigError::Invalid {
             path: path.to_path_buf(),
             field,
@@ -327,7 +367,7 @@ impl AutopilotConfig {
         Ok(cfg)
     }
 
-    /// Reads and validates a TOML file.
+    /// Reads and validates a TOML file (see [`AutopilotConfig::from_toml`]).
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
             path: path.to_path_buf(),
@@ -354,10 +394,7 @@ impl AutopilotConfig {
         if !(f.l.is_finite() && f.l >= 0.0) {
             return Err(("filters.l".into(), f.l, "must be finite and >= 0"));
         }
-        for (name, o) in [
-            ("observer_v", &self.observer_v),
-            ("observer_omega", &self.observer_omega),
-        ] {
+        for (name, o) in [("observer_v", &self.observer_v)] {
             for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4)] {
                 if !(v.is_finite() && v >= 0.0) {
                     return Err((format!("{name}.{k}"), v, "must be finite and >= 0"));
@@ -378,6 +415,11 @@ impl AutopilotConfig {
                 return Err((n.into(), v, "must be finite and > 0"));
             }
         }
+        for (i, v) in self.outer_sig_eps.iter().enumerate() {
+            if !(v.is_finite() && *v >= 0.0) {
+                return Err((format!("outer_sig_eps[{i}]"), *v, "must be finite and >= 0"));
+            }
+        }
         if !(self.sig_eps.is_finite() && self.sig_eps > 0.0) {
             return Err(("sig_eps".into(), self.sig_eps, "must be finite and > 0"));
         }
@@ -388,5 +430,17 @@ impl AutopilotConfig {
             return Err(("integral_limit".into(), self.integral_limit, "must be finite and > 0"));
         }
         Ok(())
+    }
+}
+
+/// Overlays `over` on `base`, table by table, so a file need only name what it changes.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
     }
 }

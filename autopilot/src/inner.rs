@@ -47,9 +47,9 @@ impl InnerLoop {
         }
     }
 
-    /// One inner step towards `theta_d` with collective `col_rad`; `d_hat_omega` is the observer's
-    /// estimate of the body-rate disturbance (zero for the paper's law).
-    pub fn step(&mut self, x: &State, theta_d: &Vector3<f64>, col_rad: f64, d_hat_omega: &Vector3<f64>) -> InnerOutput {
+    /// One inner step towards `theta_d` with collective `col_rad`. The integral term of eq. 30 is the
+    /// inner loop's own disturbance compensation (the second state of Lemma 1's system).
+    pub fn step(&mut self, x: &State, theta_d: &Vector3<f64>, col_rad: f64) -> InnerOutput {
         let k = &self.gains;
         let m = &self.model;
         self.theta_c.step(theta_d, self.dt_s);
@@ -75,22 +75,11 @@ impl InnerLoop {
             + unit_pow(&s, 0.5) * k.k1
             + s * k.k2
             + self.integral;
-        let u2 = self.b_inv * (euler_rate_inv(th) * bracket - d_hat_omega);
+        let u2 = self.b_inv * euler_rate_inv(th) * bracket;
         InnerOutput {
             u2_rad: u2,
             e_theta_rad: e,
             s,
         }
-    }
-
-    /// Nominal body-rate acceleration `Ω̇` for command `(col, u2)` at state `x` (for the observer).
-    pub fn nominal_omega_dot(&self, x: &State, col_rad: f64, u2: &Vector3<f64>) -> Vector3<f64> {
-        let m = &self.model;
-        let om = &x.omega_rad_s;
-        let j = m.j();
-        -(om.cross(&j.component_mul(om))).component_div(&j)
-            + m.a().component_mul(om)
-            + e3() * (m.n_col_per_s2 * col_rad)
-            + m.b() * u2
     }
 }

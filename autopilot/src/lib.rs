@@ -3,7 +3,7 @@
 //! * [`outer`]: position tracking through the virtual velocity (eq. 19-23), the finite-time filter of
 //!   eq. 25 and the attitude resolution of eq. 26 as resolved in E6.
 //! * [`inner`]: the attitude sliding mode (eq. 27-30, E9-E12).
-//! * [`observer`]: the finite-time disturbance observers of the extended (default) law.
+//! * [`observer`]: the finite-time disturbance observer of the extended (default) law.
 //! * [`potential`]: the C¹ collision potential (eq. 20-21, E7-E8).
 //! * [`Autopilot`]: the loop pair at an integer rate ratio with zero-order hold.
 //! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.

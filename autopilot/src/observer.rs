@@ -34,11 +34,14 @@ pub struct ObserverGains {
 /// super-twisting system of Lemma 1 (eq. 18; Moreno & Osorio 2012) with perturbation `Δ̇`. For
 /// `|Δ̇| ≤ L` and `λ3 > L` (with `λ1` large enough, e.g. `λ1 ≥ 1.5 √λ3`), a strict Lyapunov function
 /// quadratic in `[sig½(e), e, ε]` decreases like `-V^½`, so `e` and `ε` reach zero in finite time
-/// and stay there. From then on `Δ̂ = Δ`, and the controller that subtracts `Δ̂` sees the nominal,
-/// disturbance-free plant: Theorem 1 applies with `d_V = 0` and Theorem 2 with `d_Ω = 0`, so the
-/// cascade keeps the paper's finite-time character. Before convergence the errors are bounded
-/// (the observer error is bounded for bounded `Δ̇`, the tracking loops are ISS in that input), so no
-/// finite escape occurs. Under the model bias of E4, `Δ` depends on the command itself (a reduced
+/// and stay there. From then on `Δ̂ = Δ`, and the outer law that subtracts `Δ̂` sees the nominal,
+/// disturbance-free velocity dynamics: Theorem 1 applies with `d_V = 0` (so `k4V > ‖d_V‖` is met by
+/// any `k4V > 0`, which E13 shows Table 2 cannot meet). The attitude loop keeps the paper's integral
+/// sliding mode (Theorem 2), whose integral state already compensates a Lipschitz matched
+/// disturbance; a second observer there was measured to add nothing. The cascade of finite-time
+/// stable subsystems keeps the paper's finite-time character. Before convergence the errors are
+/// bounded (the observer error is bounded for bounded `Δ̇`, the tracking loops are ISS in that
+/// input), so no finite escape occurs. Under the model bias of E4, `Δ` depends on the command itself (a reduced
 /// control effectiveness `1/(1+b)`); for `b > -1/2` this algebraic loop is a contraction, and `Δ̇`
 /// stays bounded as long as the command is.
 #[derive(Debug, Clone, Copy)]

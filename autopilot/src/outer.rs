@@ -3,7 +3,7 @@
 use crate::config::{AutopilotConfig, Law, OuterGains};
 use crate::filter::FiniteTimeFilter;
 use crate::potential::PotentialParams;
-use crate::sig::{sig_half, sign};
+use crate::sig::{sig_half, sig_half_reg, sign};
 use ipc_types::RefPoint;
 use nalgebra::Vector3;
 use plant::kinematics::{e3, thrust_axis};
@@ -33,10 +33,18 @@ pub struct OuterLoop {
     model: HeliParams,
     dt_s: f64,
     max_tilt_rad: f64,
+    /// ε of the regularised sig½ on e_P (m) and e_V (m/s), extended law.
+    eps_p: f64,
+    eps_v: f64,
     /// Eq. 25: `ξ1 → V_d` (or its feedback part, extended law), `ξ2 ≈ its derivative`.
     xi: FiniteTimeFilter<2>,
     /// Extended law: the held feedback acceleration `k3V sig½(e_V) + k4V sign(e_V) + ξ2`.
     nu_fb: Vector3<f64>,
+    /// The feedback acceleration in use when `nu_fb` was last updated, and the inner steps since:
+    /// the extended law ramps from one to the other over an outer period (first-order hold).
+    nu_fb_from: Vector3<f64>,
+    since_outer: u32,
+    ratio: u32,
     out: OuterOutput,
 }
 
@@ -49,25 +57,41 @@ impl OuterLoop {
             model,
             dt_s: cfg.rates.outer_dt_s(),
             max_tilt_rad: cfg.max_tilt_cmd_rad,
+            eps_p: cfg.outer_sig_eps[0],
+            eps_v: cfg.outer_sig_eps[1],
             xi: FiniteTimeFilter::new(cfg.filters.outer(&cfg.rates)),
             nu_fb: Vector3::zeros(),
+            nu_fb_from: Vector3::zeros(),
+            since_outer: 0,
+            ratio: cfg.rates.ratio(),
             out: OuterOutput::default(),
         }
     }
 
-    /// One outer step. `neighbors` are the other airframes' positions (for eq. 20), `d_hat_v` the
-    /// observer's estimate of the lumped velocity disturbance (used by the extended law only).
-    pub fn step(&mut self, x: &State, r: &RefPoint, neighbors: &[Vector3<f64>], d_hat_v: &Vector3<f64>) -> OuterOutput {
+    /// One outer step. `neighbors` are the other airframes' positions (for eq. 20).
+    pub fn step(&mut self, x: &State, r: &RefPoint, neighbors: &[Vector3<f64>]) -> OuterOutput {
         let k = &self.gains;
         let p_d = Vector3::from(r.p_ned);
         let pd_dot = Vector3::from(r.v_ned);
-        let e_bar = p_d - x.p_ned; // eq. 19
-                                   // eq. 20 (E7): the assist error, minus Σ_j ∂γ_ij/∂P_i.
+        // eq. 19, and eq. 20 (E7): the assist error, minus Σ_j ∂γ_ij/∂P_i.
+        let e_bar = p_d - x.p_ned;
         let e_p = e_bar - self.potential.gradient(&x.p_ned, neighbors);
-        let fb = sig_half(&e_p) * k.k1v + sign(&e_p) * k.k2v;
+        // Extended law: regularised sig½ (the E11 form) so the small-signal gain stays finite; see
+        // `AutopilotConfig::outer_sig_eps`.
+        let sig_p = if self.law == Law::Extended {
+            sig_half_reg(&e_p, self.eps_p)
+        } else {
+            sig_half(&e_p)
+        };
+        let fb = sig_p * k.k1v + sign(&e_p) * k.k2v;
         let v_d = fb + pd_dot; // eq. 22
         let e_v = v_d - x.v_ned; // eq. 31
-        let sm = sig_half(&e_v) * k.k3v + sign(&e_v) * k.k4v;
+        let sig_v = if self.law == Law::Extended {
+            sig_half_reg(&e_v, self.eps_v)
+        } else {
+            sig_half(&e_v)
+        };
+        let sm = sig_v * k.k3v + sign(&e_v) * k.k4v;
         self.out.e_p_m = e_bar;
         self.out.e_v_m_s = e_v;
         self.out.v_d_m_s = v_d;
@@ -77,8 +101,11 @@ impl OuterLoop {
                 // (so the filter lag acts on the small term only) and hold the feedback acceleration;
                 // `refresh` adds P̈_d and the disturbance estimate at the inner rate.
                 self.xi.step(&fb, self.dt_s);
+                self.nu_fb_from = self.ramp();
                 self.nu_fb = sm + self.xi.output(1);
-                self.refresh(x, r, d_hat_v)
+                self.since_outer = 0;
+                // The attitude is resolved by the next `refresh`, at the inner rate.
+                self.out
             }
             Law::Paper | Law::Printed => {
                 // ν: the commanded acceleration V̇ (eq. 23 rearranged, E6); ξ2 stands for V̇_d (E9).
@@ -96,10 +123,19 @@ impl OuterLoop {
     /// would otherwise differentiate twice. Paper/printed laws: returns the held output.
     pub fn refresh(&mut self, x: &State, r: &RefPoint, d_hat_v: &Vector3<f64>) -> OuterOutput {
         if self.law == Law::Extended {
-            let nu = self.nu_fb + Vector3::from(r.a_ned) - d_hat_v;
+            self.since_outer = self.since_outer.saturating_add(1);
+            let nu = self.ramp() + Vector3::from(r.a_ned) - d_hat_v;
             self.resolve(x, &nu, r.yaw_rad);
         }
         self.out
+    }
+
+    /// The feedback acceleration ramped linearly over the outer period towards the latest outer
+    /// output. Stepping it instead makes the attitude filter (eq. 27) differentiate every step twice
+    /// into a command ripple at the outer rate.
+    fn ramp(&self) -> Vector3<f64> {
+        let a = (self.since_outer as f64 / self.ratio as f64).min(1.0);
+        self.nu_fb_from + (self.nu_fb - self.nu_fb_from) * a
     }
 
     /// Attitude and collective from the commanded acceleration `nu` (eq. 24 and 26 as resolved in E6,

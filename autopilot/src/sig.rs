@@ -24,7 +24,8 @@ pub fn sign(x: &Vector3<f64>) -> Vector3<f64> {
 /// Regularised `sig½`: `x / sqrt(|x| + ε)` per component (E11). Equals `sig½` for `|x| ≫ ε` and is
 /// linear with slope `ε^-½` near zero, so its derivative exists everywhere.
 pub fn sig_half_reg(x: &Vector3<f64>, eps: f64) -> Vector3<f64> {
-    x.map(|v| v / (v.abs() + eps).sqrt())
+    // v = 0 explicitly, so that ε = 0 (the exact sig½) gives 0 rather than 0/0.
+    x.map(|v| if v == 0.0 { 0.0 } else { v / (v.abs() + eps).sqrt() })
 }
 
 /// Exact derivative of [`sig_half_reg`] per component: `(|x|/2 + ε) / (|x| + ε)^{3/2}` (E11).

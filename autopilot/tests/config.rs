@@ -39,3 +39,28 @@ fn errors_name_file_field_and_value() {
     assert_eq!(ok.law, Law::Paper);
     assert_eq!(ok.gains, Gains::tuned());
 }
+
+#[test]
+fn a_file_takes_the_defaults_of_its_law() {
+    let p = Path::new("ap.toml");
+    let paper = AutopilotConfig::from_toml("law = \"paper\"\n[rates]\ninner_hz = 500\nouter_hz = 100\n", p).unwrap();
+    let expected = AutopilotConfig {
+        rates: autopilot::Rates {
+            inner_hz: 500,
+            outer_hz: 100,
+        },
+        ..AutopilotConfig::for_law(Law::Paper)
+    };
+    assert_eq!(paper, expected);
+    let ext = AutopilotConfig::from_toml("[filters]\ninner_tau_periods = 7\n", p).unwrap();
+    assert_eq!(ext.filters.inner_tau_periods, 7.0);
+    assert_eq!(
+        ext.filters.outer_tau_periods,
+        AutopilotConfig::default().filters.outer_tau_periods
+    );
+    assert_eq!(ext.law, Law::Extended);
+    let e = AutopilotConfig::from_toml("[filters]\ninner_tau = 7\n", p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("inner_tau"), "unknown fields are refused: {e}");
+}

@@ -41,10 +41,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn steps_allocate_nothing_for_every_law() {
     for law in [Law::Extended, Law::Paper, Law::Printed] {
-        let cfg = AutopilotConfig {
-            law,
-            ..AutopilotConfig::default()
-        };
+        let cfg = AutopilotConfig::for_law(law);
         let mut ap = Autopilot::new(&cfg, HeliParams::table1());
         let q = Quintic {
             p0_ned: Vector3::zeros(),

@@ -93,8 +93,16 @@ pub struct AirframeReport {
     pub saturated_fraction: [f64; 4],
     /// Sign changes of Δu per second per channel, for t ≥ transient.
     pub cmd_reversals_per_s: [f64; 4],
+    /// Reversals per second that move the command back by more than 1 % of its actuator limit
+    /// (a zig-zag count with hysteresis): the sub-resolution dither of the literal count removed, so a
+    /// limit cycle stands out.
+    pub cmd_reversals_1pct_per_s: [f64; 4],
+    /// Largest ‖e_P‖ over the whole run, transient included (m).
+    pub max_pos_err_all_m: f64,
     /// True if the flight was stopped: non-finite state, ‖e_P‖ > 50 m or tilt > 80°.
     pub diverged: bool,
+    /// When it was stopped (s).
+    pub diverged_at_s: Option<f64>,
 }
 
 /// Figures of a whole run: the worst airframe for every figure, and each airframe's own.
@@ -112,7 +120,13 @@ pub struct SimReport {
     /// The actuator limits the peaks compare with [col, lon, lat, ped] (rad).
     pub cmd_limits: [f64; 4],
     pub cmd_reversals_per_s: [f64; 4],
+    pub cmd_reversals_1pct_per_s: [f64; 4],
+    /// Worst ‖e_P‖ and attitude error over the whole run, transient included.
+    pub max_pos_err_all_m: f64,
+    pub max_att_err_all_rad: [f64; 3],
     pub diverged: bool,
+    /// When the first airframe diverged (s).
+    pub diverged_at_s: Option<f64>,
     /// Smallest distance between any two airframes over the run (m); absent for one airframe.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_separation_m: Option<f64>,
@@ -153,7 +167,12 @@ struct Acc {
     rev: [u64; 4],
     prev_u: Option<[f64; 4]>,
     prev_du: [f64; 4],
-    diverged: bool,
+    /// Zig-zag state per channel: direction (+1/-1, 0 before the first move) and extreme.
+    zz_dir: [f64; 4],
+    zz_ext: [f64; 4],
+    rev_h: [u64; 4],
+    diverged: Option<f64>,
+    max_e_all: f64,
     last_e: f64,
 }
 
@@ -172,7 +191,11 @@ impl Acc {
             rev: [0; 4],
             prev_u: None,
             prev_du: [0.0; 4],
-            diverged: false,
+            zz_dir: [0.0; 4],
+            zz_ext: [f64::NAN; 4],
+            rev_h: [0; 4],
+            diverged: None,
+            max_e_all: 0.0,
             last_e: 0.0,
         }
     }
@@ -238,9 +261,10 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             let a = &mut acc[i];
             let en = e.norm();
             a.last_e = en;
+            a.max_e_all = a.max_e_all.max(en);
             let tl = tilt(&x.theta_rad);
             if !x.is_finite() || en > 50.0 || tl > 80f64.to_radians() || demand.iter().any(|v| !v.is_finite()) {
-                a.diverged = true;
+                a.diverged.get_or_insert(t);
             }
             if e.amax() > 0.01 {
                 a.settle = t;
@@ -264,6 +288,24 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
                 for m in 0..3 {
                     a.att[m] = a.att[m].max(att_err[m].abs());
                 }
+                for c in 0..4 {
+                    let h = 0.01 * limits[c];
+                    let (dir, ext) = (a.zz_dir[c], a.zz_ext[c]);
+                    if ext.is_nan() {
+                        a.zz_ext[c] = u[c];
+                    } else if dir == 0.0 {
+                        if (u[c] - ext).abs() > h {
+                            a.zz_dir[c] = (u[c] - ext).signum();
+                            a.zz_ext[c] = u[c];
+                        }
+                    } else if (u[c] - ext) * dir >= 0.0 {
+                        a.zz_ext[c] = u[c]; // still moving the same way: a new extreme
+                    } else if (u[c] - ext).abs() > h {
+                        a.rev_h[c] += 1;
+                        a.zz_dir[c] = -dir;
+                        a.zz_ext[c] = u[c];
+                    }
+                }
                 if let Some(pu) = a.prev_u {
                     for c in 0..4 {
                         let du = u[c] - pu[c];
@@ -279,7 +321,7 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             a.prev_u = Some(u);
             if let Some(logs) = logs.as_mut() {
                 if k % spec.log_every as u64 == 0 {
-                    let (dh, _) = aps[i].disturbance_estimates();
+                    let dh = aps[i].disturbance_estimate();
                     line.clear();
                     csv_row(&mut line, t, &r, &x, &e, &o.theta_d_rad, &u, &dh);
                     let (path, w) = &mut logs[i];
@@ -297,7 +339,7 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
                 }
             }
         }
-        if acc.iter().any(|a| a.diverged) {
+        if acc.iter().any(|a| a.diverged.is_some()) {
             break 'run;
         }
         fleet.step(&cmds);
@@ -330,7 +372,10 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             peak_cmd: a.peak,
             saturated_fraction: a.sat.map(|s| s as f64 / steps.max(1) as f64),
             cmd_reversals_per_s: a.rev.map(|r| r as f64 / window_s),
-            diverged: a.diverged,
+            cmd_reversals_1pct_per_s: a.rev_h.map(|r| r as f64 / window_s),
+            max_pos_err_all_m: a.max_e_all,
+            diverged: a.diverged.is_some(),
+            diverged_at_s: a.diverged,
         })
         .collect();
     let worst = |f: &dyn Fn(&AirframeReport) -> f64| reports.iter().map(f).fold(0.0, f64::max);
@@ -364,7 +409,11 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
         peak_cmd: worst_arr4(&|r| r.peak_cmd),
         cmd_limits: limits,
         cmd_reversals_per_s: worst_arr4(&|r| r.cmd_reversals_per_s),
+        cmd_reversals_1pct_per_s: worst_arr4(&|r| r.cmd_reversals_1pct_per_s),
+        max_pos_err_all_m: worst(&|r| r.max_pos_err_all_m),
+        max_att_err_all_rad: worst_arr3(&|r| r.max_att_err_all_rad),
         diverged: reports.iter().any(|r| r.diverged),
+        diverged_at_s: reports.iter().filter_map(|r| r.diverged_at_s).reduce(f64::min),
         min_separation_m: (n > 1).then_some(min_sep),
         airframes: reports,
     })

@@ -6,9 +6,8 @@ use tools::lockstep::{cases, run, SimReport};
 
 fn fly(plant: plant::PlantConfig, law: Law, gains: Gains) -> SimReport {
     let ap = AutopilotConfig {
-        law,
         gains,
-        ..AutopilotConfig::default()
+        ..AutopilotConfig::for_law(law)
     };
     run(&cases::spec(plant, ap, 1, 40.0)).unwrap()
 }

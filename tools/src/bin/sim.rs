@@ -28,21 +28,21 @@ struct Args {
     #[arg(long, value_enum, default_value = "a")]
     case: Case,
     /// Control law: extended (default), paper, or printed (eq. 23/24/26 as printed; diverges).
-    #[arg(long, default_value = "extended")]
-    law: Law,
+    #[arg(long)]
+    law: Option<Law>,
     /// Gains: `paper` (Table 2), `tuned`, or a TOML file with [gains.outer] and [gains.inner] tables
     /// (see autopilot/gains/).
-    #[arg(long, default_value = "tuned")]
-    gains: String,
+    #[arg(long)]
+    gains: Option<String>,
     /// Relative mass and inertia bias of the plant (overrides the case).
     #[arg(long)]
     bias: Option<f64>,
     /// Scale of the section IV disturbance (overrides the case; 0 = none).
     #[arg(long)]
     disturbance_scale: Option<f64>,
-    /// Loop rates as INNER_HZ,OUTER_HZ (integer ratio).
-    #[arg(long, default_value = "1000,250")]
-    rates: String,
+    /// Loop rates as INNER_HZ,OUTER_HZ (integer ratio); default 1000,250.
+    #[arg(long)]
+    rates: Option<String>,
     /// Run length (s); default 40, or the plan's t_f + 10 with --plan.
     #[arg(long)]
     duration: Option<f64>,
@@ -103,13 +103,21 @@ fn load_gains(s: &str) -> Result<Gains, String> {
 }
 
 fn run(a: &Args) -> Result<(), String> {
+    // Options given on the command line override the configuration file; without a file, the
+    // defaults are those of the law (AutopilotConfig::for_law): tuned gains, 1000/250 Hz.
     let mut ap = match &a.autopilot_config {
         Some(p) => AutopilotConfig::load(p).map_err(|e| e.to_string())?,
-        None => AutopilotConfig::default(),
+        None => AutopilotConfig::for_law(a.law.unwrap_or_default()),
     };
-    ap.law = a.law;
-    ap.gains = load_gains(&a.gains)?;
-    ap.rates = parse_rates(&a.rates)?;
+    if let Some(law) = a.law {
+        ap.law = law;
+    }
+    if let Some(g) = &a.gains {
+        ap.gains = load_gains(g)?;
+    }
+    if let Some(r) = &a.rates {
+        ap.rates = parse_rates(r)?;
+    }
     ap.validate()
         .map_err(|(f, v, r)| format!("autopilot configuration: `{f}` = {v}: {r}"))?;
 
