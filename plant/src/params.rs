@@ -334,6 +334,18 @@ mod tests {
         assert!((p.j_kg_m2[1] - 0.34 * 1.3).abs() < 1e-12);
     }
 
+    /// B is invertible with det ≈ -2.05e8 (E12); its inverse is exact to rounding.
+    #[test]
+    fn b_inverse_is_exact() {
+        let b = HeliParams::table1().b();
+        assert!((b.determinant() + 2.0525e8).abs() < 1e5, "det B = {}", b.determinant());
+        let bi = b.try_inverse().unwrap();
+        assert!((b * bi - Matrix3::identity()).norm() < 1e-14);
+        assert!((bi * b - Matrix3::identity()).norm() < 1e-14);
+        // Pedal authority is low: a unit yaw acceleration needs 1/135.8 rad of pedal.
+        assert!((bi[(2, 2)] - 1.0 / 135.8).abs() < 1e-15);
+    }
+
     #[test]
     fn config_errors_name_the_field_and_value() {
         let path = Path::new("cfg.toml");
