@@ -93,9 +93,9 @@ pub struct AirframeReport {
     pub saturated_fraction: [f64; 4],
     /// Sign changes of Δu per second per channel, for t ≥ transient.
     pub cmd_reversals_per_s: [f64; 4],
-    /// Reversals per second that move the command back by more than 1 % of its actuator limit
-    /// (a zig-zag count with hysteresis): the sub-resolution dither of the literal count removed, so a
-    /// limit cycle stands out.
+    /// Reversals per second that move the command back by more than 1 % of its default actuator
+    /// limit (a zig-zag count with hysteresis of 1.5 mrad for col/lon/lat, 3 mrad for ped, whatever
+    /// the run's limits): the sub-milliradian dither of the literal count removed.
     pub cmd_reversals_1pct_per_s: [f64; 4],
     /// Largest ‖e_P‖ over the whole run, transient included (m).
     pub max_pos_err_all_m: f64,
@@ -234,6 +234,7 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
     let mut logs = open_logs(spec, n)?;
     let steps = (spec.duration_s / dt).round() as u64;
     let limits = spec.plant.limits.as_array();
+    let hyst_ref = plant::ActuatorLimits::default().as_array();
     let mut acc: Vec<Acc> = (0..n).map(|_| Acc::new()).collect();
     let mut cmds = vec![Command::default(); n];
     let mut neighbors: Vec<Vector3<f64>> = Vec::with_capacity(n);
@@ -289,7 +290,7 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
                     a.att[m] = a.att[m].max(att_err[m].abs());
                 }
                 for c in 0..4 {
-                    let h = 0.01 * limits[c];
+                    let h = 0.01 * hyst_ref[c];
                     let (dir, ext) = (a.zz_dir[c], a.zz_ext[c]);
                     if ext.is_nan() {
                         a.zz_ext[c] = u[c];
