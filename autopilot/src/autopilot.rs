@@ -1,5 +1,6 @@
-//! The loop pair: outer and inner controllers at an integer rate ratio, with zero-order hold between,
-//! and (extended law) the velocity disturbance observer.
+//! The loop pair: outer and inner controllers at an integer rate ratio (zero-order hold between for
+//! the paper's law, a first-order hold for the extended law), and the extended law's velocity
+//! disturbance observer.
 
 use crate::config::{AutopilotConfig, Law};
 use crate::inner::{InnerLoop, InnerOutput};
@@ -37,7 +38,31 @@ pub struct Autopilot {
 
 impl Autopilot {
     /// An autopilot flying `cfg` on the nominal model `model` (Table 1 for the paper's airframe).
+    /// An autopilot flying a validated `cfg` (see [`Autopilot::try_new`]).
+    ///
+    /// # Panics
+    /// If `cfg` or `model` is invalid (e.g. `outer_hz` not dividing `inner_hz`): configurations
+    /// loaded with [`AutopilotConfig::load`] are validated already.
     pub fn new(cfg: &AutopilotConfig, model: HeliParams) -> Self {
+        match Self::try_new(cfg, model) {
+            Ok(a) => a,
+            Err(e) => panic!("invalid autopilot configuration: {e}"),
+        }
+    }
+
+    /// An autopilot, or the first invalid field of `cfg` or `model`.
+    pub fn try_new(cfg: &AutopilotConfig, model: HeliParams) -> Result<Self, InvalidConfig> {
+        cfg.validate()
+            .map_err(|(field, value, reason)| InvalidConfig { field, value, reason })?;
+        model.validate().map_err(|(field, value, reason)| InvalidConfig {
+            field: format!("model.{field}"),
+            value,
+            reason,
+        })?;
+        Ok(Self::build(cfg, model))
+    }
+
+    fn build(cfg: &AutopilotConfig, model: HeliParams) -> Self {
         Self {
             law: cfg.law,
             ratio: cfg.rates.ratio(),
@@ -56,7 +81,14 @@ impl Autopilot {
     }
 
     /// One inner period: observers, the outer step if due, the inner step. Returns the saturated command.
+    ///
+    /// A measurement with a non-finite component is not used: the step returns trim (all channels
+    /// zero) and leaves every internal state untouched, so one bad sample cannot latch NaN into the
+    /// filters, integrals or observer. The caller decides what a run of them means (stale input).
     pub fn step(&mut self, x: &State, r: &RefPoint, neighbors_p_ned: &[Vector3<f64>]) -> Command {
+        if !x.is_finite() {
+            return self.reject();
+        }
         if self.outer_due() {
             self.step_outer(x, r, neighbors_p_ned);
         }
@@ -69,14 +101,22 @@ impl Autopilot {
     }
 
     /// The outer step alone (call before [`Autopilot::step_inner`] when [`Autopilot::outer_due`]).
+    /// A non-finite measurement is ignored (the output is held).
     pub fn step_outer(&mut self, x: &State, r: &RefPoint, neighbors_p_ned: &[Vector3<f64>]) -> OuterOutput {
+        if !x.is_finite() {
+            return *self.outer.output();
+        }
         self.observe(x);
         self.outer.step(x, r, neighbors_p_ned)
     }
 
     /// The inner step alone, with the outer output held (the extended law refreshes its feed-forward
     /// terms from `r` at this rate). Returns the saturated command.
+    /// A non-finite measurement gives trim, as in [`Autopilot::step`].
     pub fn step_inner(&mut self, x: &State, r: &RefPoint) -> Command {
+        if !x.is_finite() {
+            return self.reject();
+        }
         self.observe(x);
         let d_hat_v = self.d_hat_v();
         let o = self.outer.refresh(x, r, &d_hat_v);
@@ -84,7 +124,9 @@ impl Autopilot {
     }
 
     fn inner_with(&mut self, x: &State, o: &OuterOutput) -> Command {
-        let i = self.inner.step(x, &o.theta_d_rad, o.col_rad);
+        // The N_col feed-forward of eq. 30 uses the collective the plant will apply.
+        let col = o.col_rad.clamp(-self.limits.col_rad, self.limits.col_rad);
+        let i = self.inner.step(x, &o.theta_d_rad, col);
         let cmd = Command {
             col_rad: o.col_rad,
             lon_rad: i.u2_rad[0],
@@ -103,6 +145,9 @@ impl Autopilot {
     /// Safe state for stale input: level attitude at the current heading, vertical speed damped.
     /// Counts as one inner period.
     pub fn hold_level(&mut self, x: &State) -> Command {
+        if !x.is_finite() {
+            return self.reject();
+        }
         self.observe(x);
         let d_hat = self.d_hat_v();
         let o = self.outer.level_hold(x, &d_hat);
@@ -140,6 +185,14 @@ impl Autopilot {
         self.tick
     }
 
+    /// Answer to a non-finite measurement: trim, nothing updated. Still one inner period.
+    fn reject(&mut self) -> Command {
+        self.tick += 1;
+        self.observed = false;
+        self.last_cmd = Command::default();
+        self.last_cmd
+    }
+
     fn d_hat_v(&self) -> Vector3<f64> {
         if self.law == Law::Extended {
             self.obs_v.estimate()
@@ -168,3 +221,19 @@ impl Autopilot {
         self.a_prev_v = e3() * m.g_m_s2 + thrust_axis(&x.theta_rad) * thrust_m_s2(m, x.v_ned[2], cmd.col_rad);
     }
 }
+
+/// An invalid autopilot configuration: the field, its value and what is wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidConfig {
+    pub field: String,
+    pub value: f64,
+    pub reason: &'static str,
+}
+
+impl std::fmt::Display for InvalidConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "`{}` = {}: {}", self.field, self.value, self.reason)
+    }
+}
+
+impl std::error::Error for InvalidConfig {}

@@ -85,7 +85,10 @@ impl Gains {
         }
     }
 
-    /// Tuned outer gains (E13: k1V = k3V = 0.3, k4V = 0.01, k2V = 0.001) with Table 2's attitude gains.
+    /// Tuned outer gains with Table 2's attitude gains: E13's k1V = k3V = 0.3, k4V = 0.01, but
+    /// k2V = 0 instead of E13's 0.001. The eq. 25 filter turns the derivative of `k2V sign(e_P)`, an
+    /// impulse at every zero crossing, into a 0.2 m/s² spike; with 0.001 case A reaches 1.6e-2 m,
+    /// with 0 it reaches 8e-5 m. `Ṗ_d` is fed forward, so the term is unnecessary (E13).
     pub fn tuned() -> Self {
         Self {
             outer: OuterGains {
@@ -258,9 +261,11 @@ pub struct AutopilotConfig {
     /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
     /// 8 Hz (cyclic std 0.04 rad in hover). With ε = 1 mm the position loop's small-signal gain is
     /// `k1V/√ε ≈ 9.5 /s`; convergence stays finite-time down to the ε-layer and exponential inside
-    /// it. Measured on case B: 1.4e-5 m instead of 1.2e-4 m, attitude error 0.0024 instead of 0.012 rad.
+    /// it. Measured on case B (extended law, all else default): 7.2e-5 m instead of 3.7e-4 m with ε = 0,
+    /// attitude error 0.003 instead of 0.020 rad.
     pub outer_sig_eps: [f64; 2],
-    /// Largest commanded roll or pitch (rad); a safety clamp, not a tuning knob.
+    /// Largest commanded tilt of the thrust axis from vertical (rad); a safety limit, not a tuning
+    /// knob. The resolved laws limit the tilt of the specific force and keep its vertical part.
     pub max_tilt_cmd_rad: f64,
     /// Bound on each component of the inner loop's integral term (rad/s², anti-windup).
     pub integral_limit: f64,

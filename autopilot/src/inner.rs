@@ -58,7 +58,9 @@ impl InnerLoop {
         let om = &x.omega_rad_s;
         let pi = euler_rate(th);
         let theta_dot = pi * om;
-        let e = th1 - th;
+        let mut e = th1 - th;
+        // Yaw error on the circle, so ψ_d = π - δ and ψ = -π + δ are 2δ apart, not 2π - 2δ.
+        e[2] = wrap_pi(e[2]);
         let e_dot = th2 - theta_dot;
         // eq. 28 with the regularised sig½ (E11).
         let s = e_dot + sig_half_reg(&e, self.eps) * k.beta2;
@@ -81,5 +83,16 @@ impl InnerLoop {
             e_theta_rad: e,
             s,
         }
+    }
+}
+
+/// `a` wrapped to (-π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let w = (a + PI).rem_euclid(TAU) - PI;
+    if w == -PI {
+        PI
+    } else {
+        w
     }
 }

@@ -5,7 +5,9 @@
 //! * [`inner`]: the attitude sliding mode (eq. 27-30, E9-E12).
 //! * [`observer`]: the finite-time disturbance observer of the extended (default) law.
 //! * [`potential`]: the C¹ collision potential (eq. 20-21, E7-E8).
-//! * [`Autopilot`]: the loop pair at an integer rate ratio with zero-order hold.
+//! * [`Autopilot`]: the loop pair at an integer rate ratio. The paper's law holds the outer output
+//!   (zero-order hold); the extended law ramps its feedback acceleration over the outer period
+//!   (one period of lag) and resolves attitude and feed-forward at the inner rate.
 //! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.
 //!
 //! Everything here is pure: controllers are structs whose `step` methods take the measurement and the
@@ -47,6 +49,6 @@ pub mod potential;
 pub mod reference;
 pub mod sig;
 
-pub use crate::autopilot::Autopilot;
+pub use crate::autopilot::{Autopilot, InvalidConfig};
 pub use config::{AutopilotConfig, ConfigError, Gains, Law, Rates};
 pub use reference::Quintic;

@@ -29,21 +29,31 @@ pub struct ObserverGains {
 ///   Δ̂̇  =      λ3 sign(e) + λ4 e
 /// ```
 ///
-/// **Why it converges in finite time.** With `ε = Δ - Δ̂` the error obeys
-/// `ė = -λ1 sig½(e) - λ2 e + ε`, `ε̇ = -λ3 sign(e) - λ4 e + Δ̇`, componentwise the generalised
-/// super-twisting system of Lemma 1 (eq. 18; Moreno & Osorio 2012) with perturbation `Δ̇`. For
-/// `|Δ̇| ≤ L` and `λ3 > L` (with `λ1` large enough, e.g. `λ1 ≥ 1.5 √λ3`), a strict Lyapunov function
-/// quadratic in `[sig½(e), e, ε]` decreases like `-V^½`, so `e` and `ε` reach zero in finite time
-/// and stay there. From then on `Δ̂ = Δ`, and the outer law that subtracts `Δ̂` sees the nominal,
-/// disturbance-free velocity dynamics: Theorem 1 applies with `d_V = 0` (so `k4V > ‖d_V‖` is met by
-/// any `k4V > 0`, which E13 shows Table 2 cannot meet). The attitude loop keeps the paper's integral
+/// **Why it converges.** With `ε = Δ - Δ̂` the error obeys `ė = -λ1 sig½(e) - λ2 e + ε`,
+/// `ε̇ = -λ3 sign(e) - λ4 e + Δ̇`: componentwise the generalised super-twisting system of Lemma 1
+/// (eq. 18; Moreno & Osorio, "Strict Lyapunov functions for the super-twisting algorithm", IEEE TAC
+/// 2012). If `|Δ̇| ≤ L` and the gains satisfy that paper's gain conditions (`λ3 > L` among them,
+/// with `λ1` large enough relative to `λ3` and `L`; the linear terms add robustness), a strict
+/// Lyapunov function quadratic in `[sig½(e), e, ε]` gives `V̇ ≤ -γ V^½`, so `e` and `ε` reach zero
+/// in finite time and stay there. The defaults (`λ3 = 5 m/s³`, `λ1 = 1.5√λ3` by
+/// Levant's tuning rule) were sized for the section IV wind up to scale ≈ 0.15, whose derivative
+/// is ≈ 30 s m/s³ at scale s; past that the estimate lags and the envelope table shows the error grow.
+///
+/// From then on `Δ̂ = Δ`, and the outer law that subtracts `Δ̂` sees the nominal velocity dynamics:
+/// the argument of Theorem 1 holds with `d_V = 0` (so `k4V > ‖d_V‖` is met by any `k4V > 0`, a
+/// condition E13 shows Table 2 cannot meet), up to the cascade terms the paper also neglects (the
+/// attitude not yet at `Θ_d`, the `ξ2` filter error). The attitude loop keeps the paper's integral
 /// sliding mode (Theorem 2), whose integral state already compensates a Lipschitz matched
-/// disturbance; a second observer there was measured to add nothing. The cascade of finite-time
-/// stable subsystems keeps the paper's finite-time character. Before convergence the errors are
-/// bounded (the observer error is bounded for bounded `Δ̇`, the tracking loops are ISS in that
-/// input), so no finite escape occurs. Under the model bias of E4, `Δ` depends on the command itself (a reduced
-/// control effectiveness `1/(1+b)`); for `b > -1/2` this algebraic loop is a contraction, and `Δ̇`
-/// stays bounded as long as the command is.
+/// disturbance; a second observer there was measured to add nothing. Because the extended law also
+/// regularises `sig½` (E11 and `AutopilotConfig::outer_sig_eps`), its loops are finite-time down to
+/// the ε-layer and exponential inside it ("practical" finite time). Before convergence the errors
+/// stay bounded: the observer error is bounded for bounded `Δ̇`, and the tracking loops are
+/// input-to-state stable in it, so no finite escape occurs.
+///
+/// **Caveat.** Under the model bias of E4, `Δ` contains `-b/(1+b) Z_col δcol`, so it depends on the
+/// command itself: the algebraic loop through `Δ̂` is a contraction for `|b/(1+b)| < 1`, but a
+/// discontinuous command term (`k4V sign(e_V)`) makes `Δ` jump, which no Lipschitz bound covers;
+/// with the tuned `k4V = 0.01` the jumps are 0.005 m/s² and the estimate recovers within a step.
 #[derive(Debug, Clone, Copy)]
 pub struct DisturbanceObserver {
     gains: ObserverGains,
@@ -62,8 +72,10 @@ impl DisturbanceObserver {
         }
     }
 
-    /// One explicit-Euler step of length `dt`: `x` is the measurement now, `a_prev` the nominal
-    /// acceleration over the last interval (from the command applied during it).
+    /// One step of length `dt`: `x` is the measurement now, `a_prev` the nominal acceleration over
+    /// the interval that just ended (from the command applied during it). Predict-correct: `z` is
+    /// first propagated over that interval, then the innovation against the current measurement
+    /// corrects it, so measurement and estimate refer to the same instant.
     pub fn update(&mut self, x: &Vector3<f64>, a_prev: &Vector3<f64>, dt: f64) {
         if !self.started {
             self.z = *x;
@@ -71,12 +83,10 @@ impl DisturbanceObserver {
             return;
         }
         let g = &self.gains;
-        // Predict z over the last interval with the estimate held, then correct.
-        let e_old = x - self.z;
-        let z_dot = a_prev + self.delta_hat + sig_half(&e_old) * g.l1 + e_old * g.l2;
-        let d_dot = sign(&e_old) * g.l3 + e_old * g.l4;
-        self.z += z_dot * dt;
-        self.delta_hat += d_dot * dt;
+        let z_pred = self.z + (a_prev + self.delta_hat) * dt;
+        let e = x - z_pred;
+        self.z = z_pred + (sig_half(&e) * g.l1 + e * g.l2) * dt;
+        self.delta_hat += (sign(&e) * g.l3 + e * g.l4) * dt;
     }
 
     /// Current estimate `Δ̂`.

@@ -148,21 +148,12 @@ impl OuterLoop {
         let (phi_d, theta_d, col) = match self.law {
             Law::Paper | Law::Extended => {
                 // E6: resolve the attitude from the total specific force f = ν - g e3 (f = R e3 T, T < 0).
-                let f = nu - e3() * m.g_m_s2;
+                let f = self.limit_tilt(nu - e3() * m.g_m_s2);
                 let fn_ = f.norm();
-                if fn_ < 1e-6 {
-                    // Commanded free fall: no thrust direction; hold the last attitude.
-                    (
-                        self.out.theta_d_rad[0],
-                        self.out.theta_d_rad[1],
-                        (m.trim_thrust_m_s2 - m.z_w_per_s * w) / m.z_col,
-                    )
-                } else {
-                    let phi = ((sp * f[0] - cp * f[1]) / -fn_).clamp(-1.0, 1.0).asin();
-                    let theta = (-(cp * f[0] + sp * f[1])).atan2(-f[2]);
-                    let col = (m.trim_thrust_m_s2 - m.z_w_per_s * w - fn_) / m.z_col;
-                    (phi, theta, col)
-                }
+                let phi = ((sp * f[0] - cp * f[1]) / -fn_).clamp(-1.0, 1.0).asin();
+                let theta = (-(cp * f[0] + sp * f[1])).atan2(-f[2]);
+                let col = (m.trim_thrust_m_s2 - m.z_w_per_s * w - fn_) / m.z_col;
+                (phi, theta, col)
             }
             Law::Printed => {
                 // Eq. 23, 24, 26 as printed (E6), with |Z_col| so that eq. 24 is real.
@@ -174,9 +165,29 @@ impl OuterLoop {
                 (phi, theta, col)
             }
         };
+        // The resolved laws are tilt-limited through f already; this bounds the printed law too.
         let lim = self.max_tilt_rad;
         self.out.theta_d_rad = Vector3::new(phi_d.clamp(-lim, lim), theta_d.clamp(-lim, lim), yaw_d);
         self.out.col_rad = col;
+    }
+
+    /// `f` with its tilt from vertical limited to `max_tilt_cmd_rad`: the horizontal part is scaled
+    /// down and the vertical part kept, so the collective (from `‖f‖`) still holds altitude. A
+    /// commanded upward or zero thrust (`f_z ≥ 0`, faster than free fall) keeps a minimal upward
+    /// thrust of 0.1 m/s² so the attitude stays defined.
+    fn limit_tilt(&self, mut f: Vector3<f64>) -> Vector3<f64> {
+        const MIN_UP_M_S2: f64 = 0.1;
+        if f[2] > -MIN_UP_M_S2 {
+            f[2] = -MIN_UP_M_S2;
+        }
+        let h = (f[0] * f[0] + f[1] * f[1]).sqrt();
+        let h_max = -f[2] * self.max_tilt_rad.tan();
+        if h > h_max {
+            let k = h_max / h;
+            f[0] *= k;
+            f[1] *= k;
+        }
+        f
     }
 
     /// Level-attitude safe state (stale input): `Θ_d = [0, 0, ψ]`, collective holding the vertical

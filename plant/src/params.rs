@@ -151,7 +151,8 @@ impl Uncertainty {
 
 /// Actuator limits (rad), symmetric about trim. Commands beyond them are clipped by the plant.
 ///
-/// Defaults: collective ±0.15 rad (±8.6°: thrust from about 0 to 3 g with Table 1's `Z_col`),
+/// Defaults: collective ±0.15 rad (±8.6°: rotor force from −1 g (downward) to +3 g with Table 1's
+/// `Z_col`),
 /// cyclic (lon, lat) ±0.15 rad, pedal ±0.30 rad (pedal authority is low, E12).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

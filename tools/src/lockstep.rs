@@ -73,9 +73,9 @@ pub struct SimSpec {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AirframeReport {
     pub airframe: usize,
-    /// Largest ‖e_P‖ for t ≥ transient (m).
+    /// Largest ‖e_P‖ for t ≥ transient (m); the whole run's if it diverged before the transient ended.
     pub max_pos_err_m: f64,
-    /// RMS of ‖e_P‖ for t ≥ transient (m).
+    /// RMS of ‖e_P‖ for t ≥ transient (m); NaN (`null`) if the run never got there.
     pub rms_pos_err_m: f64,
     /// ‖e_P‖ at the end of the run (m).
     pub final_pos_err_m: f64,
@@ -240,8 +240,10 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
     let mut neighbors: Vec<Vector3<f64>> = Vec::with_capacity(n);
     let mut min_sep = f64::INFINITY;
     let mut line = String::with_capacity(512);
+    let mut acc_steps = 0u64;
     'run: for k in 0..steps {
         let t = k as f64 * dt;
+        acc_steps = k + 1;
         for i in 0..n {
             let x = fleet.airframes[i].state;
             neighbors.clear();
@@ -270,7 +272,8 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             if e.amax() > 0.01 {
                 a.settle = t;
             }
-            let att_err = o.theta_d_rad - x.theta_rad;
+            let mut att_err = o.theta_d_rad - x.theta_rad;
+            att_err[2] = autopilot::inner::wrap_pi(att_err[2]);
             for m in 0..3 {
                 a.att_all[m] = a.att_all[m].max(att_err[m].abs());
             }
@@ -353,25 +356,30 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             })?;
         }
     }
-    let window_s = (spec.duration_s - spec.transient_s).max(dt);
+    // Rates over the time actually flown (a diverged run stops early).
+    let flown_steps = acc_steps.max(1);
+    let flown_s = flown_steps as f64 * dt;
+    let window_s = (flown_s - spec.transient_s).max(dt);
     let reports: Vec<AirframeReport> = acc
         .iter()
         .enumerate()
         .map(|(i, a)| AirframeReport {
             airframe: i,
-            max_pos_err_m: a.max_e,
+            // A run that diverged before the transient ended has no window: report its whole run
+            // (and no RMS, `null` in JSON).
+            max_pos_err_m: if a.n_e > 0 { a.max_e } else { a.max_e_all },
             rms_pos_err_m: if a.n_e > 0 {
                 (a.sum_e2 / a.n_e as f64).sqrt()
             } else {
-                0.0
+                f64::NAN
             },
             final_pos_err_m: a.last_e,
             settle_time_s: a.settle,
-            max_att_err_rad: a.att,
+            max_att_err_rad: if a.n_e > 0 { a.att } else { a.att_all },
             max_att_err_all_rad: a.att_all,
             max_tilt_deg: a.tilt.to_degrees(),
             peak_cmd: a.peak,
-            saturated_fraction: a.sat.map(|s| s as f64 / steps.max(1) as f64),
+            saturated_fraction: a.sat.map(|s| s as f64 / flown_steps as f64),
             cmd_reversals_per_s: a.rev.map(|r| r as f64 / window_s),
             cmd_reversals_1pct_per_s: a.rev_h.map(|r| r as f64 / window_s),
             max_pos_err_all_m: a.max_e_all,
