@@ -8,10 +8,15 @@ cd "$(dirname "$0")/.."
 # missing and only when we can (root, apt available); tests that use them fall back without them.
 need=()
 command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)
+# latency-report draws its PNG with plotters' ttf backend: fontconfig to build, a font to draw.
+dpkg -s libfontconfig1-dev fonts-dejavu-core >/dev/null 2>&1 || need+=(libfontconfig1-dev fonts-dejavu-core)
 if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
   echo "tools/test.sh: installing ${need[*]}" >&2
   (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}") >/dev/null 2>&1 \
     || echo "tools/test.sh: could not install ${need[*]}; continuing without" >&2
 fi
+
+# The end-to-end tests (tests/) start the stack's real binaries from the same target folder.
+cargo build --workspace --release --bins
 
 exec cargo test --workspace --release "$@"

@@ -7,6 +7,10 @@
 //!   interpolation (eq. 13-14 of the paper).
 //! * [`Plan`]: the trajectories of a whole formation, the JSON file the planner writes.
 
+pub mod clock;
+pub mod latency;
+pub mod rt;
+
 mod barycentric;
 mod plan;
 mod reference;

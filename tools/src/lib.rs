@@ -4,4 +4,5 @@
 //! * [`lockstep`]: the deterministic lock-step simulation behind the `sim` binary (plant and
 //!   autopilots in one process, faster than real time), with its metrics and CSV logs.
 
+pub mod latency_report;
 pub mod lockstep;
