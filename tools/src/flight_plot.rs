@@ -1,0 +1,429 @@
+//! Flight plots from per-airframe CSV logs: the `sim` logs (`airframe-<i>.csv`) and the running
+//! stack's autopilot logs (`ap<i>.csv`) alike, by column name.
+//!
+//! One PNG, six panels: ground track (N-E, reference dashed), altitude, ‖e_P‖ on a log axis, minimum
+//! separation over time (when the logs share a time grid), and the chosen airframe's attitude and
+//! commands.
+
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// One airframe's log, reduced to what the plot shows.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FlightLog {
+    pub airframe: usize,
+    pub path: PathBuf,
+    pub t_s: Vec<f64>,
+    /// Position (m, NED) per row.
+    pub p_ned: Vec<[f64; 3]>,
+    /// Reference position (m, NED) per row.
+    pub ref_ned: Vec<[f64; 3]>,
+    /// ‖e_P‖ (m) per row.
+    pub err_m: Vec<f64>,
+    /// `[φ, θ, ψ]` (rad) per row.
+    pub att_rad: Vec<[f64; 3]>,
+    /// `[col, lon, lat, ped]` (rad) per row.
+    pub cmd_rad: Vec<[f64; 4]>,
+}
+
+/// Why a log could not be read or the plot not drawn.
+#[derive(Debug)]
+pub enum FlightPlotError {
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The file lacks a column (the message says which names were looked for) or has a bad value.
+    Format {
+        path: PathBuf,
+        message: String,
+    },
+    /// No `airframe-<i>.csv` or `ap<i>.csv` in the folder.
+    NoLogs {
+        dir: PathBuf,
+    },
+    Draw {
+        path: PathBuf,
+        message: String,
+    },
+}
+
+impl std::fmt::Display for FlightPlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Format { path, message } => write!(f, "{}: {message}", path.display()),
+            Self::NoLogs { dir } => {
+                write!(
+                    f,
+                    "{}: no airframe-<i>.csv (sim --log) or ap<i>.csv (tools/run.sh) logs",
+                    dir.display()
+                )
+            }
+            Self::Draw { path, message } => write!(f, "{}: plot not drawn: {message}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for FlightPlotError {}
+
+/// The airframe index of a log file name: `airframe-3.csv` or `ap3.csv`.
+fn airframe_of(name: &str) -> Option<usize> {
+    let stem = name.strip_suffix(".csv")?;
+    stem.strip_prefix("airframe-")
+        .or_else(|| stem.strip_prefix("ap"))?
+        .parse()
+        .ok()
+}
+
+/// Reads every airframe log of `dir`, in airframe order.
+pub fn read_dir(dir: &Path) -> Result<Vec<FlightLog>, FlightPlotError> {
+    let entries = std::fs::read_dir(dir).map_err(|source| FlightPlotError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut files: Vec<(usize, PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| airframe_of(&e.file_name().to_string_lossy()).map(|i| (i, e.path())))
+        .collect();
+    if files.is_empty() {
+        return Err(FlightPlotError::NoLogs { dir: dir.to_path_buf() });
+    }
+    files.sort();
+    files.into_iter().map(|(i, p)| read_log(&p, i)).collect()
+}
+
+/// Reads one log. Column names: `t_s`; position `p_n,p_e,p_d` or `n_m,e_m,d_m`; reference
+/// `pd_n,pd_e,pd_d` or `ref_n_m,ref_e_m,ref_d_m`; `phi_rad,theta_rad,psi_rad`;
+/// `col_rad,lon_rad,lat_rad,ped_rad`.
+pub fn read_log(path: &Path, airframe: usize) -> Result<FlightLog, FlightPlotError> {
+    let text = std::fs::read_to_string(path).map_err(|source| FlightPlotError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let fmt = |message: String| FlightPlotError::Format {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| fmt("empty file".into()))?
+        .split(',')
+        .collect();
+    let col = |names: &[&str]| -> Result<usize, FlightPlotError> {
+        names
+            .iter()
+            .find_map(|n| header.iter().position(|h| h.trim() == *n))
+            .ok_or_else(|| fmt(format!("no column {}", names.join(" or "))))
+    };
+    let t = col(&["t_s"])?;
+    let p = [col(&["p_n", "n_m"])?, col(&["p_e", "e_m"])?, col(&["p_d", "d_m"])?];
+    let r = [
+        col(&["pd_n", "ref_n_m"])?,
+        col(&["pd_e", "ref_e_m"])?,
+        col(&["pd_d", "ref_d_m"])?,
+    ];
+    let a = [col(&["phi_rad"])?, col(&["theta_rad"])?, col(&["psi_rad"])?];
+    let u = [
+        col(&["col_rad"])?,
+        col(&["lon_rad"])?,
+        col(&["lat_rad"])?,
+        col(&["ped_rad"])?,
+    ];
+    let mut log = FlightLog {
+        airframe,
+        path: path.to_path_buf(),
+        ..FlightLog::default()
+    };
+    for (ln, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |k: usize| -> Result<f64, FlightPlotError> {
+            f.get(k).and_then(|s| s.trim().parse::<f64>().ok()).ok_or_else(|| {
+                fmt(format!(
+                    "line {}: column {} `{}` is not a number",
+                    ln + 2,
+                    header[k],
+                    f.get(k).unwrap_or(&"")
+                ))
+            })
+        };
+        let pv = [num(p[0])?, num(p[1])?, num(p[2])?];
+        let rv = [num(r[0])?, num(r[1])?, num(r[2])?];
+        log.t_s.push(num(t)?);
+        log.err_m
+            .push(((pv[0] - rv[0]).powi(2) + (pv[1] - rv[1]).powi(2) + (pv[2] - rv[2]).powi(2)).sqrt());
+        log.p_ned.push(pv);
+        log.ref_ned.push(rv);
+        log.att_rad.push([num(a[0])?, num(a[1])?, num(a[2])?]);
+        log.cmd_rad.push([num(u[0])?, num(u[1])?, num(u[2])?, num(u[3])?]);
+    }
+    if log.t_s.is_empty() {
+        return Err(fmt("no data rows".into()));
+    }
+    Ok(log)
+}
+
+/// Minimum pairwise distance per row, if every log has the same times; otherwise `None`.
+pub fn min_separation(logs: &[FlightLog]) -> Option<Vec<(f64, f64)>> {
+    if logs.len() < 2 || logs.iter().any(|l| l.t_s != logs[0].t_s) {
+        return None;
+    }
+    Some(
+        (0..logs[0].t_s.len())
+            .map(|k| {
+                let mut m = f64::INFINITY;
+                for i in 0..logs.len() {
+                    for j in i + 1..logs.len() {
+                        let (a, b) = (logs[i].p_ned[k], logs[j].p_ned[k]);
+                        m = m.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt());
+                    }
+                }
+                (logs[0].t_s[k], m)
+            })
+            .collect(),
+    )
+}
+
+/// At most `n` evenly spaced points of a series (plots of 40 000-row logs stay fast and readable).
+fn thin<T: Copy>(v: &[T], n: usize) -> impl Iterator<Item = T> + Clone + '_ {
+    let step = v.len().div_ceil(n.max(1)).max(1);
+    v.iter().step_by(step).copied()
+}
+
+fn palette(i: usize) -> RGBColor {
+    const C: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    C[i % C.len()]
+}
+
+fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = it
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Draws the six panels into `out` (PNG); `focus` is the airframe whose attitude and commands show.
+pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPlotError> {
+    let e = |m: &dyn std::fmt::Display| FlightPlotError::Draw {
+        path: out.to_path_buf(),
+        message: m.to_string(),
+    };
+    let f = logs
+        .iter()
+        .find(|l| l.airframe == focus)
+        .ok_or_else(|| e(&format!("no log for airframe {focus}")))?;
+    let root = BitMapBackend::new(out, (1800, 1500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let areas = root.split_evenly((3, 2));
+    let (t0, t1) = range(logs.iter().flat_map(|l| [l.t_s[0], *l.t_s.last().unwrap()]));
+    const N: usize = 4000;
+
+    // Ground track.
+    let (x0, x1) = range(logs.iter().flat_map(|l| l.p_ned.iter().chain(&l.ref_ned).map(|p| p[1])));
+    let (y0, y1) = range(logs.iter().flat_map(|l| l.p_ned.iter().chain(&l.ref_ned).map(|p| p[0])));
+    let mut c = ChartBuilder::on(&areas[0])
+        .caption("ground track (east, north), reference dashed", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("east (m)")
+        .y_desc("north (m)")
+        .draw()
+        .map_err(|x| e(&x))?;
+    for l in logs {
+        let col = palette(l.airframe);
+        c.draw_series(DashedLineSeries::new(
+            thin(&l.ref_ned, N).map(|p| (p[1], p[0])),
+            6,
+            4,
+            col.mix(0.5).stroke_width(1),
+        ))
+        .map_err(|x| e(&x))?;
+        c.draw_series(LineSeries::new(
+            thin(&l.p_ned, N).map(|p| (p[1], p[0])),
+            col.stroke_width(2),
+        ))
+        .map_err(|x| e(&x))?
+        .label(format!("airframe {}", l.airframe))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|x| e(&x))?;
+
+    // Altitude.
+    let (a0, a1) = range(logs.iter().flat_map(|l| l.p_ned.iter().map(|p| -p[2])));
+    let mut c = ChartBuilder::on(&areas[1])
+        .caption("altitude −z (m)", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(t0..t1, a0..a1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
+    for l in logs {
+        let pts: Vec<(f64, f64)> = l.t_s.iter().zip(&l.p_ned).map(|(t, p)| (*t, -p[2])).collect();
+        c.draw_series(LineSeries::new(thin(&pts, N), palette(l.airframe).stroke_width(2)))
+            .map_err(|x| e(&x))?;
+    }
+
+    // Position error, log axis.
+    let emax = logs.iter().flat_map(|l| l.err_m.iter().copied()).fold(1e-6, f64::max) * 2.0;
+    let mut c = ChartBuilder::on(&areas[2])
+        .caption("position error ‖e_P‖ (m)", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, (1e-7f64..emax).log_scale())
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("t (s)")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .draw()
+        .map_err(|x| e(&x))?;
+    for l in logs {
+        let pts: Vec<(f64, f64)> = l.t_s.iter().zip(&l.err_m).map(|(t, v)| (*t, v.max(1e-7))).collect();
+        c.draw_series(LineSeries::new(thin(&pts, N), palette(l.airframe).stroke_width(1)))
+            .map_err(|x| e(&x))?;
+    }
+
+    // Minimum separation.
+    let sep = min_separation(logs);
+    let (s0, s1) = sep
+        .as_ref()
+        .map_or((0.0, 10.0), |s| range(s.iter().map(|p| p.1).chain([0.0])));
+    let mut c = ChartBuilder::on(&areas[3])
+        .caption("minimum separation (m), 5 m dashed", ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(t0..t1, s0..s1.max(6.0))
+        .map_err(|x| e(&x))?;
+    c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
+    match &sep {
+        Some(s) => {
+            c.draw_series(LineSeries::new(thin(s, N), BLACK.stroke_width(2)))
+                .map_err(|x| e(&x))?;
+            c.draw_series(DashedLineSeries::new([(t0, 5.0), (t1, 5.0)], 8, 6, RED.stroke_width(1)))
+                .map_err(|x| e(&x))?;
+        }
+        None => {
+            let msg = if logs.len() < 2 {
+                "one airframe"
+            } else {
+                "logs on different time grids"
+            };
+            c.draw_series(std::iter::once(Text::new(msg, (t0, s1 * 0.5), ("sans-serif", 20))))
+                .map_err(|x| e(&x))?;
+        }
+    }
+
+    // Attitude and commands of the focus airframe.
+    let series3 = ["φ", "θ", "ψ"];
+    let (v0, v1) = range(f.att_rad.iter().flat_map(|a| a.iter().copied()));
+    let mut c = ChartBuilder::on(&areas[4])
+        .caption(format!("attitude (rad), airframe {focus}"), ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t1, v0..v1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
+    for (k, name) in series3.iter().enumerate() {
+        let col = palette(k);
+        let pts: Vec<(f64, f64)> = f.t_s.iter().zip(&f.att_rad).map(|(t, a)| (*t, a[k])).collect();
+        c.draw_series(LineSeries::new(thin(&pts, N), col.stroke_width(1)))
+            .map_err(|x| e(&x))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|x| e(&x))?;
+
+    let names = ["col", "lon", "lat", "ped"];
+    let (v0, v1) = range(f.cmd_rad.iter().flat_map(|a| a.iter().copied()));
+    let mut c = ChartBuilder::on(&areas[5])
+        .caption(format!("commands (rad), airframe {focus}"), ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t1, v0..v1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
+    for (k, name) in names.iter().enumerate() {
+        let col = palette(k);
+        let pts: Vec<(f64, f64)> = f.t_s.iter().zip(&f.cmd_rad).map(|(t, a)| (*t, a[k])).collect();
+        c.draw_series(LineSeries::new(thin(&pts, N), col.stroke_width(1)))
+            .map_err(|x| e(&x))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn file_names_and_both_column_schemes() {
+        assert_eq!(airframe_of("airframe-12.csv"), Some(12));
+        assert_eq!(airframe_of("ap3.csv"), Some(3));
+        assert_eq!(airframe_of("plant.csv"), None);
+        let dir = std::env::temp_dir().join(format!("flight-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let sim = "t_s,pd_n,pd_e,pd_d,p_n,p_e,p_d,phi_rad,theta_rad,psi_rad,col_rad,lon_rad,lat_rad,ped_rad\n\
+                   0.0,0,0,0,1,0,0,0,0,0,0,0,0,0\n0.1,0,0,0,0,0,0,0.1,0,0,0,0.01,0,0\n";
+        let stack = "t_s,ref_n_m,ref_e_m,ref_d_m,n_m,e_m,d_m,err_m,phi_rad,theta_rad,psi_rad,col_rad,lon_rad,lat_rad,ped_rad,flags\n\
+                     0.0,0,10,0,0,13,0,3,0,0,0,0,0,0,0,0\n0.1,0,10,0,0,10,-4,4,0,0,0,0,0,0,0,0\n";
+        std::fs::write(dir.join("airframe-0.csv"), sim).unwrap();
+        std::fs::write(dir.join("ap1.csv"), stack).unwrap();
+        let logs = read_dir(&dir).unwrap();
+        assert_eq!(logs.len(), 2);
+        assert_eq!(logs[0].err_m, vec![1.0, 0.0]);
+        assert_eq!(logs[1].err_m, vec![3.0, 4.0]);
+        assert_eq!(
+            min_separation(&logs).unwrap(),
+            vec![(0.0, 13.0f64.hypot(1.0)), (0.1, (100.0f64 + 16.0).sqrt())]
+        );
+        let png = dir.join("flight.png");
+        draw(&logs, 1, &png).unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+        std::fs::write(dir.join("ap1.csv"), "t_s,n_m\n0,1\n").unwrap();
+        let e = read_dir(&dir).unwrap_err().to_string();
+        assert!(e.contains("ap1.csv") && e.contains("e_m"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
