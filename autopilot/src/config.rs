@@ -101,11 +101,25 @@ impl Gains {
         }
     }
 
-    /// A preset by name (`paper` or `tuned`).
+    /// The extended law's gains: the tuned set with k1V = 1. The regularised `sig½` (ε = 1 cm,
+    /// small-signal gain `k1V/√ε = 10 /s`) lets the position loop be stronger for large errors
+    /// without the limit cycle the exact `sig½` has; measured on paper10 in lock-step: final error
+    /// 0.000 m instead of 1.9 m with k1V = 0.3, worst error on the way 6.8 m instead of 12.2 m, case
+    /// A/B errors unchanged. (The paper's law, unregularised, reaches 6.5e-3 m on case A with
+    /// k1V = 0.5: it keeps the tuned set.) k3V stays 0.3: larger values push the cyclic demand past
+    /// its limit in the initial transient.
+    pub fn extended() -> Self {
+        let mut g = Self::tuned();
+        g.outer.k1v = 1.0;
+        g
+    }
+
+    /// A preset by name (`paper`, `tuned` or `extended`).
     pub fn preset(name: &str) -> Option<Self> {
         match name {
             "paper" => Some(Self::paper()),
             "tuned" => Some(Self::tuned()),
+            "extended" => Some(Self::extended()),
             _ => None,
         }
     }
@@ -259,9 +273,9 @@ pub struct AutopilotConfig {
     /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) on
     /// `[e_P (m), e_V (m/s)]` in eq. 22-23. The exact `sig½` has infinite gain at zero, which no loop
     /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
-    /// 8 Hz (cyclic std 0.04 rad in hover). With ε = 1 mm the position loop's small-signal gain is
-    /// `k1V/√ε ≈ 9.5 /s`; convergence stays finite-time down to the ε-layer and exponential inside
-    /// it. Measured on case B (extended law, all else default): 7.2e-5 m instead of 3.7e-4 m with ε = 0,
+    /// 8 Hz (cyclic std 0.04 rad in hover). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s
+    /// on e_V with k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays
+    /// finite-time down to the ε-layer and exponential inside it. Measured on case B (extended law, all else default): 7.2e-5 m instead of 3.7e-4 m with ε = 0,
     /// attitude error 0.003 instead of 0.020 rad.
     pub outer_sig_eps: [f64; 2],
     /// Largest commanded tilt of the thrust axis from vertical (rad); a safety limit, not a tuning
@@ -279,14 +293,14 @@ impl Default for AutopilotConfig {
 }
 
 impl AutopilotConfig {
-    /// Defaults for `law`: tuned gains, 1000/250 Hz, and the filters and regularisation each law
-    /// was measured to need (extended: [`Filters::extended`], `outer_sig_eps` = 1 mm and 1 mm/s;
-    /// paper and printed: E9's filters, exact `sig½`).
+    /// Defaults for `law`: 1000/250 Hz, and the gains, filters and regularisation each law was
+    /// measured to need (extended: [`Gains::extended`], [`Filters::extended`], `outer_sig_eps` =
+    /// 1 cm and 1 mm/s; paper and printed: [`Gains::tuned`], E9's filters, exact `sig½`).
     pub fn for_law(law: Law) -> Self {
         let extended = law == Law::Extended;
         Self {
             law,
-            gains: Gains::tuned(),
+            gains: if extended { Gains::extended() } else { Gains::tuned() },
             rates: Rates::default(),
             filters: if extended {
                 Filters::extended()
@@ -302,7 +316,7 @@ impl AutopilotConfig {
             potential: PotentialParams::default(),
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
-            outer_sig_eps: if extended { [1e-3, 1e-3] } else { [0.0, 0.0] },
+            outer_sig_eps: if extended { [1e-2, 1e-3] } else { [0.0, 0.0] },
             max_tilt_cmd_rad: 45f64.to_radians(),
             integral_limit: 200.0,
         }

@@ -6,7 +6,11 @@ use std::path::Path;
 #[test]
 fn shipped_gain_files_match_the_presets() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("gains");
-    for (name, preset) in [("paper", Gains::paper()), ("tuned", Gains::tuned())] {
+    for (name, preset) in [
+        ("paper", Gains::paper()),
+        ("tuned", Gains::tuned()),
+        ("extended", Gains::extended()),
+    ] {
         let text = std::fs::read_to_string(dir.join(format!("{name}.toml"))).unwrap();
         let cfg = AutopilotConfig::from_toml(&text, Path::new(name)).unwrap();
         assert_eq!(cfg.gains, preset, "{name}.toml");
@@ -38,6 +42,7 @@ fn errors_name_file_field_and_value() {
     let ok = AutopilotConfig::from_toml("law = \"paper\"\n", p).unwrap();
     assert_eq!(ok.law, Law::Paper);
     assert_eq!(ok.gains, Gains::tuned());
+    assert_eq!(AutopilotConfig::from_toml("", p).unwrap().gains, Gains::extended());
 }
 
 #[test]

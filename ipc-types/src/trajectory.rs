@@ -75,7 +75,8 @@ impl std::error::Error for TrajectoryError {}
 /// A validated trajectory with its interpolants, evaluable at any time.
 ///
 /// Inside `[t0, tf]`, position and velocity come from the degree-K state polynomial (eq. 13), the
-/// acceleration and yaw from the degree-(K-1) control polynomial (eq. 14). Before `t0` and after `tf`
+/// acceleration and yaw from the degree-(K-1) control polynomial (eq. 14), the yaw held at its last
+/// node value after the last LG point. Before `t0` and after `tf`
 /// the trajectory holds its end point at rest.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "TrajectoryData", into = "TrajectoryData")]
@@ -87,7 +88,10 @@ pub struct Trajectory {
     p_start: [f64; 3],
     p_end: [f64; 3],
     yaw_start: f64,
+    /// Yaw at the last control node, held from there on (see [`Reference::sample`]).
     yaw_end: f64,
+    /// τ of the last control node.
+    x_last_control: f64,
 }
 
 impl Trajectory {
@@ -117,7 +121,8 @@ impl Trajectory {
         let p_start = state.eval(-1.0, &data.p_ned_m);
         let p_end = state.eval(1.0, &data.p_ned_m);
         let yaw_start = control_yaw(&control, &data.controls, -1.0);
-        let yaw_end = control_yaw(&control, &data.controls, 1.0);
+        let x_last = *ct.last().expect("validated: at least one control time");
+        let yaw_end = control_yaw(&control, &data.controls, x_last);
         Ok(Self {
             data,
             state,
@@ -126,6 +131,7 @@ impl Trajectory {
             p_end,
             yaw_start,
             yaw_end,
+            x_last_control: x_last,
         })
     }
 
@@ -189,7 +195,14 @@ impl Reference for Trajectory {
         let p = self.state.eval(x, &self.data.p_ned_m);
         let v = self.state.eval(x, &self.data.v_ned_m_s);
         let a = self.control.eval(x, &self.data.a_ned_m_s2);
-        let yaw = control_yaw(&self.control, &self.data.controls, x);
+        // The final attitude is free (eq. 8), so nothing constrains the control polynomial beyond the
+        // last LG node: extrapolated to τ = 1 a bang-bang solution's yaw reached 1.1 rad (the bound
+        // is 0.44). Hold the last node's yaw instead; the start is pinned by E17.
+        let yaw = if x > self.x_last_control {
+            self.yaw_end
+        } else {
+            control_yaw(&self.control, &self.data.controls, x)
+        };
         RefPoint {
             p_ned: p,
             v_ned: v,
@@ -281,7 +294,9 @@ mod tests {
             assert!((r.p_ned[0] - ex).abs() < 1e-9, "x at {t}");
             assert!((r.v_ned[0] - (6.0 * t - 0.6 * t * t)).abs() < 1e-9);
             assert!((r.a_ned[0] - (6.0 - 1.2 * t)).abs() < 1e-9);
-            assert!((r.yaw_rad - 0.01 * t).abs() < 1e-12);
+            // Yaw follows its polynomial up to the last control node (t = 9.1667 s), then holds.
+            let t_yaw = t.min(10.0 * 5.5 / 6.0);
+            assert!((r.yaw_rad - 0.01 * t_yaw).abs() < 1e-12, "yaw at {t}");
         }
         let end = tr.sample(12.0);
         assert!((end.p_ned[0] - 100.0 * (3.0 - 2.0)).abs() < 1e-9);

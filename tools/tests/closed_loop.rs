@@ -27,7 +27,7 @@ fn assert_case_a(r: &SimReport, what: &str) {
 
 #[test]
 fn case_a_extended_law_tracks_within_2e_4_m() {
-    assert_case_a(&fly(cases::plant_a(), Law::Extended, Gains::tuned()), "extended");
+    assert_case_a(&fly(cases::plant_a(), Law::Extended, Gains::extended()), "extended");
 }
 
 #[test]
@@ -37,7 +37,7 @@ fn case_a_paper_law_on_tuned_gains_tracks_within_2e_4_m() {
 
 #[test]
 fn case_b_extended_law_rejects_bias_and_disturbance() {
-    let r = fly(cases::plant_b(), Law::Extended, Gains::tuned());
+    let r = fly(cases::plant_b(), Law::Extended, Gains::extended());
     assert!(!r.diverged);
     assert!(r.max_pos_err_m <= 1e-2, "max_pos_err_m = {:e}", r.max_pos_err_m);
     assert!(r.max_att_err_rad.iter().all(|&e| e <= 0.1), "{:?}", r.max_att_err_rad);

@@ -85,8 +85,8 @@ fn main() -> ExitCode {
     );
     row(
         &mut s,
-        "A extended / tuned",
-        &fly(a.clone(), Law::Extended, Gains::tuned(), rates),
+        "A extended (default)",
+        &fly(a.clone(), Law::Extended, Gains::extended(), rates),
     );
     row(
         &mut s,
@@ -95,8 +95,8 @@ fn main() -> ExitCode {
     );
     row(
         &mut s,
-        "B extended / tuned",
-        &fly(b.clone(), Law::Extended, Gains::tuned(), rates),
+        "B extended (default)",
+        &fly(b.clone(), Law::Extended, Gains::extended(), rates),
     );
     row(
         &mut s,
@@ -115,7 +115,7 @@ fn main() -> ExitCode {
             disturbance: Disturbance::paper(scale),
             ..b.clone()
         };
-        let r = fly(p, Law::Extended, Gains::tuned(), rates);
+        let r = fly(p, Law::Extended, Gains::extended(), rates);
         let inside = !r.diverged && r.max_tilt_deg <= 25.0;
         if inside {
             largest_inside = Some(scale);
@@ -171,7 +171,7 @@ fn main() -> ExitCode {
         row(
             &mut s,
             &format!("{i} / {o} Hz"),
-            &fly(b.clone(), Law::Extended, Gains::tuned(), r),
+            &fly(b.clone(), Law::Extended, Gains::extended(), r),
         );
     }
     print!("{s}");

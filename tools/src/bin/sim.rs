@@ -30,7 +30,7 @@ struct Args {
     /// Control law: extended (default), paper, or printed (eq. 23/24/26 as printed; diverges).
     #[arg(long)]
     law: Option<Law>,
-    /// Gains: `paper` (Table 2), `tuned`, or a TOML file with [gains.outer] and [gains.inner] tables
+    /// Gains: `paper` (Table 2), `tuned`, `extended`, or a TOML file with [gains.outer] and [gains.inner] tables
     /// (see autopilot/gains/).
     #[arg(long)]
     gains: Option<String>,
@@ -95,7 +95,7 @@ fn load_gains(s: &str) -> Result<Gains, String> {
     let path = PathBuf::from(s);
     if !path.exists() {
         return Err(format!(
-            "--gains `{s}`: neither a preset (paper, tuned) nor an existing file"
+            "--gains `{s}`: neither a preset (paper, tuned, extended) nor an existing file"
         ));
     }
     // A gains file is an autopilot configuration fragment with [gains.outer] and [gains.inner].
