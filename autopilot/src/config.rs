@@ -278,6 +278,10 @@ pub struct AutopilotConfig {
     /// finite-time down to the ε-layer and exponential inside it. Measured on case B (extended law, all else default): 7.2e-5 m instead of 3.7e-4 m with ε = 0,
     /// attitude error 0.003 instead of 0.020 rad.
     pub outer_sig_eps: [f64; 2],
+    /// Extended law: bound on the norm of the reference acceleration fed forward (m/s²). The
+    /// default, 6 m/s², is above what a plan inside ±25° of tilt needs (4.6 m/s² horizontally)
+    /// and below the abrupt stops a plan can hide between its last node and `t_f`.
+    pub max_ref_accel_m_s2: f64,
     /// Largest commanded tilt of the thrust axis from vertical (rad); a safety limit, not a tuning
     /// knob. The resolved laws limit the tilt of the specific force and keep its vertical part.
     pub max_tilt_cmd_rad: f64,
@@ -317,6 +321,7 @@ impl AutopilotConfig {
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
             outer_sig_eps: if extended { [1e-2, 1e-3] } else { [0.0, 0.0] },
+            max_ref_accel_m_s2: 6.0,
             max_tilt_cmd_rad: 45f64.to_radians(),
             integral_limit: 200.0,
         }
@@ -444,6 +449,9 @@ impl AutopilotConfig {
         }
         if !(self.max_tilt_cmd_rad > 0.0 && self.max_tilt_cmd_rad < 1.5) {
             return Err(("max_tilt_cmd_rad".into(), self.max_tilt_cmd_rad, "must be in (0, 1.5)"));
+        }
+        if !(self.max_ref_accel_m_s2.is_finite() && self.max_ref_accel_m_s2 > 0.0) {
+            return Err(("max_ref_accel_m_s2".into(), self.max_ref_accel_m_s2, "must be finite and > 0"));
         }
         if !(self.integral_limit.is_finite() && self.integral_limit > 0.0) {
             return Err(("integral_limit".into(), self.integral_limit, "must be finite and > 0"));

@@ -36,6 +36,8 @@ pub struct OuterLoop {
     /// ε of the regularised sig½ on e_P (m) and e_V (m/s), extended law.
     eps_p: f64,
     eps_v: f64,
+    /// Bound on the fed-forward reference acceleration (m/s², extended law).
+    max_ref_accel: f64,
     /// Eq. 25: `ξ1 → V_d` (or its feedback part, extended law), `ξ2 ≈ its derivative`.
     xi: FiniteTimeFilter<2>,
     /// Extended law: the held feedback acceleration `k3V sig½(e_V) + k4V sign(e_V) + ξ2`.
@@ -59,6 +61,7 @@ impl OuterLoop {
             max_tilt_rad: cfg.max_tilt_cmd_rad,
             eps_p: cfg.outer_sig_eps[0],
             eps_v: cfg.outer_sig_eps[1],
+            max_ref_accel: cfg.max_ref_accel_m_s2,
             xi: FiniteTimeFilter::new(cfg.filters.outer(&cfg.rates)),
             nu_fb: Vector3::zeros(),
             nu_fb_from: Vector3::zeros(),
@@ -124,10 +127,25 @@ impl OuterLoop {
     pub fn refresh(&mut self, x: &State, r: &RefPoint, d_hat_v: &Vector3<f64>) -> OuterOutput {
         if self.law == Law::Extended {
             self.since_outer = self.since_outer.saturating_add(1);
-            let nu = self.ramp() + Vector3::from(r.a_ned) - d_hat_v;
+            let nu = self.ramp() + self.feed_forward(&r.a_ned) - d_hat_v;
             self.resolve(x, &nu, r.yaw_rad);
         }
         self.out
+    }
+
+    /// The reference acceleration, its norm limited to `max_ref_accel_m_s2`. A plan's acceleration
+    /// between its last LG node and `t_f` is the derivative of the state polynomial there, which
+    /// nothing bounds: on the planner's paper10 flight plan it reached 12 m/s² in the last 0.1 s,
+    /// the airframes pitched to 44° to follow it and overshot their goals by 5 m (separation 3.1 m).
+    /// Limited, the feedback absorbs the rest of that stop.
+    fn feed_forward(&self, a_ned: &[f64; 3]) -> Vector3<f64> {
+        let a = Vector3::from(*a_ned);
+        let n = a.norm();
+        if n > self.max_ref_accel {
+            a * (self.max_ref_accel / n)
+        } else {
+            a
+        }
     }
 
     /// The feedback acceleration ramped linearly over the outer period towards the latest outer
