@@ -451,7 +451,11 @@ impl AutopilotConfig {
             return Err(("max_tilt_cmd_rad".into(), self.max_tilt_cmd_rad, "must be in (0, 1.5)"));
         }
         if !(self.max_ref_accel_m_s2.is_finite() && self.max_ref_accel_m_s2 > 0.0) {
-            return Err(("max_ref_accel_m_s2".into(), self.max_ref_accel_m_s2, "must be finite and > 0"));
+            return Err((
+                "max_ref_accel_m_s2".into(),
+                self.max_ref_accel_m_s2,
+                "must be finite and > 0",
+            ));
         }
         if !(self.integral_limit.is_finite() && self.integral_limit > 0.0) {
             return Err(("integral_limit".into(), self.integral_limit, "must be finite and > 0"));

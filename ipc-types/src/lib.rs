@@ -10,6 +10,10 @@
 pub mod clock;
 pub mod latency;
 pub mod rt;
+pub mod samples;
+pub mod services;
+pub mod shutdown;
+pub mod supervision;
 
 mod barycentric;
 mod plan;

@@ -1,0 +1,370 @@
+//! Safe-state policies and peer supervision shared by the plant and autopilot processes.
+//!
+//! Everything here but [`PeerWatch`]'s thread is pure and real-time safe (no allocation, lock or I/O),
+//! so the control loops call it every cycle and the unit tests below pin the documented times.
+//!
+//! # Documented times
+//!
+//! * **Command hold (plant)**: [`HoldPolicy::default`]. A command is *fresh* while the last one arrived
+//!   at most `stale_after_ns` = 5 ms ago (5 inner periods); after that the plant keeps applying the last
+//!   command (*held*, flagged in the state sample) until `hold_max_ns` = 100 ms after it arrived, then
+//!   applies zero deviation, i.e. hover trim (*trim*). 100 ms is short enough that an airframe flying at
+//!   the plan's speeds moves < 2 m on a stale command, and long enough to ride through the 30-100 ms host
+//!   stalls measured on these VMs without dropping to trim. In lock-step mode the same times count in
+//!   simulation time.
+//! * **Dead autopilot (plant)**: [`PeerWatch`] lists iceoryx2's nodes when poked and otherwise every
+//!   [`PEER_POLL_MS`] = 500 ms (a listing parses every node's details file, ≈ 0.3 ms per node: polling
+//!   it at 100 Hz from 11 processes cost half a core). The plant pokes it as soon as an autopilot's
+//!   command is late by the stale time (5 ms), and listings are at most [`PEER_POKE_MIN_MS`] = 10 ms
+//!   apart, so an autopilot seen alive once and then reported `Dead` or gone is found dead within about
+//!   5 + 10 ms + one listing after its last command (measured: 27 ms in lock-step on a loaded 2-core VM),
+//!   and at most 500 ms + one listing in any case.
+//!   In lock-step mode the plant additionally declares an autopilot dead when its command for a step has
+//!   not come within [`LOCKSTEP_CMD_TIMEOUT_MS`] = 2 s of wall-clock time (a hung process that still
+//!   holds its node).
+//! * **Stale state (autopilot)**: in real-time mode the autopilot holds attitude level when the newest
+//!   state it has is older than [`STATE_STALE_NS`] = 20 ms (20 plant periods): a plant that stopped
+//!   publishing, or a host stall.
+
+use crate::services::{node_liveness, NodeLiveness};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Routine poll period of [`PeerWatch`] (ms).
+pub const PEER_POLL_MS: u64 = 500;
+/// Shortest time between two listings of [`PeerWatch`], however often it is poked (ms).
+pub const PEER_POKE_MIN_MS: u64 = 10;
+/// Lock-step: wall-clock time the plant waits for one autopilot's command before declaring it dead (ms).
+pub const LOCKSTEP_CMD_TIMEOUT_MS: u64 = 2_000;
+/// Real time: age beyond which an autopilot treats its state input as stale (ns).
+pub const STATE_STALE_NS: u64 = 20_000_000;
+
+/// How long the plant trusts an autopilot's last command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HoldPolicy {
+    /// A command older than this is applied as *held* (ns).
+    pub stale_after_ns: u64,
+    /// A command older than this is replaced by zero deviation (trim) (ns).
+    pub hold_max_ns: u64,
+}
+
+impl Default for HoldPolicy {
+    fn default() -> Self {
+        Self {
+            stale_after_ns: 5_000_000,
+            hold_max_ns: 100_000_000,
+        }
+    }
+}
+
+/// What the plant applies to an airframe this step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Applied {
+    /// No command ever arrived: zero deviation (trim), the airframe's state at start.
+    None,
+    /// The last command is fresh.
+    Fresh,
+    /// The last command is stale but within the hold time.
+    Held,
+    /// The last command is older than the hold time: zero deviation (trim).
+    Trim,
+}
+
+/// The plant's per-airframe command register (zero-order hold with a time limit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandHold {
+    u_rad: [f64; 4],
+    seq: u64,
+    state_t_sample_ns: u64,
+    rx_ns: Option<u64>,
+}
+
+impl Default for CommandHold {
+    fn default() -> Self {
+        Self {
+            u_rad: [0.0; 4],
+            seq: u64::MAX,
+            state_t_sample_ns: 0,
+            rx_ns: None,
+        }
+    }
+}
+
+impl CommandHold {
+    /// Latches a command that arrived at `now_ns`.
+    pub fn latch(&mut self, u_rad: [f64; 4], seq: u64, state_t_sample_ns: u64, now_ns: u64) {
+        self.u_rad = u_rad;
+        self.seq = seq;
+        self.state_t_sample_ns = state_t_sample_ns;
+        self.rx_ns = Some(now_ns);
+    }
+
+    /// The command to apply at `now_ns` under `policy`: `(u, how, seq)`; `seq` is `u64::MAX` for trim.
+    pub fn select(&self, now_ns: u64, policy: &HoldPolicy) -> ([f64; 4], Applied, u64) {
+        match self.rx_ns {
+            None => ([0.0; 4], Applied::None, u64::MAX),
+            Some(rx) => {
+                let age = now_ns.saturating_sub(rx);
+                if age > policy.hold_max_ns {
+                    ([0.0; 4], Applied::Trim, u64::MAX)
+                } else if age > policy.stale_after_ns {
+                    (self.u_rad, Applied::Held, self.seq)
+                } else {
+                    (self.u_rad, Applied::Fresh, self.seq)
+                }
+            }
+        }
+    }
+
+    /// `state_t_sample_ns` of the latched command.
+    pub fn state_t_sample_ns(&self) -> u64 {
+        self.state_t_sample_ns
+    }
+
+    /// `seq` of the latched command (`u64::MAX` before the first).
+    pub fn seq(&self) -> u64 {
+        self.seq
+    }
+
+    /// When the latched command arrived.
+    pub fn rx_ns(&self) -> Option<u64> {
+        self.rx_ns
+    }
+}
+
+/// Counts gaps in a sequence-number stream (a sample lost or overwritten between two received ones).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SeqCheck {
+    last: Option<u64>,
+    /// Samples missing between received ones, summed.
+    pub missing: u64,
+    /// Samples received with a sequence number not above the previous one.
+    pub out_of_order: u64,
+    /// Samples seen.
+    pub received: u64,
+}
+
+impl SeqCheck {
+    /// Records `seq`.
+    pub fn observe(&mut self, seq: u64) {
+        self.received += 1;
+        if let Some(last) = self.last {
+            if seq <= last {
+                self.out_of_order += 1;
+                return;
+            }
+            self.missing += seq - last - 1;
+        }
+        self.last = Some(seq);
+    }
+}
+
+/// Smallest pairwise distance among `p` and the pair that has it (`f64::INFINITY` for fewer than two).
+/// O(N²) without allocation: 45 distances for 10 airframes.
+pub fn min_separation(p: &[[f64; 3]]) -> (f64, usize, usize) {
+    let mut best = (f64::INFINITY, 0, 0);
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            let d = ((p[i][0] - p[j][0]).powi(2) + (p[i][1] - p[j][1]).powi(2) + (p[i][2] - p[j][2]).powi(2)).sqrt();
+            if d < best.0 {
+                best = (d, i, j);
+            }
+        }
+    }
+    best
+}
+
+/// What the supervisor knows about a peer process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum PeerState {
+    /// Not seen yet (still starting).
+    Unseen = 0,
+    /// Seen alive at the last poll.
+    Alive = 1,
+    /// Seen alive before, now dead or gone.
+    Dead = 2,
+}
+
+/// The transition of one poll: a peer is dead only once it was seen alive (a process still starting is
+/// not dead), and stays dead.
+pub fn next_peer_state(prev: PeerState, now: NodeLiveness) -> PeerState {
+    match (prev, now) {
+        (PeerState::Dead, _) => PeerState::Dead,
+        (_, NodeLiveness::Alive) => PeerState::Alive,
+        (PeerState::Alive, NodeLiveness::Dead | NodeLiveness::Absent) => PeerState::Dead,
+        (PeerState::Unseen, NodeLiveness::Dead) => PeerState::Dead,
+        (PeerState::Unseen, NodeLiveness::Absent) => PeerState::Unseen,
+    }
+}
+
+/// A supervisor thread that lists the iceoryx2 node states of the named peers (every `period`, or at
+/// once when [`PeerWatch::poke`]d, at most every [`PEER_POKE_MIN_MS`]) and publishes them through
+/// atomics, so a real-time loop reads them without a system call.
+pub struct PeerWatch {
+    states: Arc<Vec<AtomicU8>>,
+    dead_at_ns: Arc<Vec<AtomicU64>>,
+    stop: Arc<AtomicBool>,
+    poked: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl PeerWatch {
+    /// Starts watching the nodes named `names`, listing them every [`PEER_POLL_MS`].
+    pub fn spawn(names: Vec<String>) -> std::io::Result<Self> {
+        Self::spawn_with_period(names, Duration::from_millis(PEER_POLL_MS))
+    }
+
+    /// Starts watching the nodes named `names`, listing them every `period` and when poked.
+    pub fn spawn_with_period(names: Vec<String>, period: Duration) -> std::io::Result<Self> {
+        let states: Arc<Vec<AtomicU8>> = Arc::new(names.iter().map(|_| AtomicU8::new(0)).collect());
+        let dead_at_ns: Arc<Vec<AtomicU64>> = Arc::new(names.iter().map(|_| AtomicU64::new(0)).collect());
+        let stop = Arc::new(AtomicBool::new(false));
+        let poked = Arc::new(AtomicBool::new(true));
+        let (s, d, st, pk) = (states.clone(), dead_at_ns.clone(), stop.clone(), poked.clone());
+        let handle = std::thread::Builder::new()
+            .name("peer-watch".into())
+            .stack_size(256 * 1024)
+            .spawn(move || {
+                let _ = crate::rt::run_as_normal_thread();
+                let mut last = std::time::Instant::now() - period;
+                while !st.load(Ordering::Relaxed) {
+                    let due = last.elapsed() >= period;
+                    if due || pk.swap(false, Ordering::AcqRel) {
+                        last = std::time::Instant::now();
+                        let live = node_liveness(&names);
+                        for (i, l) in live.into_iter().enumerate() {
+                            let prev = Self::decode(s[i].load(Ordering::Relaxed));
+                            let next = next_peer_state(prev, l);
+                            if next == PeerState::Dead && prev != PeerState::Dead {
+                                d[i].store(crate::clock::monotonic_ns(), Ordering::Relaxed);
+                            }
+                            s[i].store(next as u8, Ordering::Relaxed);
+                        }
+                    }
+                    std::thread::park_timeout(Duration::from_millis(PEER_POKE_MIN_MS));
+                }
+            })?;
+        Ok(Self {
+            states,
+            dead_at_ns,
+            stop,
+            poked,
+            handle: Some(handle),
+        })
+    }
+
+    /// Asks for a listing soon (within [`PEER_POKE_MIN_MS`]). Real-time safe: one atomic store.
+    pub fn poke(&self) {
+        self.poked.store(true, Ordering::Release);
+    }
+
+    fn decode(v: u8) -> PeerState {
+        match v {
+            1 => PeerState::Alive,
+            2 => PeerState::Dead,
+            _ => PeerState::Unseen,
+        }
+    }
+
+    /// The state of peer `i` at the last poll. Real-time safe.
+    pub fn state(&self, i: usize) -> PeerState {
+        Self::decode(self.states[i].load(Ordering::Relaxed))
+    }
+
+    /// CLOCK_MONOTONIC time of the poll that found peer `i` dead (0 if it is not dead).
+    pub fn dead_at_ns(&self, i: usize) -> u64 {
+        self.dead_at_ns[i].load(Ordering::Relaxed)
+    }
+
+    /// Number of peers watched.
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// True when no peer is watched.
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+}
+
+impl Drop for PeerWatch {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            h.thread().unpark();
+            let _ = h.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn hold_goes_fresh_held_trim_at_the_documented_times() {
+        let p = HoldPolicy::default();
+        let mut h = CommandHold::default();
+        assert_eq!(h.select(0, &p), ([0.0; 4], Applied::None, u64::MAX));
+        let u = [0.01, -0.02, 0.03, 0.04];
+        h.latch(u, 7, 123, 1_000 * MS);
+        assert_eq!(h.select(1_000 * MS + 5 * MS, &p), (u, Applied::Fresh, 7));
+        assert_eq!(h.select(1_000 * MS + 5 * MS + 1, &p), (u, Applied::Held, 7));
+        assert_eq!(h.select(1_000 * MS + 100 * MS, &p), (u, Applied::Held, 7));
+        assert_eq!(
+            h.select(1_000 * MS + 100 * MS + 1, &p),
+            ([0.0; 4], Applied::Trim, u64::MAX)
+        );
+        h.latch(u, 8, 124, 2_000 * MS);
+        assert_eq!(h.select(2_000 * MS, &p).1, Applied::Fresh);
+        assert_eq!(h.state_t_sample_ns(), 124);
+    }
+
+    #[test]
+    fn seq_check_counts_gaps_and_reorders() {
+        let mut s = SeqCheck::default();
+        for q in [0, 1, 2, 5, 6, 6, 7] {
+            s.observe(q);
+        }
+        assert_eq!((s.missing, s.out_of_order, s.received), (2, 1, 7));
+    }
+
+    #[test]
+    fn min_separation_finds_the_closest_pair() {
+        let p = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 3.0, 4.0], [-20.0, 0.0, 0.0]];
+        assert_eq!(min_separation(&p), (5.0, 1, 2));
+        assert_eq!(min_separation(&p[..1]).0, f64::INFINITY);
+    }
+
+    #[test]
+    fn a_peer_is_dead_only_after_it_was_alive() {
+        use NodeLiveness::*;
+        assert_eq!(next_peer_state(PeerState::Unseen, Absent), PeerState::Unseen);
+        assert_eq!(next_peer_state(PeerState::Unseen, Alive), PeerState::Alive);
+        assert_eq!(next_peer_state(PeerState::Alive, Absent), PeerState::Dead);
+        assert_eq!(next_peer_state(PeerState::Alive, Dead), PeerState::Dead);
+        assert_eq!(next_peer_state(PeerState::Dead, Alive), PeerState::Dead);
+    }
+
+    /// A real node in this process is seen alive, then dead once dropped (gone).
+    #[test]
+    fn peer_watch_follows_a_real_node() {
+        let name = format!("t{}-watch.ap0", std::process::id());
+        let node = crate::services::create_node(&name).unwrap();
+        let w = PeerWatch::spawn_with_period(vec![name], Duration::from_secs(3600)).unwrap();
+        while w.state(0) != PeerState::Alive {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        drop(node);
+        // Only a poke can make it list again within the hour.
+        while w.state(0) != PeerState::Dead {
+            w.poke();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert!(w.dead_at_ns(0) > 0);
+    }
+}

@@ -1,0 +1,32 @@
+//! The formation-generation planner of section III.A of the paper (issue 3): minimum common flight
+//! time (eq. 10) for N helicopters on the particle model (eq. 4) under the bounds, boundary values
+//! and separation of eq. 5-9, resolved as in ERRATA E15-E21.
+//!
+//! Pipeline ([`solve()`]): an RRT initial guess ([`rrt`], [`guess`]) or a straight-line one; the Gauss
+//! pseudospectral transcription ([`lg`], [`transcription`]); an SQP with clarabel QPs ([`sqp`]); the
+//! dense-grid check and refinement between the nodes ([`refine`]); the result as an
+//! [`ipc_types::Plan`] with a [`Summary`] and an explicit [`Status`].
+//!
+//! ```no_run
+//! let scn = planner::Scenario::load(std::path::Path::new("planner/scenarios/paper10.toml")).unwrap();
+//! let sol = planner::solve(&scn, &planner::Options::default()).unwrap();
+//! println!("{}", sol.summary.text());
+//! if let Some(plan) = sol.plan { plan.write(std::path::Path::new("plan.json")).unwrap(); }
+//! ```
+
+pub mod bench;
+pub mod guess;
+pub mod lg;
+pub mod model;
+pub mod prng;
+pub mod refine;
+pub mod rrt;
+pub mod scenario;
+pub mod solve;
+pub mod sqp;
+pub mod status;
+pub mod transcription;
+
+pub use scenario::{FlightMargin, Guess, Scenario, ScenarioError};
+pub use solve::{solve, Options, Solution, SolveError, Summary};
+pub use status::Status;

@@ -1,0 +1,254 @@
+//! `planner`: a thin command-line adapter over the planner library (issue 3).
+//!
+//! * `planner gen --airframes N --seed S [--out FILE]`: a generated crossing scenario.
+//! * `planner solve --scenario FILE [--out plan.json] [--guess rrt|straight] [--k K] [--flight]
+//!   [--json] [--verbose]`: solve and print the summary; the plan is written only on `converged`.
+//! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5]`: Table-4-style medians.
+//!
+//! Exit status: 0 converged, 2 solved without a plan (infeasible, iteration limit, numerical
+//! failure, unsafe between nodes), 1 bad input or I/O error.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use planner::sqp::IterationRecord;
+use planner::{Guess, Options, Scenario, Status};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "planner",
+    about = "Formation trajectory planner: RRT guess, Gauss pseudospectral transcription, SQP on clarabel"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum GuessArg {
+    Rrt,
+    Straight,
+}
+
+impl From<GuessArg> for Guess {
+    fn from(g: GuessArg) -> Self {
+        match g {
+            GuessArg::Rrt => Guess::Rrt,
+            GuessArg::Straight => Guess::Straight,
+        }
+    }
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Write a generated scenario whose straight-line paths cross.
+    Gen {
+        /// Number of airframes.
+        #[arg(long)]
+        airframes: usize,
+        /// Seed of the goal assignment and of the RRT.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Number of LG points in the scenario.
+        #[arg(long, default_value_t = 20)]
+        k: usize,
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Solve a scenario and print the summary.
+    Solve {
+        /// Scenario TOML file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Plan JSON file, written only when the status is `converged`.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Initial guess (default: the scenario's solver.guess).
+        #[arg(long, value_enum)]
+        guess: Option<GuessArg>,
+        /// Number of LG points (default: the scenario's k).
+        #[arg(long)]
+        k: Option<usize>,
+        /// Plan inside the flight margin (scenario's [flight_margin], else 20° tilt, 8 m/s, no rate weight).
+        #[arg(long)]
+        flight: bool,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Print the SQP iteration log on standard error.
+        #[arg(long)]
+        verbose: bool,
+        /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
+        /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
+        #[arg(long, value_name = "PREFIX")]
+        publish: Option<String>,
+    },
+    /// Benchmark: medians over runs for each K and both guesses.
+    Bench {
+        /// Scenario TOML file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Comma-separated K values.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![10usize, 20, 30, 40])]
+        k: Vec<usize>,
+        /// Runs per cell.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+    },
+}
+
+fn log_iteration(r: &IterationRecord) {
+    if r.iter == 0 {
+        eprintln!("{}", IterationRecord::HEADER);
+    }
+    eprintln!("{}", r.line());
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Gen {
+            airframes,
+            seed,
+            k,
+            out,
+        } => {
+            if !(1..=planner::scenario::MAX_AIRFRAMES).contains(&airframes) {
+                eprintln!(
+                    "error: --airframes = {airframes}: must be in 1..={}",
+                    planner::scenario::MAX_AIRFRAMES
+                );
+                return ExitCode::from(1);
+            }
+            let scn = Scenario::generated(airframes, seed, k);
+            if let Err(e) = scn.validate(std::path::Path::new("<generated>")) {
+                eprintln!("error: {e}");
+                return ExitCode::from(1);
+            }
+            let text = scn.to_toml();
+            match out {
+                Some(p) => {
+                    if let Err(e) = std::fs::write(&p, text) {
+                        eprintln!("error: {}: {e}", p.display());
+                        return ExitCode::from(1);
+                    }
+                }
+                None => print!("{text}"),
+            }
+            ExitCode::SUCCESS
+        }
+        Cmd::Solve {
+            scenario,
+            out,
+            guess,
+            k,
+            flight,
+            json,
+            verbose,
+            publish,
+        } => {
+            let scn = match Scenario::load(&scenario) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            let opts = Options {
+                guess: guess.map(Guess::from),
+                k,
+                flight_margin: if flight {
+                    Some(scn.flight_margin.unwrap_or_default())
+                } else {
+                    None
+                },
+                seed: None,
+                on_iteration: if verbose { Some(log_iteration) } else { None },
+            };
+            let sol = match planner::solve(&scn, &opts) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {}: {e}", scenario.display());
+                    return ExitCode::from(1);
+                }
+            };
+            if json {
+                println!("{}", sol.summary.to_json());
+                for c in &sol.summary.conflicts {
+                    eprintln!("conflict: {c}");
+                }
+            } else {
+                print!("{}", sol.summary.text());
+            }
+            match (&sol.plan, &out) {
+                (Some(plan), Some(path)) => {
+                    if let Err(e) = plan.write(path) {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(1);
+                    }
+                }
+                (None, Some(path)) => eprintln!("no plan written to {}: status {}", path.display(), sol.summary.status),
+                _ => {}
+            }
+            if let (Some(prefix), Some(plan)) = (&publish, &sol.plan) {
+                if let Err(e) = publish_and_serve(prefix, plan) {
+                    eprintln!("error: --publish {prefix}: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+            if sol.summary.status == Status::Converged {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(2)
+            }
+        }
+        Cmd::Bench { scenario, k, runs } => {
+            let scn = match Scenario::load(&scenario) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            println!(
+                "scenario {} ({} airframes), median of {runs} runs, single thread",
+                scn.name,
+                scn.airframes.len()
+            );
+            println!("{}", planner::bench::HEADER);
+            let res = planner::bench::run(&scn, &k, &[Guess::Rrt, Guess::Straight], runs, |r| {
+                println!("{}", planner::bench::row(r));
+            });
+            match res {
+                Ok(_) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+    }
+}
+
+/// `--publish`: publishes `plan` with history and serves it until SIGINT/SIGTERM. iceoryx2 hands the
+/// history sample to a late subscriber only while the publisher lives and updates its connections, so
+/// the planner stays up (every 10 ms it delivers the plan to subscribers that connected since).
+fn publish_and_serve(prefix: &str, plan: &ipc_types::Plan) -> Result<(), String> {
+    use ipc_types::services::{self, PlanPublisher, StackServices};
+    ipc_types::shutdown::install().map_err(|e| e.to_string())?;
+    let svc = StackServices::new(prefix, plan.trajectories.len()).map_err(|e| e.to_string())?;
+    let node = services::create_node(&services::planner_node_name(prefix)).map_err(|e| e.to_string())?;
+    let mut publisher = PlanPublisher::new(&node, &svc).map_err(|e| e.to_string())?;
+    publisher.publish(plan).map_err(|e| e.to_string())?;
+    eprintln!(
+        "planner: plan published on {}; serving it until SIGINT/SIGTERM",
+        svc.name("plan")
+    );
+    while !ipc_types::shutdown::requested() {
+        publisher.serve_once();
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    eprintln!("planner: stopping");
+    Ok(())
+}

@@ -1,0 +1,427 @@
+//! The top-level solve: scenario → initial guess (RRT or straight) → GPM NLP → SQP → dense-grid
+//! check and refinement (E20) → [`ipc_types::Plan`] plus a [`Summary`].
+
+use crate::guess;
+use crate::lg::{LegendreGauss, LgError};
+use crate::model::{acceleration, G};
+use crate::refine::{dense_check, DenseReport, BOUND_TOL};
+use crate::rrt;
+use crate::scenario::{FlightMargin, Guess, Scenario, ScenarioError};
+use crate::sqp::{self, IterationRecord, Nlp, SqpSettings};
+use crate::status::Status;
+use crate::transcription::{Limits, Transcription};
+use ipc_types::{Plan, Trajectory, TrajectoryData, TrajectoryError};
+use std::path::Path;
+use std::time::Instant;
+
+/// Numerical margin (m) added to the separation the constraints enforce, so that the delivered
+/// plan meets the scenario's separation after the SQP's feasibility tolerance.
+pub const SEPARATION_MARGIN_M: f64 = 1e-3;
+
+/// Overrides of the scenario's settings for one solve.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Initial guess; default: the scenario's `solver.guess`.
+    pub guess: Option<Guess>,
+    /// Number of LG points K; default: the scenario's `k`.
+    pub k: Option<usize>,
+    /// Flight margin; default: the scenario's `flight_margin` (none for the paper's problem).
+    pub flight_margin: Option<FlightMargin>,
+    /// RRT seed; default: the scenario's `rrt.seed`.
+    pub seed: Option<u64>,
+    /// Called after every SQP iteration (the `--verbose` log).
+    pub on_iteration: Option<fn(&IterationRecord)>,
+}
+
+/// The summary `planner solve` prints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    /// Outcome.
+    pub status: Status,
+    /// Common final time `t_f` (s) of the last iterate.
+    pub tf_s: f64,
+    /// `t_f` (s) of the first SQP round, before any dense-grid refinement: the plain GPM
+    /// transcription with constraints at the nodes only, comparable with another GPM solver.
+    pub tf_nodes_s: f64,
+    /// SQP iterations over all refinement rounds.
+    pub iterations: usize,
+    /// Seconds building the initial guess (RRT or straight line).
+    pub rrt_s: f64,
+    /// Seconds in the NLP (SQP plus dense check and refinement).
+    pub nlp_s: f64,
+    /// Seconds in total.
+    pub total_s: f64,
+    /// Largest violation of the node constraints (collocation, quadrature end point, attitude,
+    /// separation against the scenario's value, bounds).
+    pub max_node_violation: f64,
+    /// Smallest separation on the dense grid (m).
+    pub dense_min_separation_m: f64,
+    /// Largest state-bound excess (position, altitude, speed) on the dense grid.
+    pub dense_max_bound_violation: f64,
+    /// Largest excess of the control interpolant over the attitude/thrust bounds between the LG
+    /// nodes (reported, not enforced; see [`crate::refine`]).
+    pub dense_max_control_excess: f64,
+    /// Number of LG points.
+    pub k: usize,
+    /// Initial guess used.
+    pub guess: Guess,
+    /// Refinement rounds done.
+    pub refinements: usize,
+    /// Refinement constraints added.
+    pub refinement_points: usize,
+    /// Seconds inside clarabel.
+    pub qp_s: f64,
+    /// Seconds in NLP function/derivative evaluations.
+    pub eval_s: f64,
+    /// Seconds in the dense check.
+    pub dense_s: f64,
+    /// For a failed solve: what conflicts, where known.
+    pub conflicts: Vec<String>,
+    /// Notes (e.g. where the worst dense-grid bound excess is).
+    pub notes: Vec<String>,
+}
+
+impl Summary {
+    /// The summary as the JSON object of issue 3 (`status`, `tf_s`, `iterations`, `rrt_s`, `nlp_s`,
+    /// `total_s`, `max_node_violation`, `dense_min_separation_m`, `dense_max_bound_violation`).
+    pub fn to_json(&self) -> serde_json::Value {
+        let num = |v: f64| {
+            if v.is_finite() {
+                serde_json::json!(v)
+            } else {
+                serde_json::Value::Null
+            }
+        };
+        serde_json::json!({
+            "status": self.status.name(),
+            "tf_s": num(self.tf_s),
+            "iterations": self.iterations,
+            "rrt_s": num(self.rrt_s),
+            "nlp_s": num(self.nlp_s),
+            "total_s": num(self.total_s),
+            "max_node_violation": num(self.max_node_violation),
+            "dense_min_separation_m": num(self.dense_min_separation_m),
+            "dense_max_bound_violation": num(self.dense_max_bound_violation),
+        })
+    }
+
+    /// Human-readable summary.
+    pub fn text(&self) -> String {
+        let mut s = format!(
+            "status                     {}\n\
+             t_f                        {:.4} s (nodes-only first round {:.4} s)\n\
+             K / guess                  {} / {}\n\
+             SQP iterations             {}\n\
+             refinements                {} rounds, {} point constraints\n\
+             RRT (guess) time           {:.4} s\n\
+             NLP time                   {:.4} s (QP {:.4} s, evaluations {:.4} s, dense check {:.4} s)\n\
+             total time                 {:.4} s\n\
+             max node violation         {:.3e}\n\
+             dense min separation       {:.4} m\n\
+             dense max bound violation  {:.3e} (states; control interpolant excess {:.3e})\n",
+            self.status,
+            self.tf_s,
+            self.tf_nodes_s,
+            self.k,
+            self.guess.name(),
+            self.iterations,
+            self.refinements,
+            self.refinement_points,
+            self.rrt_s,
+            self.nlp_s,
+            self.qp_s,
+            self.eval_s,
+            self.dense_s,
+            self.total_s,
+            self.max_node_violation,
+            self.dense_min_separation_m,
+            self.dense_max_bound_violation,
+            self.dense_max_control_excess
+        );
+        for c in &self.conflicts {
+            s += &format!("conflict: {c}\n");
+        }
+        for n in &self.notes {
+            s += &format!("note: {n}\n");
+        }
+        s
+    }
+}
+
+/// The result of a solve that ran.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// The plan, only when `summary.status` is [`Status::Converged`].
+    pub plan: Option<Plan>,
+    /// The summary.
+    pub summary: Summary,
+}
+
+/// Why a solve could not run.
+#[derive(Debug)]
+pub enum SolveError {
+    /// The scenario (or an option overriding it) is invalid.
+    Scenario(ScenarioError),
+    /// The LG data could not be built.
+    Lg(LgError),
+    /// A trajectory of the solution is not valid (non-finite values).
+    Trajectory { airframe: usize, source: TrajectoryError },
+}
+
+impl std::fmt::Display for SolveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Scenario(e) => write!(f, "{e}"),
+            Self::Lg(e) => write!(f, "{e}"),
+            Self::Trajectory { airframe, source } => write!(f, "trajectory of airframe {airframe}: {source}"),
+        }
+    }
+}
+
+impl std::error::Error for SolveError {}
+
+/// The limits the transcription enforces for `scn` with an optional flight margin.
+pub fn limits(scn: &Scenario, margin: Option<&FlightMargin>) -> Limits {
+    let b = &scn.bounds;
+    let ang = b.angle_deg.to_radians();
+    let (tilt, speed) = match margin {
+        Some(m) => (m.tilt_deg.to_radians().min(ang), m.speed_m_s.min(b.speed_m_s)),
+        None => (ang, b.speed_m_s),
+    };
+    Limits {
+        xy: b.xy_m,
+        alt_max: b.alt_max_m,
+        speed,
+        tilt,
+        yaw: ang,
+        thrust_min: b.thrust_min_m_s2,
+        thrust_max: b.thrust_max_m_s2,
+        tf_min: 1e-2,
+        tf_max: scn.solver.tf_max_s,
+    }
+}
+
+/// A lower bound on `t_f` from rest-to-rest motion of each airframe along each axis under the speed
+/// box and an upper bound on the per-axis acceleration, with the airframe and axis that attain it.
+pub fn tf_lower_bound(scn: &Scenario, lim: &Limits) -> (f64, usize, usize) {
+    let tmax = lim.thrust_min.abs().max(lim.thrust_max.abs());
+    // |(R e3)_x|, |(R e3)_y| ≤ sin(tilt) + sin(tilt) sin(yaw); vertical |g + T r3| ≤ max(|g + T_min|, g).
+    let a_h = tmax * (lim.tilt.sin() + lim.tilt.sin() * lim.yaw.sin());
+    let a_v = (G + lim.thrust_min).abs().max(G + lim.thrust_max.max(0.0)).max(G);
+    let mut best = (0.0, 0, 0);
+    for (i, a) in scn.airframes.iter().enumerate() {
+        for c in 0..3 {
+            let d = (a.goal[c] - a.start[c]).abs();
+            let am = if c < 2 { a_h } else { a_v };
+            let v = lim.speed;
+            let t = if d >= v * v / am {
+                d / v + v / am
+            } else {
+                2.0 * (d / am).sqrt()
+            };
+            if t > best.0 {
+                best = (t, i, c);
+            }
+        }
+    }
+    best
+}
+
+/// Builds the plan's trajectories from the NLP variables.
+pub fn trajectories(tr: &Transcription, x: &[f64]) -> Result<Vec<Trajectory>, SolveError> {
+    let tf = tr.tf(x);
+    let k = tr.lg.k;
+    let times: Vec<f64> = tr.lg.support.iter().map(|&t| LegendreGauss::time(t, 0.0, tf)).collect();
+    let mut out = Vec::with_capacity(tr.airframes());
+    for i in 0..tr.airframes() {
+        let mut p = vec![tr.starts[i]];
+        let mut v = vec![[0.0; 3]];
+        let mut u = Vec::with_capacity(k);
+        let mut a = Vec::with_capacity(k);
+        for kk in 0..k {
+            let nv = tr.node_values(x, i, kk);
+            p.push(nv.p);
+            v.push(nv.v);
+            let uk = nv.u;
+            u.push(uk);
+            a.push(acceleration([uk[0], uk[1], uk[2]], uk[3]));
+        }
+        let data = TrajectoryData {
+            airframe: i as u32,
+            t0_s: 0.0,
+            tf_s: tf,
+            state_t_s: times.clone(),
+            p_ned_m: p,
+            v_ned_m_s: v,
+            control_t_s: times[1..].to_vec(),
+            controls: u,
+            a_ned_m_s2: a,
+        };
+        out.push(Trajectory::new(data).map_err(|source| SolveError::Trajectory { airframe: i, source })?);
+    }
+    Ok(out)
+}
+
+/// Solves the formation problem of `scn`.
+pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
+    let t_start = Instant::now();
+    let mut scn = scn.clone();
+    if let Some(k) = opts.k {
+        scn.k = k;
+    }
+    if let Some(seed) = opts.seed {
+        scn.rrt.seed = seed;
+    }
+    if opts.flight_margin.is_some() {
+        scn.flight_margin = opts.flight_margin;
+    }
+    scn.validate(Path::new("<scenario>")).map_err(SolveError::Scenario)?;
+    let guess_kind = opts.guess.unwrap_or(scn.solver.guess);
+    let lg = LegendreGauss::new(scn.k).map_err(SolveError::Lg)?;
+    let lim = limits(&scn, scn.flight_margin.as_ref());
+    let mut summary = Summary {
+        status: Status::Infeasible,
+        tf_s: f64::NAN,
+        tf_nodes_s: f64::NAN,
+        iterations: 0,
+        rrt_s: 0.0,
+        nlp_s: 0.0,
+        total_s: 0.0,
+        max_node_violation: f64::NAN,
+        dense_min_separation_m: f64::NAN,
+        dense_max_bound_violation: f64::NAN,
+        dense_max_control_excess: f64::NAN,
+        k: scn.k,
+        guess: guess_kind,
+        refinements: 0,
+        refinement_points: 0,
+        qp_s: 0.0,
+        eval_s: 0.0,
+        dense_s: 0.0,
+        conflicts: Vec::new(),
+        notes: Vec::new(),
+    };
+    // Presolve: a proven lower bound on t_f above tf_max means no plan exists.
+    let (tlb, ilb, clb) = tf_lower_bound(&scn, &lim);
+    if tlb > lim.tf_max {
+        let a = &scn.airframes[ilb];
+        summary.conflicts.push(format!(
+            "airframe {ilb} needs t_f ≥ {tlb:.3} s to cover {:.3} m along {} at ≤ {} m/s, but solver.tf_max_s = {}",
+            (a.goal[clb] - a.start[clb]).abs(),
+            ["x", "y", "z"][clb],
+            lim.speed,
+            lim.tf_max
+        ));
+        summary.total_s = t_start.elapsed().as_secs_f64();
+        return Ok(Solution { plan: None, summary });
+    }
+    let rate = scn.flight_margin.map(|m| m.control_rate_weight).unwrap_or(0.0);
+    let mut tr = Transcription::new(
+        lg,
+        scn.airframes.iter().map(|a| a.start).collect(),
+        scn.airframes.iter().map(|a| a.goal).collect(),
+        lim,
+        scn.separation_m + SEPARATION_MARGIN_M,
+        rate,
+    );
+    let t_guess = Instant::now();
+    let mut x = match guess_kind {
+        Guess::Straight => guess::straight(&tr, lim.speed, tlb),
+        Guess::Rrt => match rrt::plan(&scn) {
+            Ok(p) => guess::rrt(
+                &tr,
+                &p.paths,
+                scn.rrt.step_m,
+                scn.rrt.speed_m_s.min(lim.speed * 3f64.sqrt()),
+                tlb,
+            ),
+            Err(e) => {
+                summary.notes.push(format!("{e}; using the straight-line guess"));
+                guess::straight(&tr, lim.speed, tlb)
+            }
+        },
+    };
+    summary.rrt_s = t_guess.elapsed().as_secs_f64();
+    let t_nlp = Instant::now();
+    let settings = SqpSettings {
+        max_iterations: scn.solver.max_iterations,
+        tol_feas: scn.solver.tol_feas,
+        tol_step: scn.solver.tol_step,
+        ..SqpSettings::default()
+    };
+    let mut cb = opts.on_iteration.map(|f| move |r: &IterationRecord| f(r));
+    let mut refinements = 0;
+    let mut report: Option<DenseReport>;
+    let mut trajs;
+    loop {
+        let remaining = SqpSettings {
+            max_iterations: settings.max_iterations.saturating_sub(summary.iterations).max(1),
+            ..settings
+        };
+        let log: Option<&mut dyn FnMut(&IterationRecord)> = cb.as_mut().map(|c| c as &mut dyn FnMut(&IterationRecord));
+        let res = sqp::solve(&mut tr, &x, &remaining, log);
+        summary.iterations += res.iterations;
+        summary.qp_s += res.qp_s;
+        summary.eval_s += res.eval_s;
+        x = res.x;
+        summary.tf_s = tr.tf(&x);
+        if refinements == 0 {
+            summary.tf_nodes_s = summary.tf_s;
+        }
+        summary.status = res.status;
+        summary.conflicts = res.conflicts;
+        tr.select_working_set(&x);
+        summary.max_node_violation = tr.max_node_violation(&x, scn.separation_m);
+        let t_dense = Instant::now();
+        trajs = trajectories(&tr, &x)?;
+        let rep = dense_check(&tr, &trajs, &lim, scn.separation_m, scn.solver.dense_samples);
+        summary.dense_s += t_dense.elapsed().as_secs_f64();
+        summary.dense_min_separation_m = rep.min_separation_m;
+        summary.dense_max_bound_violation = rep.max_bound_violation;
+        let clean =
+            rep.points.is_empty() && rep.max_bound_violation <= BOUND_TOL && rep.min_separation_m >= scn.separation_m;
+        report = Some(rep);
+        if summary.status != Status::Converged || clean {
+            break;
+        }
+        if refinements >= scn.solver.max_refinements {
+            summary.status = Status::UnsafeBetweenNodes;
+            break;
+        }
+        summary.dense_max_control_excess = report.as_ref().map(|r| r.max_control_excess).unwrap_or(f64::NAN);
+        let pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
+        let added = tr.add_points(pts);
+        if added == 0 {
+            summary.status = Status::UnsafeBetweenNodes;
+            break;
+        }
+        refinements += 1;
+        summary.refinement_points += added;
+    }
+    summary.refinements = refinements;
+    if let Some(rep) = &report {
+        if rep.max_bound_violation > BOUND_TOL {
+            summary
+                .notes
+                .push(format!("worst dense-grid state-bound excess: {}", rep.worst_bound));
+        }
+        summary.dense_max_control_excess = rep.max_control_excess;
+        if rep.max_control_excess > BOUND_TOL {
+            summary.notes.push(format!(
+                "control interpolant between LG nodes (not a constraint; node controls are within bounds): worst {}",
+                rep.worst_control
+            ));
+        }
+    }
+    summary.nlp_s = t_nlp.elapsed().as_secs_f64();
+    summary.total_s = t_start.elapsed().as_secs_f64();
+    let plan = if summary.status == Status::Converged {
+        Some(Plan {
+            tf_s: tr.tf(&x),
+            trajectories: trajs,
+        })
+    } else {
+        None
+    };
+    Ok(Solution { plan, summary })
+}

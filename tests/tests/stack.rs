@@ -1,0 +1,212 @@
+//! End-to-end tests of the flight stack through its real processes (planner, plant, autopilots) over
+//! iceoryx2. Every test uses its own service prefix and output folder, so they run in parallel.
+//! Assertions are on behaviour (what the processes report and publish), never on wall-clock bounds.
+
+use e2e_tests::*;
+use ipc_types::services::{self, StackServices};
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+const PAPER10: &str = "planner/scenarios/paper10.toml";
+/// Guard against a hung test only; a lock-step flight of paper10 takes well under a minute here.
+const LIMIT: Duration = Duration::from_secs(600);
+
+fn paper10() -> std::path::PathBuf {
+    root().join(PAPER10)
+}
+
+fn f64s(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+fn u64s(v: &serde_json::Value) -> Vec<u64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_u64().expect("integer"))
+        .collect()
+}
+
+/// Lock-step paper10 end to end: the formation is reached (every airframe within 0.1 m of its goal),
+/// separation stays ≥ 5 m, and neither side of the plant/autopilot link lost a sample.
+#[test]
+fn lockstep_paper10_reaches_formation_without_sequence_gaps() {
+    let dir = out_dir("paper10-lockstep");
+    let prefix = prefix("p10");
+    let mut ps = Processes::new();
+    let planner = start_planner(&mut ps, &paper10(), &prefix, &dir);
+    let plant = start_stack(&mut ps, 10, &prefix, "lockstep", &dir, &["--hover", "1"]);
+    assert!(
+        ps.wait(plant, LIMIT).success(),
+        "plant failed: see {}",
+        dir.join("plant.log").display()
+    );
+    for i in 0..10 {
+        assert!(ps.wait(plant + 1 + i, LIMIT).success(), "autopilot {i} failed");
+    }
+    ps.signal(planner, libc::SIGTERM);
+    assert!(
+        ps.wait(planner, LIMIT).success(),
+        "planner did not stop cleanly on SIGTERM"
+    );
+
+    let s = read_json(&dir.join("plant-summary.json"));
+    assert_eq!(s["end_reason"], "formation reached", "{s}");
+    let err = f64s(&s["final_pos_err_m"]);
+    assert_eq!(err.len(), 10);
+    assert!(err.iter().all(|e| *e <= 0.1), "final errors {err:?}");
+    assert!(
+        s["min_separation_m"].as_f64().unwrap() >= 5.0,
+        "min separation {}",
+        s["min_separation_m"]
+    );
+    assert!(s["dead_autopilots"].as_array().unwrap().is_empty());
+    let steps = s["steps"].as_u64().unwrap();
+    assert_eq!(u64s(&s["cmd_seq_missing"]), vec![0; 10], "command sequence gaps");
+    assert_eq!(u64s(&s["cmd_seq_out_of_order"]), vec![0; 10]);
+    // One command per step and airframe: lock-step lost nothing.
+    assert_eq!(u64s(&s["cmds_received"]), vec![steps; 10]);
+    for i in 0..10 {
+        let a = read_json(&dir.join(format!("ap{i}-summary.json")));
+        assert_eq!(a["state_seq_missing"], 0, "autopilot {i}: state sequence gaps");
+        assert_eq!(
+            a["steps"].as_u64().unwrap(),
+            steps,
+            "autopilot {i}: one step per plant step"
+        );
+        assert_eq!(a["end_reason"], "end of run");
+    }
+}
+
+fn lockstep_run(tag: &str, duration_s: &str) -> serde_json::Value {
+    let dir = out_dir(tag);
+    let prefix = prefix(tag);
+    let mut ps = Processes::new();
+    let planner = start_plan_serve(&mut ps, &paper10_plan(), &prefix, &dir);
+    let plant = start_stack(&mut ps, 10, &prefix, "lockstep", &dir, &["--duration", duration_s]);
+    assert!(ps.wait(plant, LIMIT).success());
+    ps.signal(planner, libc::SIGTERM);
+    ps.wait_all(LIMIT);
+    read_json(&dir.join("plant-summary.json"))
+}
+
+/// Two lock-step runs give bit-identical final states (the plant reports every state component's bits).
+/// (The plan comes from one planner solve, served by `plan-serve`, so only the flight is compared.)
+#[test]
+fn lockstep_runs_are_identical() {
+    let a = lockstep_run("det-a", "6");
+    let b = lockstep_run("det-b", "6");
+    assert_eq!(a["steps"], 6000);
+    assert_eq!(a["final_state_bits"], b["final_state_bits"]);
+    assert_eq!(a["min_separation_m"], b["min_separation_m"]);
+}
+
+/// SIGKILL one autopilot mid-flight: the plant finds it dead from its iceoryx2 node state (not by the
+/// 2 s lock-step fallback), keeps stepping without it, and the other nine reach their goals.
+#[test]
+fn killed_autopilot_is_detected_and_the_others_fly_on() {
+    let dir = out_dir("kill");
+    let prefix = prefix("kill");
+    let victim = 3;
+    let mut ps = Processes::new();
+    let planner = start_plan_serve(&mut ps, &paper10_plan(), &prefix, &dir);
+    let plant = start_stack(&mut ps, 10, &prefix, "lockstep", &dir, &["--hover", "1"]);
+
+    // Watch the victim's own state topic until the flight is 5 s (plant time) in.
+    let svc = StackServices::new(&prefix, 10).unwrap();
+    let node = services::create_node(&format!("{prefix}.observer")).unwrap();
+    let state = svc.state(&node, victim).unwrap();
+    let sub = state.subscriber_builder().create().unwrap();
+    let kill_step = 5_000;
+    let mut seen = 0;
+    while seen < kill_step {
+        while let Some(s) = sub.receive().unwrap() {
+            seen = seen.max(s.payload().step_index);
+        }
+        assert!(ps.try_status(plant).is_none(), "plant ended before the kill");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    ps.signal(plant + 1 + victim, libc::SIGKILL);
+    assert!(!ps.wait(plant + 1 + victim, LIMIT).success());
+    // The victim's airframe is still simulated and published, flagged as having a dead autopilot.
+    let mut flagged = false;
+    while !flagged {
+        while let Some(s) = sub.receive().unwrap() {
+            flagged |= s.payload().flags & ipc_types::samples::STATE_FLAG_AUTOPILOT_DEAD != 0;
+        }
+        if ps.try_status(plant).is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    assert!(
+        flagged,
+        "the plant never flagged airframe {victim} as having a dead autopilot"
+    );
+    drop(sub);
+    drop(state);
+    drop(node);
+
+    assert!(ps.wait(plant, LIMIT).success());
+    for i in (0..10).filter(|i| *i != victim) {
+        assert!(ps.wait(plant + 1 + i, LIMIT).success(), "autopilot {i} failed");
+    }
+    ps.signal(planner, libc::SIGTERM);
+    ps.wait(planner, LIMIT);
+
+    let s = read_json(&dir.join("plant-summary.json"));
+    let dead = s["dead_autopilots"].as_array().unwrap();
+    assert_eq!(dead.len(), 1, "{s}");
+    assert_eq!(dead[0]["airframe"], victim as u64);
+    assert_eq!(
+        dead[0]["how"], "NodeState",
+        "detected by node state, not the lock-step timeout"
+    );
+    assert!(dead[0]["step"].as_u64().unwrap() > kill_step);
+    assert_eq!(s["end_reason"], "formation reached");
+    let err = f64s(&s["final_pos_err_m"]);
+    for (i, e) in err.iter().enumerate().filter(|(i, _)| *i != victim) {
+        assert!(*e <= 0.1, "airframe {i} final error {e} m");
+    }
+    assert_eq!(u64s(&s["cmd_seq_missing"]), vec![0; 10]);
+}
+
+/// A malformed scenario: run.sh exits non-zero with the planner's message and starts nothing else.
+#[test]
+fn malformed_scenario_makes_run_sh_fail_and_start_nothing() {
+    let dir = out_dir("malformed");
+    let scenario = dir.join("bad.toml");
+    let text = std::fs::read_to_string(paper10())
+        .unwrap()
+        .replace("separation_m = 5.0", "separation_m = -5.0");
+    assert!(text.contains("separation_m = -5.0"));
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.join("run");
+    let r = Command::new(root().join("tools/run.sh"))
+        .arg("--scenario")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .output()
+        .expect("run tools/run.sh");
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success(), "run.sh succeeded on a malformed scenario");
+    assert!(
+        stderr.contains("separation_m") && stderr.contains("bad.toml"),
+        "planner's message missing:\n{stderr}"
+    );
+    assert!(stderr.contains("nothing else was started"), "{stderr}");
+    for f in ["plant.log", "ap0.log", "plant-summary.json", "summary.json"] {
+        assert!(
+            !Path::new(&out).join(f).exists(),
+            "{f} exists: something else was started"
+        );
+    }
+}

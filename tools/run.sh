@@ -1,0 +1,256 @@
+#!/usr/bin/env bash
+# tools/run.sh: fly a scenario through the real processes of the flight stack and summarise the run.
+#
+#   tools/run.sh [--scenario FILE | --airframes N] [--lockstep] [--duration S] [--out DIR]
+#                [--wake timer|event] [--plant-config FILE] [--hover S] [--baseline-s S] [--no-baselines]
+#                [--prefix P] [--bin-dir DIR] [--plan plan.json]
+#
+# From a fresh clone it builds in release mode if needed (cargo is quick when nothing changed), then:
+#   1. `planner solve --flight --publish PREFIX` solves the scenario, writes plan.json and stays up
+#      serving the plan over iceoryx2 (history, for late subscribers). A malformed or unsolvable
+#      scenario ends here: the planner's message, a non-zero exit, and nothing else started.
+#      With --plan FILE a plan solved earlier is flown instead (`plan-serve` publishes it).
+#   2. `plant` and one `autopilot --airframe I` per airframe fly the plan, in real time (default:
+#      absolute CLOCK_MONOTONIC deadlines, SCHED_FIFO and mlockall where permitted) or --lockstep.
+#      The plant ends the run once the formation is reached plus --hover seconds (or at --duration).
+#   3. Real time only: the same-run latency baselines (`baseline-periodic`, `baseline-udp`, on the
+#      stack's cores), then `latency-report` on the run folder.
+#   4. `flight-summary` prints the summary and writes summary.json in the run folder.
+#
+# Placement on two cores (change with CORES=a,b): the plant's real-time thread on the first core,
+# autopilot I on core (I+1) mod 2, so airframes alternate and the plant's core carries one autopilot
+# fewer; the planner, idle after publishing, is pinned to the first core. With one core, everything
+# shares it.
+#
+# Ctrl-C (SIGINT) or SIGTERM stops every process this script started, by PID, and only those.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+SCENARIO="$ROOT/planner/scenarios/paper10.toml"
+AIRFRAMES=""
+LOCKSTEP=0
+DURATION=""
+OUT=""
+WAKE="timer"
+PLANT_CONFIG=""
+HOVER=3
+BASELINE_S=10
+BASELINES=1
+PREFIX=""
+SCENARIO_SET=0
+BIN_DIR=""
+PLAN_FILE=""
+
+usage() { sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "run.sh: $*" >&2; exit 2; }
+need_arg() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value"; }
+
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --scenario) need_arg "$@"; SCENARIO="$2"; SCENARIO_SET=1; shift 2 ;;
+    --airframes) need_arg "$@"; AIRFRAMES="$2"; shift 2 ;;
+    --lockstep) LOCKSTEP=1; shift ;;
+    --duration) need_arg "$@"; DURATION="$2"; shift 2 ;;
+    --out) need_arg "$@"; OUT="$2"; shift 2 ;;
+    --wake) need_arg "$@"; WAKE="$2"; shift 2 ;;
+    --plant-config) need_arg "$@"; PLANT_CONFIG="$2"; shift 2 ;;
+    --hover) need_arg "$@"; HOVER="$2"; shift 2 ;;
+    --baseline-s) need_arg "$@"; BASELINE_S="$2"; shift 2 ;;
+    --no-baselines) BASELINES=0; shift ;;
+    --prefix) need_arg "$@"; PREFIX="$2"; shift 2 ;;
+    --bin-dir) need_arg "$@"; BIN_DIR="$2"; shift 2 ;;
+    --plan) need_arg "$@"; PLAN_FILE="$2"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) die "unknown option '$1' (see --help)" ;;
+  esac
+done
+case "$WAKE" in timer|event) ;; *) die "--wake '$WAKE': must be timer or event" ;; esac
+if [ -n "$AIRFRAMES" ]; then
+  [[ "$AIRFRAMES" =~ ^[0-9]+$ ]] && [ "$AIRFRAMES" -ge 1 ] || die "--airframes '$AIRFRAMES': must be a positive integer"
+  [ "$SCENARIO_SET" = 0 ] || die "--scenario and --airframes exclude each other"
+fi
+if [ -n "$DURATION" ]; then [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--duration '$DURATION': must be a number of seconds"; fi
+
+OUT="${OUT:-$ROOT/out/run-$(date -u +%Y%m%dT%H%M%SZ)}"
+mkdir -p "$OUT"
+OUT="$(cd "$OUT" && pwd)"
+PREFIX="${PREFIX:-r$$-$(date +%s)}"
+TARGET="${CARGO_TARGET_DIR:-$ROOT/target}"
+BIN="${BIN_DIR:-$TARGET/release}"
+
+# Cores: the first two the machine has (or CORES=a,b).
+if [ -n "${CORES:-}" ]; then IFS=, read -r CORE_A CORE_B <<<"$CORES"; else
+  NCPU="$(nproc)"; CORE_A=0; if [ "$NCPU" -ge 2 ]; then CORE_B=1; else CORE_B=0; fi
+fi
+NCORES=2; [ "$CORE_A" = "$CORE_B" ] && NCORES=1
+
+# --bin-dir: use binaries built elsewhere (the e2e tests, which run inside cargo and cannot build).
+if [ -z "$BIN_DIR" ]; then
+  # latency-report draws its PNG with plotters' ttf backend (fontconfig to build, a font to draw); the
+  # latency baseline uses Debian's cyclictest when present. Installed only if missing and only as root.
+  need=()
+  dpkg -s libfontconfig1-dev fonts-dejavu-core >/dev/null 2>&1 || need+=(libfontconfig1-dev fonts-dejavu-core)
+  command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)
+  if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "run.sh: installing ${need[*]}" >&2
+    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}") >/dev/null 2>&1 \
+      || echo "run.sh: could not install ${need[*]}; continuing without" >&2
+  fi
+  echo "run.sh: building (release) ..." >&2
+  (cd "$ROOT" && cargo build --release --quiet -p planner -p plant -p autopilot -p tools --bin planner --bin plant \
+    --bin autopilot --bin plan-serve --bin flight-summary --bin latency-report --bin baseline-periodic --bin baseline-udp) \
+    || { echo "run.sh: build failed" >&2; exit 1; }
+fi
+for b in planner plant autopilot flight-summary; do
+  [ -x "$BIN/$b" ] || { echo "run.sh: $BIN/$b missing (build with cargo build --release --bins)" >&2; exit 1; }
+done
+
+PIDS=()      # every process we started, by PID
+NAMES=()
+CORESOF=()
+declare -A PEAK=() LAST=()
+STOPPING=0
+
+stop_all() {
+  # SIGTERM to our processes only, then SIGKILL to any that did not stop within 5 s.
+  local pid
+  [ ${#PIDS[@]} -gt 0 ] || return 0
+  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for _ in $(seq 50); do
+    local alive=0
+    for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [ "$alive" = 0 ] && return 0
+    sleep 0.1
+  done
+  for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
+}
+on_signal() {
+  [ "$STOPPING" = 1 ] && return
+  STOPPING=1
+  echo "run.sh: interrupted; stopping the ${#PIDS[@]} processes started by this run" >&2
+  stop_all
+  wait 2>/dev/null || true
+  exit 130
+}
+trap on_signal INT TERM
+# Whatever ends this script (an error under set -e included) stops what it started.
+trap 'stop_all' EXIT
+
+sample_rss() {
+  local i pid hwm rss
+  for i in "${!PIDS[@]}"; do
+    pid="${PIDS[$i]}"
+    [ -r "/proc/$pid/status" ] || continue
+    hwm="$(awk '/^VmHWM:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)"
+    rss="$(awk '/^VmRSS:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)"
+    if [ -n "$hwm" ]; then PEAK[$pid]="$hwm"; fi
+    if [ -n "$rss" ]; then LAST[$pid]="$rss"; fi
+  done
+  return 0
+}
+
+start() { # name core cmd...
+  local name="$1" core="$2"; shift 2
+  "$@" >"$OUT/$name.log" 2>&1 &
+  PIDS+=("$!"); NAMES+=("$name"); CORESOF+=("$core")
+}
+
+# 0. Scenario.
+if [ -n "$AIRFRAMES" ]; then
+  SCENARIO="$OUT/scenario.toml"
+  "$BIN/planner" gen --airframes "$AIRFRAMES" --seed 1 --out "$SCENARIO" || { echo "run.sh: planner gen failed" >&2; exit 1; }
+fi
+[ -f "$SCENARIO" ] || { echo "run.sh: scenario '$SCENARIO': no such file" >&2; exit 1; }
+cp "$SCENARIO" "$OUT/scenario.toml" 2>/dev/null || true
+
+# 1. Planner: solve, write plan.json, publish and serve (or serve a given plan).
+if [ -n "$PLAN_FILE" ]; then
+  [ -f "$PLAN_FILE" ] || { echo "run.sh: plan '$PLAN_FILE': no such file" >&2; exit 1; }
+  cp "$PLAN_FILE" "$OUT/plan.json.tmp" && mv "$OUT/plan.json.tmp" "$OUT/plan.json"
+  start planner "$CORE_A" taskset -c "$CORE_A" "$BIN/plan-serve" --plan "$OUT/plan.json" --prefix "$PREFIX"
+else
+  echo "run.sh: solving $SCENARIO (run folder $OUT, service prefix $PREFIX)" >&2
+  start planner "$CORE_A" taskset -c "$CORE_A" "$BIN/planner" solve --scenario "$SCENARIO" --flight \
+    --out "$OUT/plan.json" --json --publish "$PREFIX"
+fi
+PLANNER_PID="${PIDS[0]}"
+while [ ! -s "$OUT/plan.json" ]; do
+  if ! kill -0 "$PLANNER_PID" 2>/dev/null; then
+    wait "$PLANNER_PID" && rc=0 || rc=$?
+    cat "$OUT/planner.log" >&2
+    echo "run.sh: no plan for $SCENARIO (planner exit status $rc: 1 bad input, 2 solved without a plan); nothing else was started" >&2
+    exit 1
+  fi
+  sleep 0.05
+done
+N="$(grep -o '"airframe": *[0-9]*' "$OUT/plan.json" | wc -l)"
+[ "$N" -ge 1 ] || { stop_all; echo "run.sh: $OUT/plan.json holds no trajectory" >&2; exit 1; }
+
+# 2. Plant and autopilots.
+MODE=realtime; [ "$LOCKSTEP" = 1 ] && MODE=lockstep
+PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" --out "$OUT" --core "$CORE_A")
+[ -n "$DURATION" ] && PLANT_ARGS+=(--duration "$DURATION")
+[ -n "$PLANT_CONFIG" ] && PLANT_ARGS+=(--config "$PLANT_CONFIG")
+[ "$WAKE" = event ] && PLANT_ARGS+=(--notify)
+start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}"
+PLANT_PID="${PIDS[1]}"
+for ((i = 0; i < N; i++)); do
+  if [ "$NCORES" = 2 ] && [ $(((i + 1) % 2)) = 1 ]; then c="$CORE_B"; else c="$CORE_A"; fi
+  start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
+    --wake "$WAKE" --cores "$NCORES" --core "$c" --out "$OUT"
+done
+echo "run.sh: flying $N airframes ($MODE, wake $WAKE); plant pid $PLANT_PID; logs in $OUT" >&2
+
+# Wait for the plant to end the run, sampling memory once a second.
+while kill -0 "$PLANT_PID" 2>/dev/null; do sample_rss; sleep 1 & wait $! 2>/dev/null || true; done
+declare -A EXIT=()
+wait "$PLANT_PID" && EXIT[$PLANT_PID]=0 || EXIT[$PLANT_PID]=$?
+# Autopilots stop on the plant's last state; give them 5 s, then stop what is left (and the planner).
+for _ in $(seq 50); do
+  alive=0
+  for ((i = 2; i < ${#PIDS[@]}; i++)); do kill -0 "${PIDS[$i]}" 2>/dev/null && alive=1; done
+  [ "$alive" = 0 ] && break
+  sleep 0.1
+done
+sample_rss
+stop_all
+for pid in "${PIDS[@]}"; do
+  [ -n "${EXIT[$pid]:-}" ] && continue
+  wait "$pid" && EXIT[$pid]=0 || EXIT[$pid]=$?
+done
+: >"$OUT/processes.tsv"
+for i in "${!PIDS[@]}"; do
+  pid="${PIDS[$i]}"
+  printf '%s\t%s\t%s\t%s\t%s\t%s\n' "${NAMES[$i]}" "$pid" "${CORESOF[$i]}" "${PEAK[$pid]:-0}" "${LAST[$pid]:-0}" \
+    "${EXIT[$pid]}" >>"$OUT/processes.tsv"
+done
+LEFT=0
+for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && LEFT=$((LEFT + 1)); done
+# iceoryx2 services of this run still registered (a clean stop removes them all).
+LEFT_SVC="$(grep -l "heli/$PREFIX/" /tmp/iceoryx2/services/*.service 2>/dev/null | wc -l || true)"
+printf 'processes\t%s\nservices\t%s\n' "$LEFT" "$LEFT_SVC" >"$OUT/left-behind.tsv"
+echo "run.sh: left behind: $LEFT processes, $LEFT_SVC iceoryx2 services of prefix $PREFIX" >&2
+
+# 3. Latency: same-run baselines on the same cores, then the report (real time only).
+if [ "$MODE" = realtime ]; then
+  if [ "$BASELINES" = 1 ]; then
+    echo "run.sh: latency baselines (${BASELINE_S} s each) on cores $CORE_A/$CORE_B ..." >&2
+    "$BIN/baseline-periodic" --duration "$BASELINE_S" --out "$OUT/baseline-periodic.hlog" --core "$CORE_B" \
+      --priority 70 >"$OUT/baseline-periodic.log" 2>&1 || echo "run.sh: baseline-periodic failed (see its log)" >&2
+    "$BIN/baseline-udp" --duration "$BASELINE_S" --out "$OUT/baseline-udp.hlog" --plant-core "$CORE_A" \
+      --autopilot-core "$CORE_B" >"$OUT/baseline-udp.log" 2>&1 || echo "run.sh: baseline-udp failed (see its log)" >&2
+  fi
+  if "$BIN/latency-report" "$OUT" >"$OUT/latency-report.txt" 2>&1; then
+    grep -i -m1 'verdict' "$OUT/latency-report.txt" | sed 's/^[[:space:]]*//' >"$OUT/latency-verdict.txt" || true
+    [ -s "$OUT/latency-verdict.txt" ] || echo "see latency-report.txt" >"$OUT/latency-verdict.txt"
+  else
+    echo "latency-report failed: $(tail -1 "$OUT/latency-report.txt")" >"$OUT/latency-verdict.txt"
+  fi
+  cat "$OUT/latency-report.txt"
+else
+  echo "not measured (lock-step run: timing is simulated)" >"$OUT/latency-verdict.txt"
+fi
+
+# 4. Summary.
+"$BIN/flight-summary" --run "$OUT"
+[ "${EXIT[$PLANT_PID]}" = 0 ] || { echo "run.sh: the plant exited with status ${EXIT[$PLANT_PID]}" >&2; exit 1; }
