@@ -221,6 +221,34 @@ fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// A time-series panel with one labelled line per series and a legend.
+fn labelled_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    (t0, t1): (f64, f64),
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    const N: usize = 4000;
+    let (v0, v1) = range(series.iter().flat_map(|(_, pts)| pts.iter().map(|p| p.1)));
+    let mut c = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 22))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t1, v0..v1)?;
+    c.configure_mesh().x_desc("t (s)").draw()?;
+    for (k, (name, pts)) in series.iter().enumerate() {
+        let col = palette(k);
+        c.draw_series(LineSeries::new(thin(pts, N), col.stroke_width(1)))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+}
+
 /// Draws the six panels into `out` (PNG); `focus` is the airframe whose attitude and commands show.
 pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPlotError> {
     let e = |m: &dyn std::fmt::Display| FlightPlotError::Draw {
@@ -343,53 +371,18 @@ pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPl
     }
 
     // Attitude and commands of the focus airframe.
-    let series3 = ["φ", "θ", "ψ"];
-    let (v0, v1) = range(f.att_rad.iter().flat_map(|a| a.iter().copied()));
-    let mut c = ChartBuilder::on(&areas[4])
-        .caption(format!("attitude (rad), airframe {focus}"), ("sans-serif", 22))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(t0..t1, v0..v1)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
-    for (k, name) in series3.iter().enumerate() {
-        let col = palette(k);
-        let pts: Vec<(f64, f64)> = f.t_s.iter().zip(&f.att_rad).map(|(t, a)| (*t, a[k])).collect();
-        c.draw_series(LineSeries::new(thin(&pts, N), col.stroke_width(1)))
-            .map_err(|x| e(&x))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
-    }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(&x))?;
-
-    let names = ["col", "lon", "lat", "ped"];
-    let (v0, v1) = range(f.cmd_rad.iter().flat_map(|a| a.iter().copied()));
-    let mut c = ChartBuilder::on(&areas[5])
-        .caption(format!("commands (rad), airframe {focus}"), ("sans-serif", 22))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(t0..t1, v0..v1)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
-    for (k, name) in names.iter().enumerate() {
-        let col = palette(k);
-        let pts: Vec<(f64, f64)> = f.t_s.iter().zip(&f.cmd_rad).map(|(t, a)| (*t, a[k])).collect();
-        c.draw_series(LineSeries::new(thin(&pts, N), col.stroke_width(1)))
-            .map_err(|x| e(&x))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
-    }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|x| e(&x))?;
+    let att: Vec<(&str, Vec<(f64, f64)>)> = ["φ", "θ", "ψ"]
+        .iter()
+        .enumerate()
+        .map(|(k, n)| (*n, f.t_s.iter().zip(&f.att_rad).map(|(t, a)| (*t, a[k])).collect()))
+        .collect();
+    labelled_panel(&areas[4], &format!("attitude (rad), airframe {focus}"), (t0, t1), &att).map_err(|x| e(&x))?;
+    let cmd: Vec<(&str, Vec<(f64, f64)>)> = ["col", "lon", "lat", "ped"]
+        .iter()
+        .enumerate()
+        .map(|(k, n)| (*n, f.t_s.iter().zip(&f.cmd_rad).map(|(t, a)| (*t, a[k])).collect()))
+        .collect();
+    labelled_panel(&areas[5], &format!("commands (rad), airframe {focus}"), (t0, t1), &cmd).map_err(|x| e(&x))?;
     root.present().map_err(|x| e(&x))
 }
 
