@@ -19,4 +19,8 @@ fi
 # The end-to-end tests (tests/) start the stack's real binaries from the same target folder.
 cargo build --workspace --release --bins
 
-exec cargo test --workspace --release "$@"
+# Every test except the end-to-end ones, in parallel; then the end-to-end tests one at a time: each
+# starts a dozen processes, and four flights at once on two cores starved an autopilot's start-up
+# (its commands never reached the plant in one clean-clone run; see the issue note).
+cargo test --workspace --release --exclude e2e-tests "$@"
+exec cargo test --release -p e2e-tests "$@" -- --test-threads=1
