@@ -146,6 +146,12 @@ pub struct SeqCheck {
 }
 
 impl SeqCheck {
+    /// True if `seq` is the one received last: a sample the publisher sent again (the lock-step plant
+    /// re-sends a step's state to an autopilot still starting), to be skipped, not counted.
+    pub fn is_repeat(&self, seq: u64) -> bool {
+        self.last == Some(seq)
+    }
+
     /// Records `seq`.
     pub fn observe(&mut self, seq: u64) {
         self.received += 1;
@@ -331,6 +337,9 @@ mod tests {
             s.observe(q);
         }
         assert_eq!((s.missing, s.out_of_order, s.received), (2, 1, 7));
+        // A re-sent sample repeats the last seq: recognised, so the receiver can skip it uncounted.
+        assert!(s.is_repeat(7) && !s.is_repeat(6) && !s.is_repeat(8));
+        assert!(!SeqCheck::default().is_repeat(0));
     }
 
     #[test]

@@ -379,6 +379,9 @@ impl Loop {
         let mut n = 0;
         while let Ok(Some(s)) = self.subs[self.me].receive() {
             let v = *s.payload();
+            if self.seq.is_repeat(v.seq) {
+                continue;
+            }
             self.seq.observe(v.seq);
             if n == PENDING {
                 self.pending.copy_within(1.., 0);

@@ -65,6 +65,8 @@ const MAX_CATCH_UP_STEPS: u64 = 5;
 
 /// Time an autopilot gets to answer its first state (process start, plan reception) (s).
 const STARTUP_TIMEOUT_S: u64 = 30;
+/// Lock-step: how often the current step's state is sent again to an autopilot still starting.
+const RESEND_STARTING_EVERY: Duration = Duration::from_millis(100);
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Mode {
@@ -455,42 +457,61 @@ type Listener = iceoryx2::port::listener::Listener<iceoryx2::prelude::ipc::Servi
 /// Publishes every airframe's state (one sample each, same `seq` = step index in lock-step).
 fn publish_states(fleet: &Fleet, st: &mut LoopState, pubs: &[StatePub], extra_flags: u32) {
     let t_sample_ns = monotonic_ns();
-    for (i, a) in fleet.airframes.iter().enumerate() {
-        let s = &a.state;
-        let mut flags = extra_flags;
-        match st.applied[i] {
-            Applied::Held => flags |= STATE_FLAG_CMD_HELD,
-            Applied::Trim => flags |= STATE_FLAG_CMD_TRIM,
-            _ => {}
-        }
-        if st.dead[i] {
-            flags |= STATE_FLAG_AUTOPILOT_DEAD;
-        }
-        let h = &st.holds[i];
-        let (cmd_seq, cmd_t, cmd_rx) = match st.applied[i] {
-            Applied::Fresh | Applied::Held => (h.seq(), h.state_t_sample_ns(), h.rx_ns().unwrap_or(0)),
-            _ => (u64::MAX, 0, 0),
-        };
-        let sample = AirframeStateSample {
-            seq: st.state_seq,
-            step_index: fleet.step_index,
-            t_sample_ns,
-            t_publish_ns: monotonic_ns(),
-            sim_time_s: fleet.t_s,
-            airframe: i as u32,
-            flags,
-            p_ned_m: [s.p_ned.x, s.p_ned.y, s.p_ned.z],
-            v_ned_m_s: [s.v_ned.x, s.v_ned.y, s.v_ned.z],
-            theta_rad: [s.theta_rad.x, s.theta_rad.y, s.theta_rad.z],
-            omega_rad_s: [s.omega_rad_s.x, s.omega_rad_s.y, s.omega_rad_s.z],
-            cmd_applied_rad: a.applied.as_array(),
-            cmd_seq,
-            cmd_state_t_sample_ns: cmd_t,
-            cmd_applied_t_ns: cmd_rx,
-        };
-        let _ = pubs[i].send_copy(sample);
+    for i in 0..fleet.airframes.len() {
+        let _ = pubs[i].send_copy(state_sample(fleet, st, i, t_sample_ns, st.state_seq, extra_flags));
     }
     st.state_seq += 1;
+}
+
+/// Lock-step: sends airframe `i` the state of the current step again, with the same `seq` (the
+/// autopilot skips a repeat). For an autopilot still starting, whose subscriber may have connected
+/// after the step was published and missed it.
+fn republish_state(fleet: &Fleet, st: &LoopState, pubs: &[StatePub], i: usize) {
+    let seq = st.state_seq.saturating_sub(1);
+    let _ = pubs[i].send_copy(state_sample(fleet, st, i, monotonic_ns(), seq, 0));
+}
+
+fn state_sample(
+    fleet: &Fleet,
+    st: &LoopState,
+    i: usize,
+    t_sample_ns: u64,
+    seq: u64,
+    extra_flags: u32,
+) -> AirframeStateSample {
+    let a = &fleet.airframes[i];
+    let s = &a.state;
+    let mut flags = extra_flags;
+    match st.applied[i] {
+        Applied::Held => flags |= STATE_FLAG_CMD_HELD,
+        Applied::Trim => flags |= STATE_FLAG_CMD_TRIM,
+        _ => {}
+    }
+    if st.dead[i] {
+        flags |= STATE_FLAG_AUTOPILOT_DEAD;
+    }
+    let h = &st.holds[i];
+    let (cmd_seq, cmd_t, cmd_rx) = match st.applied[i] {
+        Applied::Fresh | Applied::Held => (h.seq(), h.state_t_sample_ns(), h.rx_ns().unwrap_or(0)),
+        _ => (u64::MAX, 0, 0),
+    };
+    AirframeStateSample {
+        seq,
+        step_index: fleet.step_index,
+        t_sample_ns,
+        t_publish_ns: monotonic_ns(),
+        sim_time_s: fleet.t_s,
+        airframe: i as u32,
+        flags,
+        p_ned_m: [s.p_ned.x, s.p_ned.y, s.p_ned.z],
+        v_ned_m_s: [s.v_ned.x, s.v_ned.y, s.v_ned.z],
+        theta_rad: [s.theta_rad.x, s.theta_rad.y, s.theta_rad.z],
+        omega_rad_s: [s.omega_rad_s.x, s.omega_rad_s.y, s.omega_rad_s.z],
+        cmd_applied_rad: a.applied.as_array(),
+        cmd_seq,
+        cmd_state_t_sample_ns: cmd_t,
+        cmd_applied_t_ns: cmd_rx,
+    }
 }
 
 /// Drains airframe `i`'s command subscriber; latches every command (the newest wins) at `now_ns`.
@@ -657,6 +678,7 @@ fn run_lockstep(
             *g = false;
         }
         let wait_start = Instant::now();
+        let mut resend_at = RESEND_STARTING_EVERY;
         loop {
             let mut all = true;
             for i in 0..st.n {
@@ -700,9 +722,17 @@ fn run_lockstep(
                     timed_out = true;
                 } else if st.holds[i].rx_ns().is_none() {
                     // Still starting: deliver the history sample (this step's state) to a subscriber that
-                    // connected after the publish.
+                    // connected after the publish, and every 100 ms send it again: under load the history
+                    // sample alone was seen to miss (an autopilot never saw step 0 and was declared dead).
                     let _ = pubs[i].update_connections();
+                    if waited >= resend_at {
+                        republish_state(fleet, st, pubs, i);
+                        let _ = ready[i].notify();
+                    }
                 }
+            }
+            if waited >= resend_at {
+                resend_at = waited + RESEND_STARTING_EVERY;
             }
             if timed_out {
                 continue;
