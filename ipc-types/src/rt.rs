@@ -33,6 +33,21 @@ pub struct RtOptions {
     pub cpu_dma_latency_zero: bool,
 }
 
+impl RtOptions {
+    /// What the stack's control loops ask for: pinned to `core`, SCHED_FIFO at `fifo_priority` if
+    /// given (and > 0), memory locked if `lock_memory`, 1 ns timer slack, `/dev/cpu_dma_latency` left
+    /// alone. One place, so the plant and the autopilots cannot drift apart.
+    pub fn control_loop(core: Option<usize>, fifo_priority: Option<i32>, lock_memory: bool) -> Self {
+        Self {
+            core,
+            fifo_priority: fifo_priority.filter(|p| *p > 0),
+            lock_memory,
+            timer_slack_ns: Some(1),
+            cpu_dma_latency_zero: false,
+        }
+    }
+}
+
 /// How one requested step went.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Step {
@@ -285,6 +300,18 @@ fn io_name(e: &std::io::Error) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn control_loop_options() {
+        let o = RtOptions::control_loop(Some(1), Some(80), true);
+        assert_eq!(
+            (o.core, o.fifo_priority, o.lock_memory, o.timer_slack_ns),
+            (Some(1), Some(80), true, Some(1))
+        );
+        assert!(!o.cpu_dma_latency_zero);
+        assert_eq!(RtOptions::control_loop(None, Some(0), false).fifo_priority, None);
+        assert_eq!(RtOptions::control_loop(None, None, false).fifo_priority, None);
+    }
+
     use super::*;
 
     #[test]

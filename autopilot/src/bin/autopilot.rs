@@ -215,17 +215,11 @@ fn run(args: Args) -> Result<(), String> {
     let watch = PeerWatch::spawn_with_period(vec![services::plant_node_name(&args.prefix)], Duration::from_secs(2))
         .map_err(|e| format!("peer watch: {e}"))?;
 
-    let rt_opts = RtOptions {
-        core: args.core,
-        fifo_priority: if args.mode == Mode::Realtime && args.fifo_priority > 0 {
-            Some(args.fifo_priority)
-        } else {
-            None
-        },
-        lock_memory: !args.no_mlock,
-        timer_slack_ns: Some(1),
-        cpu_dma_latency_zero: false,
-    };
+    let rt_opts = RtOptions::control_loop(
+        args.core,
+        (args.mode == Mode::Realtime).then_some(args.fifo_priority),
+        !args.no_mlock,
+    );
     let rt_report = rt::apply(&rt_opts);
     eprintln!(
         "{tag}: plan received (t_f = {:.3} s); mode {:?}, wake {:?}; {rt_report}",

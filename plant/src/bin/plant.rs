@@ -280,17 +280,11 @@ fn run(args: Args) -> Result<(), String> {
         .map_err(|e| format!("peer watch thread: {e}"))?;
 
     // Real-time set-up (after every thread that must stay SCHED_OTHER was spawned).
-    let rt_opts = RtOptions {
-        core: args.core,
-        fifo_priority: if args.mode == Mode::Realtime && args.fifo_priority > 0 {
-            Some(args.fifo_priority)
-        } else {
-            None
-        },
-        lock_memory: !args.no_mlock,
-        timer_slack_ns: Some(1),
-        cpu_dma_latency_zero: false,
-    };
+    let rt_opts = RtOptions::control_loop(
+        args.core,
+        (args.mode == Mode::Realtime).then_some(args.fifo_priority),
+        !args.no_mlock,
+    );
     let rt_report = rt::apply(&rt_opts);
     eprintln!("plant: {rt_report}");
 
