@@ -3,9 +3,16 @@
 //! and separation of eq. 5-9, resolved as in ERRATA E15-E21.
 //!
 //! Pipeline ([`solve()`]): an RRT initial guess ([`rrt`], [`guess`]) or a straight-line one; the Gauss
-//! pseudospectral transcription ([`lg`], [`transcription`]); an SQP with clarabel QPs ([`sqp`]); the
-//! dense-grid check and refinement between the nodes ([`refine`]); the result as an
-//! [`ipc_types::Plan`] with a [`Summary`] and an explicit [`Status`].
+//! pseudospectral transcription ([`lg`], [`transcription`]); one of two SQP methods on clarabel
+//! ([`Method`]): `convex` ([`scp`], the default), whose subproblems keep eq. 4's dynamics and bounds
+//! exact as cones in thrust-vector controls and linearise only the separation, or `nlp` ([`sqp`]),
+//! the paper's Euler-angle controls with QP subproblems and a line search; the dense-grid check and
+//! refinement between the nodes ([`refine`]); the result as an [`ipc_types::Plan`] with a
+//! [`Summary`] and an explicit [`Status`].
+//!
+//! The convex method holds ψ = 0 and a slightly inner tilt set, so its t_f is up to ~2 % above the
+//! paper's problem (paper10, K = 20: 26.44 s at the nodes against 26.06 s); it is 10× faster and
+//! converges where the NLP stalls (generated scenarios of 20 and 40 airframes).
 //!
 //! ```no_run
 //! let scn = planner::Scenario::load(std::path::Path::new("planner/scenarios/paper10.toml")).unwrap();
@@ -22,11 +29,12 @@ pub mod prng;
 pub mod refine;
 pub mod rrt;
 pub mod scenario;
+pub mod scp;
 pub mod solve;
 pub mod sqp;
 pub mod status;
 pub mod transcription;
 
-pub use scenario::{FlightMargin, Guess, Scenario, ScenarioError};
+pub use scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
 pub use solve::{solve, Options, Solution, SolveError, Summary};
 pub use status::Status;

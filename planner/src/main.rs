@@ -10,7 +10,7 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use planner::sqp::IterationRecord;
-use planner::{Guess, Options, Scenario, Status};
+use planner::{Guess, Method, Options, Scenario, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -35,6 +35,21 @@ impl From<GuessArg> for Guess {
         match g {
             GuessArg::Rrt => Guess::Rrt,
             GuessArg::Straight => Guess::Straight,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum MethodArg {
+    Convex,
+    Nlp,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Convex => Method::Convex,
+            MethodArg::Nlp => Method::Nlp,
         }
     }
 }
@@ -70,6 +85,10 @@ enum Cmd {
         /// Number of LG points (default: the scenario's k).
         #[arg(long)]
         k: Option<usize>,
+        /// Method (default: the scenario's solver.method): `convex`, the SQP on the thrust-vector
+        /// reformulation with cone subproblems; `nlp`, the SQP on the Euler-angle NLP.
+        #[arg(long, value_enum)]
+        method: Option<MethodArg>,
         /// Plan inside the flight margin (scenario's [flight_margin], else 20° tilt, 8 m/s, no rate weight).
         #[arg(long)]
         flight: bool,
@@ -143,6 +162,7 @@ fn main() -> ExitCode {
             out,
             guess,
             k,
+            method,
             flight,
             json,
             verbose,
@@ -164,6 +184,7 @@ fn main() -> ExitCode {
                     None
                 },
                 seed: None,
+                method: method.map(Method::from),
                 on_iteration: if verbose { Some(log_iteration) } else { None },
             };
             let sol = match planner::solve(&scn, &opts) {

@@ -36,6 +36,36 @@ impl Guess {
     }
 }
 
+/// Which NLP and iteration solve the transcription.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// The SQP on the convex reformulation with thrust-vector controls ([`crate::scp`]): convex cone
+    /// subproblems, separation linearised. The default.
+    Convex,
+    /// The SQP on the Euler-angle NLP of [`crate::transcription`] ([`crate::sqp`]): the paper's
+    /// controls as they are, QP subproblems with a convexified Hessian and a line search.
+    Nlp,
+}
+
+impl Method {
+    /// `"convex"` or `"nlp"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Convex => "convex",
+            Self::Nlp => "nlp",
+        }
+    }
+
+    /// Parses `"convex"` or `"nlp"`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "convex" => Some(Self::Convex),
+            "nlp" => Some(Self::Nlp),
+            _ => None,
+        }
+    }
+}
+
 /// One airframe's boundary positions (eq. 6); velocities are zero at both ends (eq. 7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Airframe {
@@ -93,6 +123,8 @@ pub struct SolverSettings {
     pub dense_samples: usize,
     /// Initial guess.
     pub guess: Guess,
+    /// Method.
+    pub method: Method,
 }
 
 impl Default for SolverSettings {
@@ -105,6 +137,7 @@ impl Default for SolverSettings {
             max_refinements: 10,
             dense_samples: 20,
             guess: Guess::Rrt,
+            method: Method::Convex,
         }
     }
 }
@@ -268,6 +301,7 @@ struct RawSolver {
     max_refinements: Option<i64>,
     dense_samples: Option<i64>,
     guess: Option<String>,
+    method: Option<String>,
 }
 
 #[derive(Deserialize, Default)]
@@ -442,6 +476,11 @@ impl Scenario {
             Some(s) => Guess::parse(&s)
                 .ok_or_else(|| ck.invalid("solver.guess", format!("{s:?}"), "must be \"rrt\" or \"straight\""))?,
         };
+        let method = match rs.method {
+            None => d.method,
+            Some(s) => Method::parse(&s)
+                .ok_or_else(|| ck.invalid("solver.method", format!("{s:?}"), "must be \"convex\" or \"nlp\""))?,
+        };
         let solver = SolverSettings {
             max_iterations: ck.int_in(
                 rs.max_iterations.unwrap_or(d.max_iterations as i64),
@@ -465,6 +504,7 @@ impl Scenario {
                 "solver.dense_samples",
             )?,
             guess,
+            method,
         };
         let d = RrtSettings::default();
         let rr = raw.rrt.unwrap_or_default();
@@ -661,12 +701,12 @@ impl Scenario {
             "# Formation-generation scenario (paper section II, ERRATA E15-E18). Positions NED (m), z down.\n\
              name = {:?}\nseparation_m = {:?}\nk = {}\n\n[bounds]\nxy_m = {:?}\nalt_max_m = {:?}\nspeed_m_s = {:?}\n\
              angle_deg = {:?}\nthrust_min_m_s2 = {:?}\nthrust_max_m_s2 = {:?}\n\n[solver]\nmax_iterations = {}\n\
-             tol_feas = {:e}\ntol_step = {:e}\ntf_max_s = {:?}\nmax_refinements = {}\ndense_samples = {}\nguess = {:?}\n\n\
+             tol_feas = {:e}\ntol_step = {:e}\ntf_max_s = {:?}\nmax_refinements = {}\ndense_samples = {}\nguess = {:?}\nmethod = {:?}\n\n\
              [rrt]\nstep_m = {:?}\ngoal_bias = {:?}\nmax_samples = {}\nseed = {}\nmargin_m = {:?}\nalt_margin_m = {:?}\n\
              smooth = {}\nspeed_m_s = {:?}\n",
             self.name, self.separation_m, self.k, b.xy_m, b.alt_max_m, b.speed_m_s, b.angle_deg, b.thrust_min_m_s2,
             b.thrust_max_m_s2, s.max_iterations, s.tol_feas, s.tol_step, s.tf_max_s, s.max_refinements, s.dense_samples,
-            s.guess.name(), r.step_m, r.goal_bias, r.max_samples, r.seed, r.margin_m, r.alt_margin_m, r.smooth, r.speed_m_s
+            s.guess.name(), s.method.name(), r.step_m, r.goal_bias, r.max_samples, r.seed, r.margin_m, r.alt_margin_m, r.smooth, r.speed_m_s
         );
         if let Some(f) = &self.flight_margin {
             t += &format!(

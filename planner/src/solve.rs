@@ -6,7 +6,8 @@ use crate::lg::{LegendreGauss, LgError};
 use crate::model::{acceleration, G};
 use crate::refine::{dense_check, DenseReport, BOUND_TOL};
 use crate::rrt;
-use crate::scenario::{FlightMargin, Guess, Scenario, ScenarioError};
+use crate::scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
+use crate::scp::{self, ScpSettings};
 use crate::sqp::{self, IterationRecord, Nlp, SqpSettings};
 use crate::status::Status;
 use crate::transcription::{Limits, Transcription};
@@ -29,6 +30,8 @@ pub struct Options {
     pub flight_margin: Option<FlightMargin>,
     /// RRT seed; default: the scenario's `rrt.seed`.
     pub seed: Option<u64>,
+    /// Method; default: the scenario's `solver.method`.
+    pub method: Option<Method>,
     /// Called after every SQP iteration (the `--verbose` log).
     pub on_iteration: Option<fn(&IterationRecord)>,
 }
@@ -65,6 +68,8 @@ pub struct Summary {
     pub k: usize,
     /// Initial guess used.
     pub guess: Guess,
+    /// Method used.
+    pub method: Method,
     /// Refinement rounds done.
     pub refinements: usize,
     /// Refinement constraints added.
@@ -94,6 +99,7 @@ impl Summary {
         };
         serde_json::json!({
             "status": self.status.name(),
+            "method": self.method.name(),
             "tf_s": num(self.tf_s),
             "iterations": self.iterations,
             "rrt_s": num(self.rrt_s),
@@ -110,7 +116,7 @@ impl Summary {
         let mut s = format!(
             "status                     {}\n\
              t_f                        {:.4} s (nodes-only first round {:.4} s)\n\
-             K / guess                  {} / {}\n\
+             K / guess / method         {} / {} / {}\n\
              SQP iterations             {}\n\
              refinements                {} rounds, {} point constraints\n\
              RRT (guess) time           {:.4} s\n\
@@ -124,6 +130,7 @@ impl Summary {
             self.tf_nodes_s,
             self.k,
             self.guess.name(),
+            self.method.name(),
             self.iterations,
             self.refinements,
             self.refinement_points,
@@ -277,6 +284,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     }
     scn.validate(Path::new("<scenario>")).map_err(SolveError::Scenario)?;
     let guess_kind = opts.guess.unwrap_or(scn.solver.guess);
+    let method = opts.method.unwrap_or(scn.solver.method);
     let lg = LegendreGauss::new(scn.k).map_err(SolveError::Lg)?;
     let lim = limits(&scn, scn.flight_margin.as_ref());
     let mut summary = Summary {
@@ -293,6 +301,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         dense_max_control_excess: f64::NAN,
         k: scn.k,
         guess: guess_kind,
+        method,
         refinements: 0,
         refinement_points: 0,
         qp_s: 0.0,
@@ -359,19 +368,42 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             ..settings
         };
         let log: Option<&mut dyn FnMut(&IterationRecord)> = cb.as_mut().map(|c| c as &mut dyn FnMut(&IterationRecord));
-        let res = sqp::solve(&mut tr, &x, &remaining, log);
-        summary.iterations += res.iterations;
-        summary.qp_s += res.qp_s;
-        summary.eval_s += res.eval_s;
-        x = res.x;
+        let (status, conflicts) = match method {
+            Method::Nlp => {
+                let res = sqp::solve(&mut tr, &x, &remaining, log);
+                summary.iterations += res.iterations;
+                summary.qp_s += res.qp_s;
+                summary.eval_s += res.eval_s;
+                x = res.x;
+                (res.status, res.conflicts)
+            }
+            Method::Convex => {
+                let st = ScpSettings {
+                    max_iterations: remaining.max_iterations,
+                    tol_feas: scn.solver.tol_feas.min(1e-4),
+                    ..ScpSettings::default()
+                };
+                let res = scp::solve(&tr, &x, &st, log);
+                summary.iterations += res.iterations;
+                summary.qp_s += res.qp_s;
+                summary.eval_s += res.eval_s;
+                x = res.x;
+                (res.status, res.conflicts)
+            }
+        };
         summary.tf_s = tr.tf(&x);
         if refinements == 0 {
             summary.tf_nodes_s = summary.tf_s;
         }
-        summary.status = res.status;
-        summary.conflicts = res.conflicts;
-        tr.select_working_set(&x);
-        summary.max_node_violation = tr.max_node_violation(&x, scn.separation_m);
+        summary.status = status;
+        summary.conflicts = conflicts;
+        summary.max_node_violation = match method {
+            Method::Nlp => {
+                tr.select_working_set(&x);
+                tr.max_node_violation(&x, scn.separation_m)
+            }
+            Method::Convex => scp::max_node_violation(&tr, &x, scn.separation_m),
+        };
         let t_dense = Instant::now();
         trajs = trajectories(&tr, &x)?;
         let rep = dense_check(&tr, &trajs, &lim, scn.separation_m, scn.solver.dense_samples);

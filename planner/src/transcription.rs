@@ -245,6 +245,11 @@ impl Transcription {
         }
     }
 
+    /// The control basis at `τ = −1` (the extrapolation of eq. 14 that E17's initial attitude uses).
+    pub fn theta0_basis(&self) -> &[f64] {
+        &self.theta0
+    }
+
     /// Number of airframes.
     pub fn airframes(&self) -> usize {
         self.starts.len()

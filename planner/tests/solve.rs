@@ -2,7 +2,7 @@
 //! small crossing scenario, infeasible scenarios (explicit status, nothing written) and the CLI.
 
 use ipc_types::{Plan, Reference};
-use planner::{solve, Guess, Options, Scenario, Status};
+use planner::{solve, Guess, Method, Options, Scenario, Status};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -71,15 +71,17 @@ fn check_ends(plan: &Plan, scn: &Scenario) {
 }
 
 #[test]
-fn paper10_k20_converges_safely_and_matches_the_reference() {
+fn paper10_k20_nlp_converges_safely_and_matches_the_reference() {
     let scn = scenario("paper10.toml");
     // The straight-line guess (E21: at N = 10 the RRT guess did not help IPOPT either; the RRT
-    // guess is measured by the benchmark).
+    // guess is measured by the benchmark). The Euler-angle NLP is the paper's problem as it is,
+    // the one the independent IPOPT solver solved.
     for guess in [Guess::Straight] {
         let sol = solve(
             &scn,
             &Options {
                 guess: Some(guess),
+                method: Some(Method::Nlp),
                 ..Options::default()
             },
         )
@@ -169,13 +171,24 @@ fn sqp_detects_infeasibility_the_presolve_misses() {
         },
         ..scn.clone()
     };
-    let opt = solve(&free, &Options::default()).unwrap().summary;
-    assert_eq!(opt.status, Status::Converged);
-    assert!(opt.tf_s > 6.0, "optimum {} must exceed the cap", opt.tf_s);
-    let sol = solve(&scn, &Options::default()).unwrap();
-    assert_eq!(sol.summary.status, Status::Infeasible, "{}", sol.summary.text());
-    assert!(sol.plan.is_none());
-    assert!(!sol.summary.conflicts.is_empty());
+    for method in [Method::Convex, Method::Nlp] {
+        let opts = Options {
+            method: Some(method),
+            ..Options::default()
+        };
+        let opt = solve(&free, &opts).unwrap().summary;
+        assert_eq!(opt.status, Status::Converged, "{method:?}");
+        assert!(opt.tf_s > 6.0, "optimum {} must exceed the cap ({method:?})", opt.tf_s);
+        let sol = solve(&scn, &opts).unwrap();
+        assert_eq!(
+            sol.summary.status,
+            Status::Infeasible,
+            "{method:?}: {}",
+            sol.summary.text()
+        );
+        assert!(sol.plan.is_none());
+        assert!(!sol.summary.conflicts.is_empty());
+    }
 }
 
 #[test]
@@ -207,6 +220,7 @@ fn cli_solve_writes_plan_and_json_summary() {
         "max_node_violation",
         "dense_min_separation_m",
         "dense_max_bound_violation",
+        "method",
     ] {
         assert!(keys.contains(&k), "missing {k} in {v}");
     }

@@ -1,0 +1,980 @@
+//! The SQP on the convex reformulation of eq. 4 (the default method): every subproblem is a convex
+//! quadratic cone program solved by clarabel.
+//!
+//! # Why a reformulation
+//! In the time-scaled variables of [`crate::transcription`] (`W = sV`, `σ = s²`) write the control as
+//! the specific thrust vector `F̂ = σ R(Θ) e3 T` instead of `(Θ, T̂)`. Then eq. 4 collocates linearly,
+//!
+//! * `Σ_m D_km P_m − W_k = 0`, `Σ_m D_km W_m − σ g e3 − F̂_k = 0` (eq. 17),
+//! * end point by quadrature (eq. 15-16): `Σ_k w_k W_k = P_goal − P_0`, `Σ_k w_k (σ g e3 + F̂_k) = 0`,
+//!
+//! and every bound of eq. 5 and E16 becomes a convex cone:
+//!
+//! * speed `|V_c| ≤ v_max` ⇔ `W_c² ≤ v_max² σ` (a rotated second-order cone),
+//! * thrust `|T| ≤ 2g` ⇔ `‖F̂‖ ≤ |T_min| σ` (a second-order cone); `T ≤ 0` follows from the tilt rows,
+//! * tilt `|φ|, |θ| ≤ α` at `ψ = 0` ⇐ `|F̂_x|, |F̂_y| ≤ tan α · (−F̂_z)` (four half-spaces), and `Θ` is
+//!   recovered exactly from `F̂` by `R e3 = −F̂ / ‖F̂‖` at `ψ = 0`;
+//! * the initial attitude of eq. 8 / E17: `F̂_x, F̂_y` of the control interpolant vanish at `τ = −1`.
+//!
+//! The tilt square is a slight inner approximation of the set `|φ|, |θ| ≤ α` reaches at `ψ = 0` (it
+//! gives up the corners where both angles are at their bound, up to a factor 1/cos α on one axis),
+//! and `ψ = 0` gives up using yaw; both can only lengthen `t_f`. On paper10 the difference to the
+//! exact Euler-angle NLP of [`crate::transcription`] (solved by [`crate::sqp`]) is below 0.1 %
+//! (see the crate's tests and the closing note of issue 3).
+//!
+//! # The iteration
+//! Only the separation of eq. 9 / E18 stays nonconvex. Its Lagrangian curvature is negative
+//! semidefinite (`‖·‖` is convex and the constraint is `‖·‖ ≥ s_min`), so the convexified Hessian
+//! the SQP uses ([`crate::sqp`] clips it) is exactly the objective's own; the subproblem keeps the
+//! convex constraints exact and linearises the separation at the current iterate,
+//! `n̂ᵀ(P_i − P_j) ≥ s_min` with `n̂` the unit direction between the airframes. That half-space lies
+//! inside the true feasible set, so from a feasible iterate every subproblem is feasible, every
+//! step is feasible and `t_f` decreases monotonically (the convex-concave procedure): no merit
+//! function or line search is needed. From an infeasible guess the separation rows carry ℓ1 slacks
+//! with a growing penalty until they vanish.
+//!
+//! Separation rows enter for the node pairs closer than `s_min + band`; a step that brings an outside
+//! pair below `s_min` is re-solved with that pair added. Refinement points (E20) enter as the
+//! same rows on the interpolants of eq. 13-14.
+
+use crate::model::{ThrustAxis, G};
+use crate::sqp::IterationRecord;
+use crate::status::Status;
+use crate::transcription::{PointConstraint, Transcription, NV};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use std::time::Instant;
+
+/// Variables per node of the convex program: `P (3), W (3), F̂ (3)`.
+pub const NZ: usize = 9;
+
+/// Strength of the proximal term (per squared typical magnitude of each variable). Without it the
+/// subproblem is an SOCP whose minimiser is not unique for the airframes that do not set `t_f`, and
+/// clarabel stalls on it; 1e-5 keeps it strictly convex while moving `t_f` by less than 1e-6.
+const PROXIMAL: f64 = 1e-5;
+
+/// Settings of the convex-subproblem SQP.
+#[derive(Debug, Clone, Copy)]
+pub struct ScpSettings {
+    /// Iteration limit (subproblems solved, re-solves included).
+    pub max_iterations: usize,
+    /// Feasibility tolerance on separation (m) and the node constraints.
+    pub tol_feas: f64,
+    /// Converged when the relative change of `σ` in one step is below this ...
+    pub tol_obj: f64,
+    /// ... and no position moved more than this (m).
+    pub tol_step_m: f64,
+    /// Initial ℓ1 penalty on separation slacks (per metre, relative to the scaled objective).
+    pub slack_penalty: f64,
+    /// Node pairs closer than `s_min + band` (m) enter the subproblem.
+    pub band_m: f64,
+}
+
+impl Default for ScpSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tol_feas: 1e-6,
+            tol_obj: 1e-7,
+            tol_step_m: 1e-3,
+            slack_penalty: 10.0,
+            band_m: 3.0,
+        }
+    }
+}
+
+/// What the iteration returns.
+#[derive(Debug, Clone)]
+pub struct ScpResult {
+    /// Final iterate in the layout of [`Transcription`] (`Θ, T̂` recovered from `F̂` at `ψ = 0`).
+    pub x: Vec<f64>,
+    /// `Converged`, `Infeasible`, `IterationLimit` or `NumericalFailure`.
+    pub status: Status,
+    /// Subproblems solved.
+    pub iterations: usize,
+    /// Constraints that conflict (for `Infeasible`).
+    pub conflicts: Vec<String>,
+    /// Seconds in clarabel.
+    pub qp_s: f64,
+    /// Seconds assembling the subproblems.
+    pub eval_s: f64,
+}
+
+/// One separation row `n̂ᵀ(P_i(τ) − P_j(τ)) ≥ s_min − e`.
+#[derive(Debug, Clone)]
+struct SepRow {
+    i: usize,
+    j: usize,
+    /// Node `k` (a single unit weight) or a refinement point's state basis over the K+1 support
+    /// points (index 0 is the start).
+    at: Where,
+    n: [f64; 3],
+}
+
+#[derive(Debug, Clone)]
+enum Where {
+    Node(usize),
+    Basis(Vec<f64>),
+}
+
+/// The iterate of the convex program: `z` of length `N K NZ + 1` (σ last).
+struct Layout {
+    na: usize,
+    k: usize,
+}
+
+impl Layout {
+    #[inline]
+    fn iz(&self, i: usize, k: usize, c: usize) -> usize {
+        (i * self.k + k) * NZ + c
+    }
+    #[inline]
+    fn isig(&self) -> usize {
+        self.na * self.k * NZ
+    }
+    fn n(&self) -> usize {
+        self.isig() + 1
+    }
+}
+
+/// `z` from transcription variables: `F̂ = R(Θ) e3 T̂`.
+fn from_transcription(tr: &Transcription, x: &[f64], lay: &Layout) -> Vec<f64> {
+    let mut z = vec![0.0; lay.n()];
+    for i in 0..lay.na {
+        for k in 0..lay.k {
+            for c in 0..6 {
+                z[lay.iz(i, k, c)] = x[tr.ix(i, k, c)];
+            }
+            let th = [x[tr.ix(i, k, 6)], x[tr.ix(i, k, 7)], x[tr.ix(i, k, 8)]];
+            let r = ThrustAxis::new(th).r;
+            let t_hat = x[tr.ix(i, k, 9)];
+            for c in 0..3 {
+                z[lay.iz(i, k, 6 + c)] = r[c] * t_hat;
+            }
+        }
+    }
+    z[lay.isig()] = x[tr.isig()];
+    z
+}
+
+/// Transcription variables from `z`: `T̂ = −‖F̂‖`, `R e3 = −F̂/‖F̂‖ = [cφ sθ, −sφ, cφ cθ]` at `ψ = 0`.
+fn to_transcription(tr: &Transcription, z: &[f64], lay: &Layout) -> Vec<f64> {
+    let mut x = vec![0.0; tr.isig() + 1];
+    for i in 0..lay.na {
+        for k in 0..lay.k {
+            for c in 0..6 {
+                x[tr.ix(i, k, c)] = z[lay.iz(i, k, c)];
+            }
+            let f = [z[lay.iz(i, k, 6)], z[lay.iz(i, k, 7)], z[lay.iz(i, k, 8)]];
+            let nf = norm(f);
+            let (phi, theta) = if nf > 1e-12 {
+                let r = [-f[0] / nf, -f[1] / nf, -f[2] / nf];
+                ((-r[1]).clamp(-1.0, 1.0).asin(), r[0].atan2(r[2]))
+            } else {
+                (0.0, 0.0)
+            };
+            x[tr.ix(i, k, 6)] = phi;
+            x[tr.ix(i, k, 7)] = theta;
+            x[tr.ix(i, k, 8)] = 0.0;
+            x[tr.ix(i, k, 9)] = -nf;
+        }
+    }
+    x[tr.isig()] = z[lay.isig()];
+    debug_assert_eq!(NV, 10);
+    x
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// Position of airframe `i` at `at` in `z`.
+fn pos(tr: &Transcription, z: &[f64], lay: &Layout, i: usize, at: &Where) -> [f64; 3] {
+    match at {
+        Where::Node(k) => [z[lay.iz(i, *k, 0)], z[lay.iz(i, *k, 1)], z[lay.iz(i, *k, 2)]],
+        Where::Basis(b) => {
+            let mut p = [0.0; 3];
+            for c in 0..3 {
+                p[c] = b[0] * tr.starts[i][c] + (1..b.len()).map(|m| b[m] * z[lay.iz(i, m - 1, c)]).sum::<f64>();
+            }
+            p
+        }
+    }
+}
+
+fn distance(tr: &Transcription, z: &[f64], lay: &Layout, i: usize, j: usize, at: &Where) -> ([f64; 3], f64) {
+    let (a, b) = (pos(tr, z, lay, i, at), pos(tr, z, lay, j, at));
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    (d, norm(d))
+}
+
+/// The unit direction of `d`, or, for coincident points, a horizontal direction fixed by the pair
+/// (any unit vector is a valid linearisation of `‖·‖` there).
+fn direction(d: [f64; 3], n: f64, i: usize, j: usize) -> [f64; 3] {
+    if n > 1e-6 {
+        [d[0] / n, d[1] / n, d[2] / n]
+    } else {
+        let a = (i * 7 + j * 13) as f64;
+        [a.cos(), a.sin(), 0.0]
+    }
+}
+
+/// Sparse rows of `A z + s = b` grouped by cone, assembled once per subproblem.
+#[derive(Default)]
+struct Rows {
+    r: Vec<usize>,
+    c: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Rows {
+    fn m(&self) -> usize {
+        self.b.len()
+    }
+    /// Appends one row `Σ a_c z_c (+ s) = b`.
+    fn row(&mut self, entries: &[(usize, f64)], b: f64) {
+        let r = self.b.len();
+        for &(c, v) in entries {
+            if v != 0.0 {
+                self.r.push(r);
+                self.c.push(c);
+                self.v.push(v);
+            }
+        }
+        self.b.push(b);
+    }
+    /// Opens or extends a run of `m` rows of the cone `kind`.
+    fn cone(&mut self, kind: ConeKind, m: usize) {
+        use SupportedConeT::*;
+        match (kind, self.cones.last_mut()) {
+            (ConeKind::Zero, Some(ZeroConeT(n))) => *n += m,
+            (ConeKind::NonNeg, Some(NonnegativeConeT(n))) => *n += m,
+            (ConeKind::Zero, _) => self.cones.push(ZeroConeT(m)),
+            (ConeKind::NonNeg, _) => self.cones.push(NonnegativeConeT(m)),
+            (ConeKind::Soc, _) => self.cones.push(SecondOrderConeT(m)),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum ConeKind {
+    Zero,
+    NonNeg,
+    Soc,
+}
+
+/// The subproblem at the iterate `zb` with separation rows `seps`. Slack `e_r ≥ 0` of row `r` is
+/// variable `n + r`.
+struct Subproblem {
+    p: CscMatrix<f64>,
+    q: Vec<f64>,
+    a: CscMatrix<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow], penalty: f64) -> Subproblem {
+    let lim = &tr.limits;
+    let (na, kk) = (lay.na, lay.k);
+    let n = lay.n();
+    let ns = seps.len();
+    let nt = n + ns;
+    let isig = lay.isig();
+    let sig_ref = zb[isig].max(1e-6);
+    let d = &tr.lg.d;
+    let w = &tr.lg.w;
+    let mut rw = Rows::default();
+    let mut e: Vec<(usize, f64)> = Vec::with_capacity(kk + 2);
+    // Equalities: collocation (eq. 17), quadrature end point (eq. 15-16), initial attitude (E17).
+    let zero_start = rw.m();
+    for i in 0..na {
+        for k in 0..kk {
+            for c in 0..3 {
+                e.clear();
+                for m in 1..=kk {
+                    e.push((lay.iz(i, m - 1, c), d[k][m]));
+                }
+                e.push((lay.iz(i, k, 3 + c), -1.0));
+                rw.row(&e, -d[k][0] * tr.starts[i][c]);
+            }
+            for c in 0..3 {
+                e.clear();
+                for m in 1..=kk {
+                    e.push((lay.iz(i, m - 1, 3 + c), d[k][m]));
+                }
+                e.push((lay.iz(i, k, 6 + c), -1.0));
+                if c == 2 {
+                    e.push((isig, -G));
+                }
+                rw.row(&e, 0.0);
+            }
+        }
+        for c in 0..3 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 3 + c), w[k]));
+            }
+            rw.row(&e, tr.goals[i][c] - tr.starts[i][c]);
+        }
+        for c in 0..3 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 6 + c), w[k]));
+            }
+            if c == 2 {
+                e.push((isig, G * w.iter().sum::<f64>()));
+            }
+            rw.row(&e, 0.0);
+        }
+        for c in 0..2 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 6 + c), tr.theta0_basis()[k]));
+            }
+            rw.row(&e, 0.0);
+        }
+    }
+    rw.cone(ConeKind::Zero, rw.m() - zero_start);
+    // Linear inequalities `A z ≤ b`.
+    let nn_start = rw.m();
+    let tan_a = lim.tilt.tan();
+    for i in 0..na {
+        for k in 0..kk {
+            let (px, py, pz) = (lay.iz(i, k, 0), lay.iz(i, k, 1), lay.iz(i, k, 2));
+            rw.row(&[(px, 1.0)], lim.xy);
+            rw.row(&[(px, -1.0)], lim.xy);
+            rw.row(&[(py, 1.0)], lim.xy);
+            rw.row(&[(py, -1.0)], lim.xy);
+            rw.row(&[(pz, 1.0)], 0.0);
+            rw.row(&[(pz, -1.0)], lim.alt_max);
+            let (fx, fy, fz) = (lay.iz(i, k, 6), lay.iz(i, k, 7), lay.iz(i, k, 8));
+            for (f, s) in [(fx, 1.0), (fx, -1.0), (fy, 1.0), (fy, -1.0)] {
+                rw.row(&[(f, s), (fz, tan_a)], 0.0);
+            }
+            if lim.thrust_max < 0.0 {
+                // ‖F̂‖ ≥ |T_max| σ is nonconvex: linearised like the separation (an inner half-space).
+                let fb = [zb[fx], zb[fy], zb[fz]];
+                let nb = norm(fb).max(1e-9);
+                rw.row(
+                    &[
+                        (fx, fb[0] / nb),
+                        (fy, fb[1] / nb),
+                        (fz, fb[2] / nb),
+                        (isig, -lim.thrust_max.abs()),
+                    ],
+                    0.0,
+                );
+            }
+        }
+    }
+    rw.row(&[(isig, -1.0)], -(0.5 * lim.tf_min).powi(2));
+    rw.row(&[(isig, 1.0)], (0.5 * lim.tf_max).powi(2));
+    for (r, s) in seps.iter().enumerate() {
+        // −n̂ᵀ(P_i − P_j) − e ≤ −s_min, with the start positions of a basis row moved to b.
+        e.clear();
+        let mut rhs = -tr.sep;
+        match &s.at {
+            Where::Node(k) => {
+                for c in 0..3 {
+                    e.push((lay.iz(s.i, *k, c), -s.n[c]));
+                    e.push((lay.iz(s.j, *k, c), s.n[c]));
+                }
+            }
+            Where::Basis(bs) => {
+                for c in 0..3 {
+                    rhs += s.n[c] * bs[0] * (tr.starts[s.i][c] - tr.starts[s.j][c]);
+                    for m in 1..bs.len() {
+                        e.push((lay.iz(s.i, m - 1, c), -s.n[c] * bs[m]));
+                        e.push((lay.iz(s.j, m - 1, c), s.n[c] * bs[m]));
+                    }
+                }
+            }
+        }
+        e.push((n + r, -1.0));
+        rw.row(&e, rhs);
+        rw.row(&[(n + r, -1.0)], 0.0);
+    }
+    let mut socs: Vec<PointCone> = Vec::new();
+    for pc in &tr.extra {
+        match pc {
+            PointConstraint::State {
+                i,
+                comp,
+                basis,
+                upper,
+                limit,
+                ..
+            } if *comp < 3 => {
+                e.clear();
+                let sgn = if *upper { 1.0 } else { -1.0 };
+                for m in 1..basis.len() {
+                    e.push((lay.iz(*i, m - 1, *comp), sgn * basis[m]));
+                }
+                rw.row(&e, sgn * (limit - basis[0] * tr.starts[*i][*comp]));
+            }
+            PointConstraint::State {
+                i, comp, basis, limit, ..
+            } => socs.push(PointCone::Speed {
+                i: *i,
+                c: *comp - 3,
+                basis: basis.clone(),
+                v: limit.abs(),
+            }),
+            PointConstraint::Control { i, comp, basis, .. } => match comp {
+                0 | 1 => {
+                    // Tilt at τ* on the F̂ interpolant (ψ ≡ 0).
+                    for s in [1.0, -1.0] {
+                        e.clear();
+                        for k in 0..kk {
+                            e.push((lay.iz(*i, k, 6 + comp), s * basis[k]));
+                            e.push((lay.iz(*i, k, 8), tan_a * basis[k]));
+                        }
+                        rw.row(&e, 0.0);
+                    }
+                }
+                3 => socs.push(PointCone::Thrust {
+                    i: *i,
+                    basis: basis.clone(),
+                }),
+                // ψ is identically zero in this formulation.
+                _ => {}
+            },
+            // Separation points are linearised by the caller into `seps`.
+            PointConstraint::Separation { .. } => {}
+        }
+    }
+    rw.cone(ConeKind::NonNeg, rw.m() - nn_start);
+    // Second-order cones, `s = b − A z`.
+    let s_ref = sig_ref.sqrt();
+    let speed_cone = |rw: &mut Rows, v: f64, wrow: &[(usize, f64)]| {
+        // 2 y c ≥ W² with y = v² σ / (2c), c ≈ y at the reference: ‖(W, (y − c)/√2)‖ ≤ (y + c)/√2.
+        let cc = v * s_ref / 2f64.sqrt();
+        let a = v * v / (2.0 * cc * 2f64.sqrt());
+        rw.row(&[(isig, -a)], cc / 2f64.sqrt());
+        let neg: Vec<(usize, f64)> = wrow.iter().map(|&(j, x)| (j, -x)).collect();
+        rw.row(&neg, 0.0);
+        rw.row(&[(isig, -a)], -cc / 2f64.sqrt());
+        rw.cone(ConeKind::Soc, 3);
+    };
+    let thrust_cone = |rw: &mut Rows, f: [Vec<(usize, f64)>; 3]| {
+        rw.row(&[(isig, -lim.thrust_min.abs())], 0.0);
+        for fc in f {
+            let neg: Vec<(usize, f64)> = fc.iter().map(|&(j, x)| (j, -x)).collect();
+            rw.row(&neg, 0.0);
+        }
+        rw.cone(ConeKind::Soc, 4);
+    };
+    for i in 0..na {
+        for k in 0..kk {
+            for c in 0..3 {
+                speed_cone(&mut rw, lim.speed, &[(lay.iz(i, k, 3 + c), 1.0)]);
+            }
+            thrust_cone(
+                &mut rw,
+                [
+                    vec![(lay.iz(i, k, 6), 1.0)],
+                    vec![(lay.iz(i, k, 7), 1.0)],
+                    vec![(lay.iz(i, k, 8), 1.0)],
+                ],
+            );
+        }
+    }
+    for pcn in socs {
+        match pcn {
+            PointCone::Speed { i, c, basis, v } => {
+                // W at the start is zero (rest), so only the LG nodes enter.
+                let wrow: Vec<(usize, f64)> = (1..basis.len()).map(|m| (lay.iz(i, m - 1, 3 + c), basis[m])).collect();
+                speed_cone(&mut rw, v, &wrow);
+            }
+            PointCone::Thrust { i, basis } => {
+                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(i, k, 6 + c), basis[k])).collect::<Vec<_>>());
+                thrust_cone(&mut rw, f);
+            }
+        }
+    }
+    // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
+    let mut q = vec![0.0; nt];
+    q[isig] = 1.0 / sig_ref;
+    for r in 0..ns {
+        q[n + r] = penalty;
+    }
+    let (mut pr, mut pcol, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    // Proximal term δ Σ ((z − z̄)/scale)²: makes the subproblem strictly convex, so its solution is
+    // unique and the interior-point method converges fast, without changing the fixed points.
+    let delta = PROXIMAL;
+    for (j, scj) in column_scale(tr, lay, sig_ref, n).iter().enumerate() {
+        let h = 2.0 * delta / (scj * scj);
+        pr.push(j);
+        pcol.push(j);
+        pv.push(h);
+        q[j] -= h * zb[j];
+    }
+    if tr.rate_weight > 0.0 {
+        let wgt = 2.0 * tr.rate_weight / (sig_ref * G).powi(2);
+        for i in 0..na {
+            for k in 0..kk - 1 {
+                for c in 6..9 {
+                    let (a, b) = (lay.iz(i, k, c), lay.iz(i, k + 1, c));
+                    pr.extend([a, b, a]);
+                    pcol.extend([a, b, b]);
+                    pv.extend([wgt, wgt, -wgt]);
+                }
+            }
+        }
+    }
+    Subproblem {
+        p: CscMatrix::new_from_triplets(nt, nt, pr, pcol, pv),
+        q,
+        a: CscMatrix::new_from_triplets(rw.m(), nt, rw.r, rw.c, rw.v),
+        b: rw.b,
+        cones: rw.cones,
+    }
+}
+
+enum PointCone {
+    Speed {
+        i: usize,
+        c: usize,
+        basis: Vec<f64>,
+        v: f64,
+    },
+    Thrust {
+        i: usize,
+        basis: Vec<f64>,
+    },
+}
+
+enum SubFail {
+    Infeasible,
+    Numerical,
+}
+
+struct SubOut {
+    z: Vec<f64>,
+    slack: Vec<f64>,
+    iterations: u32,
+}
+
+/// Typical magnitude of each variable of the subproblem at the reference `σ̄` (slacks: 1 m).
+fn column_scale(tr: &Transcription, lay: &Layout, sig_ref: f64, nt: usize) -> Vec<f64> {
+    let s_ref = sig_ref.sqrt();
+    let v = tr.limits.speed;
+    let sc = [
+        100.0,
+        100.0,
+        100.0,
+        v * s_ref,
+        v * s_ref,
+        v * s_ref,
+        G * sig_ref,
+        G * sig_ref,
+        G * sig_ref,
+    ];
+    let mut out = vec![1.0; nt];
+    for (j, o) in out.iter_mut().enumerate().take(lay.isig()) {
+        *o = sc[j % NZ];
+    }
+    out[lay.isig()] = sig_ref;
+    out
+}
+
+/// The subproblem in the variables `z̃ = z / scale`, with every linear row and every cone divided by
+/// its largest coefficient, so clarabel's own equilibration starts from O(1) data.
+fn scaled(sp: &Subproblem, col: &[f64]) -> Subproblem {
+    let mut a = sp.a.clone();
+    let mut b = sp.b.clone();
+    for c in 0..a.n {
+        for idx in a.colptr[c]..a.colptr[c + 1] {
+            a.nzval[idx] *= col[c];
+        }
+    }
+    let mut rmax = vec![0.0_f64; a.m];
+    for idx in 0..a.nzval.len() {
+        let r = a.rowval[idx];
+        rmax[r] = rmax[r].max(a.nzval[idx].abs());
+    }
+    // Rows of one second-order cone share one factor.
+    let mut rs = vec![1.0; a.m];
+    let mut row = 0;
+    for cone in &sp.cones {
+        match cone {
+            SupportedConeT::SecondOrderConeT(m) => {
+                let f = rmax[row..row + m].iter().fold(0.0_f64, |x, &y| x.max(y));
+                let f = if f > 0.0 { 1.0 / f } else { 1.0 };
+                rs[row..row + m].iter_mut().for_each(|x| *x = f);
+                row += m;
+            }
+            SupportedConeT::ZeroConeT(m) | SupportedConeT::NonnegativeConeT(m) => {
+                for r in row..row + m {
+                    rs[r] = if rmax[r] > 0.0 { 1.0 / rmax[r] } else { 1.0 };
+                }
+                row += m;
+            }
+            _ => unreachable!("the subproblem uses zero, non-negative and second-order cones only"),
+        }
+    }
+    for idx in 0..a.nzval.len() {
+        a.nzval[idx] *= rs[a.rowval[idx]];
+    }
+    for (bi, r) in b.iter_mut().zip(&rs) {
+        *bi *= r;
+    }
+    let mut p = sp.p.clone();
+    for c in 0..p.n {
+        for idx in p.colptr[c]..p.colptr[c + 1] {
+            p.nzval[idx] *= col[c] * col[p.rowval[idx]];
+        }
+    }
+    let q = sp.q.iter().zip(col).map(|(q, c)| q * c).collect();
+    Subproblem {
+        p,
+        q,
+        a,
+        b,
+        cones: sp.cones.clone(),
+    }
+}
+
+fn solve_sub(sp: &Subproblem, col: &[f64], n: usize) -> Result<SubOut, SubFail> {
+    let sp = &scaled(sp, col);
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .tol_gap_abs(1e-8)
+        .tol_gap_rel(1e-8)
+        .tol_feas(1e-8)
+        .max_threads(1)
+        .build()
+        .map_err(|_| SubFail::Numerical)?;
+    let mut solver =
+        DefaultSolver::new(&sp.p, &sp.q, &sp.a, &sp.b, &sp.cones, settings).map_err(|_| SubFail::Numerical)?;
+    solver.solve();
+    let sol = &solver.solution;
+    match sol.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => return Err(SubFail::Infeasible),
+        // Runs that stop on numerical grounds with small residuals are usable iterates: the next
+        // subproblem starts from wherever this one ended.
+        SolverStatus::NumericalError | SolverStatus::InsufficientProgress | SolverStatus::MaxIterations
+            if sol.r_prim <= 1e-6 && sol.r_dual <= 1e-5 => {}
+        _ => return Err(SubFail::Numerical),
+    }
+    if sol.x.iter().any(|v| !v.is_finite()) {
+        return Err(SubFail::Numerical);
+    }
+    let x: Vec<f64> = sol.x.iter().zip(col).map(|(x, c)| x * c).collect();
+    Ok(SubOut {
+        z: x[..n].to_vec(),
+        slack: x[n..].to_vec(),
+        iterations: sol.iterations,
+    })
+}
+
+/// Runs the iteration on `tr` from the transcription variables `x0`.
+pub fn solve(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ScpSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ScpResult {
+    let start = Instant::now();
+    let lay = Layout {
+        na: tr.airframes(),
+        k: tr.lg.k,
+    };
+    let n = lay.n();
+    let mut zb = from_transcription(tr, x0, &lay);
+    let isig = lay.isig();
+    let (mut qp_s, mut eval_s) = (0.0, 0.0);
+    let mut penalty = s.slack_penalty;
+    // Node pairs forced into the working set after a step violated them.
+    let npairs = lay.na * lay.na.saturating_sub(1) / 2;
+    let mut forced = vec![false; npairs * lay.k];
+    let mut iterations = 0;
+    let mut status = Status::IterationLimit;
+    let mut conflicts = Vec::new();
+    let mut last_slack = f64::INFINITY;
+    while iterations < s.max_iterations {
+        let t_eval = Instant::now();
+        let mut seps = Vec::new();
+        let mut p = 0;
+        for i in 0..lay.na {
+            for j in i + 1..lay.na {
+                for k in 0..lay.k {
+                    let at = Where::Node(k);
+                    let (dv, dn) = distance(tr, &zb, &lay, i, j, &at);
+                    if dn < tr.sep + s.band_m || forced[p * lay.k + k] {
+                        seps.push(SepRow {
+                            i,
+                            j,
+                            n: direction(dv, dn, i, j),
+                            at,
+                        });
+                    }
+                }
+                p += 1;
+            }
+        }
+        for pc in &tr.extra {
+            if let PointConstraint::Separation { i, j, basis, .. } = pc {
+                let at = Where::Basis(basis.clone());
+                let (dv, dn) = distance(tr, &zb, &lay, *i, *j, &at);
+                seps.push(SepRow {
+                    i: *i,
+                    j: *j,
+                    n: direction(dv, dn, *i, *j),
+                    at,
+                });
+            }
+        }
+        let sp = build(tr, &lay, &zb, &seps, penalty);
+        eval_s += t_eval.elapsed().as_secs_f64();
+        let t_qp = Instant::now();
+        let col = column_scale(tr, &lay, zb[isig].max(1e-6), n + seps.len());
+        let out = solve_sub(&sp, &col, n);
+        qp_s += t_qp.elapsed().as_secs_f64();
+        iterations += 1;
+        let out = match out {
+            Ok(o) => o,
+            Err(SubFail::Infeasible) => {
+                status = Status::Infeasible;
+                conflicts.push(
+                    "the convex constraints (bounds, boundary values, t_f range) admit no trajectory even \
+                     without separation"
+                        .to_string(),
+                );
+                break;
+            }
+            Err(SubFail::Numerical) => {
+                status = Status::NumericalFailure;
+                break;
+            }
+        };
+        // A step that takes an outside pair below s_min is re-solved with that pair in the set.
+        let mut added = 0;
+        let mut p = 0;
+        for i in 0..lay.na {
+            for j in i + 1..lay.na {
+                for k in 0..lay.k {
+                    let f = &mut forced[p * lay.k + k];
+                    if !*f {
+                        let (_, dn) = distance(tr, &out.z, &lay, i, j, &Where::Node(k));
+                        let (_, db) = distance(tr, &zb, &lay, i, j, &Where::Node(k));
+                        if dn < tr.sep - s.tol_feas && db >= tr.sep + s.band_m {
+                            *f = true;
+                            added += 1;
+                        }
+                    }
+                }
+                p += 1;
+            }
+        }
+        let slack = out.slack.iter().fold(0.0_f64, |a, &v| a.max(v));
+        let dsig = (out.z[isig] - zb[isig]).abs() / zb[isig].max(1e-9);
+        let dpos = (0..lay.na * lay.k)
+            .flat_map(|nk| (0..3).map(move |c| nk * NZ + c))
+            .fold(0.0_f64, |a, j| a.max((out.z[j] - zb[j]).abs()));
+        if let Some(f) = log.as_mut() {
+            f(&IterationRecord {
+                iter: iterations - 1,
+                objective: out.z[isig],
+                inf_pr: slack,
+                step: dpos,
+                alpha: if added == 0 { 1.0 } else { 0.0 },
+                ls: added,
+                qp_iterations: out.iterations,
+                working: seps.len(),
+                elastic: slack > s.tol_feas,
+                penalty,
+                delta: 0.0,
+                elapsed_s: start.elapsed().as_secs_f64(),
+            });
+        }
+        if added > 0 {
+            continue;
+        }
+        zb = out.z;
+        if slack > s.tol_feas {
+            // Slacks that do not shrink by half get a tenfold penalty.
+            if slack > 0.5 * last_slack {
+                penalty *= 10.0;
+            }
+            last_slack = slack;
+            if penalty > 1e8 {
+                status = Status::Infeasible;
+                conflicts.push(format!(
+                    "separation cannot be met: slack {slack:.3e} m remains at penalty {penalty:.1e}"
+                ));
+                break;
+            }
+            continue;
+        }
+        last_slack = slack;
+        // Every accepted iterate is feasible and σ decreases monotonically, so a step that no longer
+        // lowers σ ends the iteration. Positions of airframes that do not set t_f may still move
+        // (the minimiser is not unique for them); that is not a lack of convergence.
+        if dsig <= s.tol_obj && (dpos <= s.tol_step_m || iterations >= 2) {
+            status = Status::Converged;
+            break;
+        }
+    }
+    ScpResult {
+        x: to_transcription(tr, &zb, &lay),
+        status,
+        iterations,
+        conflicts,
+        qp_s,
+        eval_s,
+    }
+}
+
+/// Largest violation of the node constraints of the convex program at the transcription variables
+/// `x` (collocation, end point, initial attitude on `F̂`, bounds and cones in physical units, node
+/// separation against `sep_hard`, refinement points).
+pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
+    let lay = Layout {
+        na: tr.airframes(),
+        k: tr.lg.k,
+    };
+    let z = from_transcription(tr, x, &lay);
+    let sp = build(tr, &lay, &z, &[], 0.0);
+    // Residual r = b − A z per row; zero cone: |r|, non-negative: max(0, −r), cones: distance
+    // below the cone's axis in the cone's own units.
+    let mut r = sp.b.clone();
+    let a = &sp.a;
+    for col in 0..a.n {
+        for idx in a.colptr[col]..a.colptr[col + 1] {
+            r[a.rowval[idx]] -= a.nzval[idx] * z.get(col).copied().unwrap_or(0.0);
+        }
+    }
+    let sig = z[lay.isig()].max(1e-12);
+    let mut v = 0.0_f64;
+    let mut row = 0;
+    for cone in &sp.cones {
+        match cone {
+            SupportedConeT::ZeroConeT(m) => {
+                v = r[row..row + m].iter().fold(v, |a, x| a.max(x.abs()));
+                row += m;
+            }
+            SupportedConeT::NonnegativeConeT(m) => {
+                v = r[row..row + m].iter().fold(v, |a, x| a.max(-x));
+                row += m;
+            }
+            SupportedConeT::SecondOrderConeT(m) => {
+                let t = r[row];
+                let nx = r[row + 1..row + m].iter().map(|x| x * x).sum::<f64>().sqrt();
+                // Speed cones are in m (W), thrust cones in m (F̂ = σ F): divide by s or σ for m/s, m/s².
+                let scale = if *m == 3 { sig.sqrt() } else { sig };
+                v = v.max((nx - t) / scale);
+                row += m;
+            }
+            _ => {}
+        }
+    }
+    for i in 0..lay.na {
+        for j in i + 1..lay.na {
+            for k in 0..lay.k {
+                v = v.max(sep_hard - distance(tr, &z, &lay, i, j, &Where::Node(k)).1);
+            }
+        }
+    }
+    for pc in &tr.extra {
+        if let PointConstraint::Separation { i, j, basis, .. } = pc {
+            v = v.max(sep_hard - distance(tr, &z, &lay, *i, *j, &Where::Basis(basis.clone())).1);
+        }
+    }
+    v.max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lg::LegendreGauss;
+    use crate::sqp::Nlp;
+    use crate::transcription::Limits;
+
+    fn crossing() -> Transcription {
+        let lim = Limits {
+            xy: 300.0,
+            alt_max: 300.0,
+            speed: 10.0,
+            tilt: 25f64.to_radians(),
+            yaw: 25f64.to_radians(),
+            thrust_min: -2.0 * G,
+            thrust_max: 0.0,
+            tf_min: 1e-2,
+            tf_max: 1000.0,
+        };
+        Transcription::new(
+            LegendreGauss::new(12).unwrap(),
+            vec![[-40.0, 0.0, -10.0], [40.0, 0.0, -10.0], [0.0, -40.0, -10.0]],
+            vec![[40.0, 0.0, -10.0], [-40.0, 0.0, -10.0], [0.0, 40.0, -10.0]],
+            lim,
+            5.0,
+            0.0,
+        )
+    }
+
+    /// The cone program's solution, mapped back to `(Θ, T̂)`, satisfies the Euler-angle NLP's own
+    /// collocation and end-point equations (eq. 15-17), evaluated by the independent code of
+    /// [`Transcription`]: the reformulation is exact at the nodes.
+    #[test]
+    fn solution_satisfies_the_euler_angle_collocation() {
+        let mut tr = crossing();
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let res = solve(&tr, &x0, &ScpSettings::default(), None);
+        assert_eq!(res.status, Status::Converged);
+        tr.select_working_set(&res.x);
+        let mut ceq = vec![0.0; tr.m_eq()];
+        let mut cin = vec![0.0; tr.m_in()];
+        tr.constraints(&res.x, &mut ceq, &mut cin);
+        let per = 6 * tr.lg.k + 9;
+        for (r, c) in ceq.iter().enumerate() {
+            // The last three rows per airframe are E17 on Θ, which this method imposes on F̂.
+            if r % per < 6 * tr.lg.k + 6 {
+                assert!(c.abs() < 1e-6, "row {r}: {}", tr.describe_eq(r));
+            }
+        }
+        // Node separation and the bounds hold too.
+        let (worst, ..) = tr.worst_node_separation(&res.x);
+        assert!(worst <= 1e-6, "separation short by {worst}");
+        assert!(max_node_violation(&tr, &res.x, 5.0) < 1e-6);
+    }
+
+    /// Every accepted iterate is feasible, so t_f never increases (the convex-concave argument of
+    /// the module doc), logged iteration by iteration.
+    #[test]
+    fn t_f_never_rises_once_the_iterates_are_feasible() {
+        let tr = crossing();
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let mut sig = Vec::new();
+        let mut log = |r: &IterationRecord| {
+            if r.ls == 0 && r.inf_pr <= 1e-6 {
+                sig.push(r.objective)
+            }
+        };
+        let res = solve(&tr, &x0, &ScpSettings::default(), Some(&mut log));
+        assert_eq!(res.status, Status::Converged);
+        assert!(sig.len() >= 2);
+        for w in sig.windows(2) {
+            assert!(w[1] <= w[0] * (1.0 + 1e-7), "σ rose from {} to {}", w[0], w[1]);
+        }
+    }
+
+    #[test]
+    fn thrust_vector_round_trip() {
+        let tr = crossing();
+        let lay = Layout { na: 3, k: 12 };
+        let mut x = crate::guess::straight(&tr, 10.0, 8.0);
+        x[tr.ix(1, 3, 6)] = 0.2;
+        x[tr.ix(1, 3, 7)] = -0.3;
+        let z = from_transcription(&tr, &x, &lay);
+        let back = to_transcription(&tr, &z, &lay);
+        for j in 0..x.len() {
+            assert!((x[j] - back[j]).abs() < 1e-12, "variable {j}: {} vs {}", x[j], back[j]);
+        }
+    }
+}

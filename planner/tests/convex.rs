@@ -1,0 +1,147 @@
+//! The SQP on the convex reformulation (`planner::scp`, the default method): a known optimum,
+//! paper10 against the independent GPM reference, the restriction it makes, and its errors.
+
+use ipc_types::Reference;
+use planner::{solve, Guess, Method, Options, Scenario, Status};
+use std::path::Path;
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name)).unwrap()
+}
+
+fn convex() -> Options {
+    Options {
+        method: Some(Method::Convex),
+        ..Options::default()
+    }
+}
+
+/// A vertical climb of h at speed limit v: thrust in [0, 2g] gives ±g, so rest to rest takes
+/// h / v + v / g (tilt is of no use). The analytic optimum checks the whole chain: collocation,
+/// quadrature end point, cones, the scaling of the subproblem and the recovery of t_f from σ.
+#[test]
+fn vertical_climb_reaches_the_analytic_minimum_time() {
+    let (h, v) = (60.0, 5.0);
+    let text = format!(
+        "separation_m = 5.0\nk = 30\n[bounds]\nxy_m = 300.0\nalt_max_m = 300.0\nspeed_m_s = {v}\nangle_deg = 25.0\n\
+         thrust_min_m_s2 = -19.62\nthrust_max_m_s2 = 0.0\n[solver]\nguess = \"straight\"\n\
+         [[airframes]]\nstart = [0.0, 0.0, 0.0]\ngoal = [0.0, 0.0, {}]\n",
+        -h
+    );
+    let scn = Scenario::parse(&text, Path::new("climb.toml")).unwrap();
+    let sol = solve(&scn, &convex()).unwrap();
+    let s = &sol.summary;
+    assert_eq!(s.status, Status::Converged, "{}", s.text());
+    let exact = h / v + v / 9.81;
+    // Nodes only: the GPM optimum of a bang-bang problem is within a fraction of a percent.
+    assert!(
+        (s.tf_nodes_s - exact).abs() < 0.005 * exact,
+        "t_f {} vs {exact}",
+        s.tf_nodes_s
+    );
+    // Refinement between the nodes can only lengthen it.
+    assert!(s.tf_s >= s.tf_nodes_s - 1e-9 && s.tf_s < 1.01 * exact, "{}", s.text());
+    assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+}
+
+/// paper10 at K = 20. The convex method holds ψ = 0 and uses the tilt square (module doc of
+/// `planner::scp`), a restriction of the paper's control set, so its t_f lies above the
+/// independent IPOPT value of the Euler-angle NLP (26.06 s) but within 2 %.
+#[test]
+fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
+    let scn = scenario("paper10.toml");
+    for guess in [Guess::Rrt, Guess::Straight] {
+        let sol = solve(
+            &scn,
+            &Options {
+                guess: Some(guess),
+                ..convex()
+            },
+        )
+        .unwrap();
+        let s = &sol.summary;
+        assert_eq!(s.status, Status::Converged, "{guess:?}: {}", s.text());
+        assert!(s.tf_nodes_s >= 26.06 * (1.0 - 5e-4), "{guess:?}: {}", s.text());
+        assert!(s.tf_s <= 26.06 * 1.02, "{guess:?}: {}", s.text());
+        assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
+        assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+        assert!(s.max_node_violation <= 1e-5, "{}", s.text());
+        let plan = sol.plan.unwrap();
+        for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
+            let r0 = tr.sample(0.0);
+            // E17 on the thrust vector: the commanded acceleration at t0 is vertical (level attitude).
+            assert!(
+                r0.a_ned[0].abs() < 1e-6 && r0.a_ned[1].abs() < 1e-6,
+                "a(t0) = {:?}",
+                r0.a_ned
+            );
+            let e = tr.sample(plan.tf_s);
+            for c in 0..3 {
+                assert!(
+                    (e.p_ned[c] - a.goal[c]).abs() < 0.05,
+                    "end {:?} vs {:?}",
+                    e.p_ned,
+                    a.goal
+                );
+            }
+            for u in &tr.data().controls {
+                assert!(u[0].abs() <= 25f64.to_radians() + 1e-9 && u[1].abs() <= 25f64.to_radians() + 1e-9);
+                assert_eq!(u[2], 0.0);
+                assert!(u[3] >= -19.62 - 1e-6 && u[3] <= 1e-9, "T = {}", u[3]);
+            }
+        }
+    }
+}
+
+/// A control-rate weight (the flight margin) smooths the thrust vector between nodes at a small
+/// cost in t_f.
+#[test]
+fn control_rate_weight_smooths_the_plan() {
+    let scn = scenario("cross4.toml");
+    let roughness = |w: f64| {
+        let mut fm = scn.flight_margin.unwrap_or_default();
+        fm.control_rate_weight = w;
+        let sol = solve(
+            &scn,
+            &Options {
+                flight_margin: Some(fm),
+                ..convex()
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            sol.summary.status,
+            Status::Converged,
+            "weight {w}: {}",
+            sol.summary.text()
+        );
+        let plan = sol.plan.unwrap();
+        let r: f64 = plan
+            .trajectories
+            .iter()
+            .map(|t| {
+                let a = &t.data().a_ned_m_s2;
+                a.windows(2)
+                    .map(|p| (0..3).map(|c| (p[1][c] - p[0][c]).powi(2)).sum::<f64>())
+                    .sum::<f64>()
+            })
+            .sum();
+        (r, sol.summary.tf_s)
+    };
+    let (r0, t0) = roughness(0.0);
+    let (r1, t1) = roughness(1e-2);
+    assert!(r1 < 0.5 * r0, "roughness {r1} with the weight vs {r0} without");
+    assert!(t1 >= t0 - 1e-6 && t1 < 1.1 * t0, "t_f {t1} vs {t0}");
+}
+
+#[test]
+fn unknown_method_names_the_field_and_value() {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/cross4.toml"))
+        .unwrap()
+        .replace("guess = \"straight\"", "guess = \"straight\"\nmethod = \"ipopt\"");
+    let e = Scenario::parse(&text, Path::new("bad.toml")).unwrap_err().to_string();
+    assert!(
+        e.contains("solver.method") && e.contains("ipopt") && e.contains("bad.toml"),
+        "{e}"
+    );
+}
