@@ -1,6 +1,6 @@
 //! The Table-4-style benchmark: medians over repeated solves per K and initial guess.
 
-use crate::scenario::{Guess, Scenario};
+use crate::scenario::{Guess, Method, Scenario};
 use crate::solve::{solve, Options, SolveError, Summary};
 
 /// Medians of one (K, guess) cell.
@@ -24,6 +24,8 @@ pub struct BenchRow {
     pub rrt_s: f64,
     /// Median NLP time (s).
     pub nlp_s: f64,
+    /// Median time of the first, nodes-only SQP round (s).
+    pub nodes_s: f64,
     /// Median total time (s).
     pub total_s: f64,
     /// Smallest dense-grid separation over the runs (m).
@@ -50,6 +52,7 @@ pub fn run(
     scn: &Scenario,
     ks: &[usize],
     guesses: &[Guess],
+    method: Option<Method>,
     runs: usize,
     mut on_row: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, SolveError> {
@@ -62,6 +65,7 @@ pub fn run(
                     k: Some(k),
                     guess: Some(g),
                     seed: Some(scn.rrt.seed + r as u64),
+                    method,
                     ..Options::default()
                 };
                 sums.push(solve(scn, &opts)?.summary);
@@ -83,6 +87,7 @@ pub fn run(
                 iterations: median(sums.iter().map(|s| s.iterations as f64).collect()),
                 rrt_s: median(sums.iter().map(|s| s.rrt_s).collect()),
                 nlp_s: median(sums.iter().map(|s| s.nlp_s).collect()),
+                nodes_s: median(sums.iter().map(|s| s.nodes_s).collect()),
                 total_s: median(sums.iter().map(|s| s.total_s).collect()),
                 dense_min_separation_m: sums
                     .iter()
@@ -97,12 +102,12 @@ pub fn run(
 
 /// Header of [`table`].
 pub const HEADER: &str =
-    "  K  guess     runs  status            t_f (s)  t_f nodes (s)   iter   guess (s)   NLP (s)   total (s)  dense min sep (m)";
+    "  K  guess     runs  status            t_f (s)  t_f nodes (s)   iter   guess (s)  nodes (s)   NLP (s)   total (s)  dense min sep (m)";
 
 /// One row of [`table`].
 pub fn row(r: &BenchRow) -> String {
     format!(
-        "{:3}  {:8} {:5}  {:16} {:9.4} {:14.4} {:6.1} {:11.4} {:9.4} {:11.4} {:10.4}",
+        "{:3}  {:8} {:5}  {:16} {:9.4} {:14.4} {:6.1} {:11.4} {:10.4} {:9.4} {:11.4} {:10.4}",
         r.k,
         r.guess.name(),
         r.runs,
@@ -111,6 +116,7 @@ pub fn row(r: &BenchRow) -> String {
         r.tf_nodes_s,
         r.iterations,
         r.rrt_s,
+        r.nodes_s,
         r.nlp_s,
         r.total_s,
         r.dense_min_separation_m

@@ -89,7 +89,7 @@ enum Cmd {
         /// reformulation with cone subproblems; `nlp`, the SQP on the Euler-angle NLP.
         #[arg(long, value_enum)]
         method: Option<MethodArg>,
-        /// Plan inside the flight margin (scenario's [flight_margin], else 20° tilt, 8 m/s, no rate weight).
+        /// Plan inside the flight margin (scenario's [flight_margin], else 20° tilt, 8 m/s, control-rate weight 1e-2).
         #[arg(long)]
         flight: bool,
         /// Print the summary as one JSON object.
@@ -114,6 +114,9 @@ enum Cmd {
         /// Runs per cell.
         #[arg(long, default_value_t = 5)]
         runs: usize,
+        /// Method (default: the scenario's solver.method).
+        #[arg(long, value_enum)]
+        method: Option<MethodArg>,
     },
 }
 
@@ -224,7 +227,12 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         }
-        Cmd::Bench { scenario, k, runs } => {
+        Cmd::Bench {
+            scenario,
+            k,
+            runs,
+            method,
+        } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
                 Err(e) => {
@@ -233,14 +241,22 @@ fn main() -> ExitCode {
                 }
             };
             println!(
-                "scenario {} ({} airframes), median of {runs} runs, single thread",
+                "scenario {} ({} airframes), method {}, median of {runs} runs, single thread",
                 scn.name,
-                scn.airframes.len()
+                scn.airframes.len(),
+                method.map(Method::from).unwrap_or(scn.solver.method).name()
             );
             println!("{}", planner::bench::HEADER);
-            let res = planner::bench::run(&scn, &k, &[Guess::Rrt, Guess::Straight], runs, |r| {
-                println!("{}", planner::bench::row(r));
-            });
+            let res = planner::bench::run(
+                &scn,
+                &k,
+                &[Guess::Rrt, Guess::Straight],
+                method.map(Method::from),
+                runs,
+                |r| {
+                    println!("{}", planner::bench::row(r));
+                },
+            );
             match res {
                 Ok(_) => ExitCode::SUCCESS,
                 Err(e) => {

@@ -187,21 +187,24 @@ pub struct FlightMargin {
     pub tilt_deg: f64,
     /// Speed limit per axis (m/s), below the hard `speed_m_s`.
     pub speed_m_s: f64,
-    /// Weight `ρ` of `ρ Σ_k ‖(U_{k+1} − U_k) / s_U‖²` over consecutive LG nodes (scaled controls,
-    /// `s_U` = 0.1 rad for angles and g for thrust) added to `t_f` in the objective.
+    /// Weight `ρ` of the control-rate term added to the objective. Method `convex`:
+    /// `ρ Σ_k ‖(F̂_{k+1} − F̂_k) / (σ̄ g)‖²` over consecutive LG nodes (the thrust vector in units of
+    /// g). Method `nlp`: `ρ Σ_k ‖(U_{k+1} − U_k) / s_U‖²` (`s_U` = 0.1 rad for angles, g for thrust).
     pub control_rate_weight: f64,
 }
 
 impl Default for FlightMargin {
     /// Documented defaults for flight: 20° tilt (5° under the hard limit), 8 m/s per axis (2 m/s
-    /// under), no control-rate weight. The weight is available "if needed", but with it the SQP
-    /// currently converges poorly (cross4 with weight 1e-3 stops at the iteration limit), so the
-    /// default leaves it off.
+    /// under) and a control-rate weight of 1e-2. Measured on paper10 with the convex method and the
+    /// lock-step flight of `tools sim --plan`: the weight costs 1 % of t_f (33.07 s against
+    /// 32.73 s) and cuts the largest tracking error from 3.5 m (weight 1e-3) to 1.6 m, with the
+    /// smallest separation in flight 9.4 m. Without it the dense-grid refinement of paper10 does not
+    /// settle in 10 rounds. (With the `nlp` method the weight converges poorly.)
     fn default() -> Self {
         Self {
             tilt_deg: 20.0,
             speed_m_s: 8.0,
-            control_rate_weight: 0.0,
+            control_rate_weight: 1e-2,
         }
     }
 }

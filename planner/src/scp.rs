@@ -53,6 +53,9 @@ pub const NZ: usize = 9;
 /// clarabel stalls on it; 1e-5 keeps it strictly convex while moving `t_f` by less than 1e-6.
 const PROXIMAL: f64 = 1e-5;
 
+/// A linearised separation row with more margin than this (m) at a step does not bind.
+const SEP_ACTIVE_M: f64 = 1e-3;
+
 /// Settings of the convex-subproblem SQP.
 #[derive(Debug, Clone, Copy)]
 pub struct ScpSettings {
@@ -773,6 +776,14 @@ pub fn solve(
             }
         }
         let slack = out.slack.iter().fold(0.0_f64, |a, &v| a.max(v));
+        // Smallest margin of a linearised separation row at the step (m).
+        let sep_margin = seps
+            .iter()
+            .map(|r| {
+                let (dv, _) = distance(tr, &out.z, &lay, r.i, r.j, &r.at);
+                r.n[0] * dv[0] + r.n[1] * dv[1] + r.n[2] * dv[2] - tr.sep
+            })
+            .fold(f64::INFINITY, f64::min);
         let dsig = (out.z[isig] - zb[isig]).abs() / zb[isig].max(1e-9);
         let dpos = (0..lay.na * lay.k)
             .flat_map(|nk| (0..3).map(move |c| nk * NZ + c))
@@ -816,7 +827,10 @@ pub fn solve(
         // Every accepted iterate is feasible and σ decreases monotonically, so a step that no longer
         // lowers σ ends the iteration. Positions of airframes that do not set t_f may still move
         // (the minimiser is not unique for them); that is not a lack of convergence.
-        if dsig <= s.tol_obj && (dpos <= s.tol_step_m || iterations >= 2) {
+        // A step at which no linearised separation row binds solves the true problem locally
+        // (‖Δ‖ ≥ n̂ᵀΔ > s_min there): no second subproblem is needed to confirm it.
+        let unbound = sep_margin > SEP_ACTIVE_M;
+        if unbound || (dsig <= s.tol_obj && (dpos <= s.tol_step_m || iterations >= 2)) {
             status = Status::Converged;
             break;
         }

@@ -52,6 +52,8 @@ pub struct Summary {
     pub rrt_s: f64,
     /// Seconds in the NLP (SQP plus dense check and refinement).
     pub nlp_s: f64,
+    /// Seconds of the first SQP round alone (constraints at the nodes only, as the paper's Table 4).
+    pub nodes_s: f64,
     /// Seconds in total.
     pub total_s: f64,
     /// Largest violation of the node constraints (collocation, quadrature end point, attitude,
@@ -115,7 +117,7 @@ impl Summary {
     pub fn text(&self) -> String {
         let mut s = format!(
             "status                     {}\n\
-             t_f                        {:.4} s (nodes-only first round {:.4} s)\n\
+             t_f                        {:.4} s (nodes-only first round {:.4} s in {:.4} s)\n\
              K / guess / method         {} / {} / {}\n\
              SQP iterations             {}\n\
              refinements                {} rounds, {} point constraints\n\
@@ -128,6 +130,7 @@ impl Summary {
             self.status,
             self.tf_s,
             self.tf_nodes_s,
+            self.nodes_s,
             self.k,
             self.guess.name(),
             self.method.name(),
@@ -294,6 +297,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         iterations: 0,
         rrt_s: 0.0,
         nlp_s: 0.0,
+        nodes_s: 0.0,
         total_s: 0.0,
         max_node_violation: f64::NAN,
         dense_min_separation_m: f64::NAN,
@@ -394,6 +398,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         summary.tf_s = tr.tf(&x);
         if refinements == 0 {
             summary.tf_nodes_s = summary.tf_s;
+            summary.nodes_s = t_nlp.elapsed().as_secs_f64();
         }
         summary.status = status;
         summary.conflicts = conflicts;
