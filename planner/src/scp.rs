@@ -923,7 +923,8 @@ mod tests {
             tf_max: 1000.0,
         };
         Transcription::new(
-            LegendreGauss::new(12).unwrap(),
+            // Odd K: a node at τ = 0, where the straight-line guesses of all three meet.
+            LegendreGauss::new(11).unwrap(),
             vec![[-40.0, 0.0, -10.0], [40.0, 0.0, -10.0], [0.0, -40.0, -10.0]],
             vec![[40.0, 0.0, -10.0], [-40.0, 0.0, -10.0], [0.0, 40.0, -10.0]],
             lim,
@@ -972,7 +973,7 @@ mod tests {
         };
         let res = solve(&tr, &x0, &ScpSettings::default(), Some(&mut log));
         assert_eq!(res.status, Status::Converged);
-        assert!(sig.len() >= 2);
+        assert!(sig.len() >= 2, "{} feasible iterates", sig.len());
         for w in sig.windows(2) {
             assert!(w[1] <= w[0] * (1.0 + 1e-7), "σ rose from {} to {}", w[0], w[1]);
         }
@@ -981,7 +982,7 @@ mod tests {
     #[test]
     fn thrust_vector_round_trip() {
         let tr = crossing();
-        let lay = Layout { na: 3, k: 12 };
+        let lay = Layout { na: 3, k: 11 };
         let mut x = crate::guess::straight(&tr, 10.0, 8.0);
         x[tr.ix(1, 3, 6)] = 0.2;
         x[tr.ix(1, 3, 7)] = -0.3;
