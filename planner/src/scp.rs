@@ -744,11 +744,7 @@ pub fn solve(
             Ok(o) => o,
             Err(SubFail::Infeasible) => {
                 status = Status::Infeasible;
-                conflicts.push(
-                    "the convex constraints (bounds, boundary values, t_f range) admit no trajectory even \
-                     without separation"
-                        .to_string(),
-                );
+                conflicts = infeasibility_report(tr);
                 break;
             }
             Err(SubFail::Numerical) => {
@@ -843,6 +839,52 @@ pub fn solve(
         qp_s,
         eval_s,
     }
+}
+
+/// Why the convex constraints admit no trajectory: each airframe's own minimum `t_f` under the same
+/// limits (one small cone program each, separation ignored) against the `t_f` range.
+fn infeasibility_report(tr: &Transcription) -> Vec<String> {
+    let tf_max = tr.limits.tf_max;
+    let mut out = Vec::new();
+    for i in 0..tr.airframes() {
+        let alone = Transcription::new(
+            tr.lg.clone(),
+            vec![tr.starts[i]],
+            vec![tr.goals[i]],
+            crate::transcription::Limits {
+                tf_max: f64::max(10.0 * tf_max, 1e4),
+                ..tr.limits
+            },
+            tr.sep,
+            0.0,
+        );
+        let lay = Layout { na: 1, k: tr.lg.k };
+        let x0 = crate::guess::straight(&alone, tr.limits.speed, 1.0);
+        let zb = from_transcription(&alone, &x0, &lay);
+        let sp = build(&alone, &lay, &zb, &[], 0.0);
+        let col = column_scale(&alone, &lay, zb[lay.isig()].max(1e-6), lay.n());
+        match solve_sub(&sp, &col, lay.n()) {
+            Ok(o) => {
+                let tf = 2.0 * o.z[lay.isig()].max(0.0).sqrt();
+                if tf > tf_max {
+                    out.push(format!(
+                        "airframe {i} alone needs t_f ≥ {tf:.3} s under these limits (ψ held at 0, tilt square \
+                         of the convex method), but solver.tf_max_s = {tf_max}"
+                    ));
+                }
+            }
+            Err(_) => out.push(format!(
+                "airframe {i}: bounds and boundary values admit no trajectory for any t_f"
+            )),
+        }
+    }
+    if out.is_empty() {
+        out.push(format!(
+            "every airframe alone reaches its goal within solver.tf_max_s = {tf_max}; the conflict is among \
+             the separation and refinement constraints"
+        ));
+    }
+    out
 }
 
 /// Largest violation of the node constraints of the convex program at the transcription variables

@@ -188,6 +188,11 @@ fn sqp_detects_infeasibility_the_presolve_misses() {
         );
         assert!(sol.plan.is_none());
         assert!(!sol.summary.conflicts.is_empty());
+        if method == Method::Convex {
+            // Both airframes need ~7.2 s alone: the report names them and the cap.
+            let c = sol.summary.conflicts.join("; ");
+            assert!(c.contains("airframe 0 alone") && c.contains("tf_max_s = 5.95"), "{c}");
+        }
     }
 }
 
