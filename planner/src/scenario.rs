@@ -191,11 +191,15 @@ pub struct FlightMargin {
     /// `ρ Σ_k ‖(F̂_{k+1} − F̂_k) / (σ̄ g)‖²` over consecutive LG nodes (the thrust vector in units of
     /// g). Method `nlp`: `ρ Σ_k ‖(U_{k+1} − U_k) / s_U‖²` (`s_U` = 0.1 rad for angles, g for thrust).
     pub control_rate_weight: f64,
+    /// Separation (m) planned on top of `separation_m`, on the nodes and on the dense grid, for
+    /// the tracking error in flight.
+    pub separation_extra_m: f64,
 }
 
 impl Default for FlightMargin {
     /// Documented defaults for flight: 20° tilt (5° under the hard limit), 8 m/s per axis (2 m/s
-    /// under) and a control-rate weight of 1e-2. Measured on paper10 with the convex method and the
+    /// under), 1 m of extra separation (the lock-step flights track within 1.6 m, mostly along the
+    /// path) and a control-rate weight of 1e-2. Measured on paper10 with the convex method and the
     /// lock-step flight of `tools sim --plan`: the weight costs 1 % of t_f (33.07 s against
     /// 32.73 s) and cuts the largest tracking error from 3.5 m (weight 1e-3) to 1.6 m, with the
     /// smallest separation in flight 9.4 m. Without it the dense-grid refinement of paper10 does not
@@ -205,6 +209,7 @@ impl Default for FlightMargin {
             tilt_deg: 20.0,
             speed_m_s: 8.0,
             control_rate_weight: 1e-2,
+            separation_extra_m: 1.0,
         }
     }
 }
@@ -326,6 +331,7 @@ struct RawFlight {
     tilt_deg: Option<f64>,
     speed_m_s: Option<f64>,
     control_rate_weight: Option<f64>,
+    separation_extra_m: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -545,6 +551,10 @@ impl Scenario {
                         f.control_rate_weight.unwrap_or(d.control_rate_weight),
                         "flight_margin.control_rate_weight",
                     )?,
+                    separation_extra_m: ck.finite(
+                        f.separation_extra_m.unwrap_or(d.separation_extra_m),
+                        "flight_margin.separation_extra_m",
+                    )?,
                 };
                 Some(fm)
             }
@@ -642,6 +652,40 @@ impl Scenario {
                     "must be finite and ≥ 0",
                 ));
             }
+            if !(f.separation_extra_m >= 0.0 && f.separation_extra_m.is_finite()) {
+                return Err(ck.invalid(
+                    "flight_margin.separation_extra_m",
+                    f.separation_extra_m,
+                    "must be finite and ≥ 0",
+                ));
+            }
+            // The extra separation must fit between the starts and between the goals.
+            let need = self.separation_m + f.separation_extra_m;
+            let n = self.airframes.len();
+            for (name, pick) in [("start", 0), ("goal", 1)] {
+                for i in 0..n {
+                    for j in i + 1..n {
+                        let at = |k: usize| {
+                            if pick == 0 {
+                                self.airframes[k].start
+                            } else {
+                                self.airframes[k].goal
+                            }
+                        };
+                        let d = dist(at(i), at(j));
+                        if d < need {
+                            return Err(ck.invalid(
+                                "flight_margin.separation_extra_m",
+                                f.separation_extra_m,
+                                &format!(
+                                    "airframes[{i}].{name} and airframes[{j}].{name} are {d:.3} m apart, less than \
+                                     separation_m + separation_extra_m = {need}"
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
         }
         Ok(())
     }
@@ -713,8 +757,8 @@ impl Scenario {
         );
         if let Some(f) = &self.flight_margin {
             t += &format!(
-                "\n[flight_margin]\ntilt_deg = {:?}\nspeed_m_s = {:?}\ncontrol_rate_weight = {:e}\n",
-                f.tilt_deg, f.speed_m_s, f.control_rate_weight
+                "\n[flight_margin]\ntilt_deg = {:?}\nspeed_m_s = {:?}\ncontrol_rate_weight = {:e}\nseparation_extra_m = {:?}\n",
+                f.tilt_deg, f.speed_m_s, f.control_rate_weight, f.separation_extra_m
             );
         }
         for a in &self.airframes {

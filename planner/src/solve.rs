@@ -329,12 +329,14 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         return Ok(Solution { plan: None, summary });
     }
     let rate = scn.flight_margin.map(|m| m.control_rate_weight).unwrap_or(0.0);
+    // A flight plan keeps the extra separation of its margin on the dense grid too.
+    let sep_plan = scn.separation_m + scn.flight_margin.map(|m| m.separation_extra_m).unwrap_or(0.0);
     let mut tr = Transcription::new(
         lg,
         scn.airframes.iter().map(|a| a.start).collect(),
         scn.airframes.iter().map(|a| a.goal).collect(),
         lim,
-        scn.separation_m + SEPARATION_MARGIN_M,
+        sep_plan + SEPARATION_MARGIN_M,
         rate,
     );
     let t_guess = Instant::now();
@@ -405,18 +407,17 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         summary.max_node_violation = match method {
             Method::Nlp => {
                 tr.select_working_set(&x);
-                tr.max_node_violation(&x, scn.separation_m)
+                tr.max_node_violation(&x, sep_plan)
             }
-            Method::Convex => scp::max_node_violation(&tr, &x, scn.separation_m),
+            Method::Convex => scp::max_node_violation(&tr, &x, sep_plan),
         };
         let t_dense = Instant::now();
         trajs = trajectories(&tr, &x)?;
-        let rep = dense_check(&tr, &trajs, &lim, scn.separation_m, scn.solver.dense_samples);
+        let rep = dense_check(&tr, &trajs, &lim, sep_plan, scn.solver.dense_samples);
         summary.dense_s += t_dense.elapsed().as_secs_f64();
         summary.dense_min_separation_m = rep.min_separation_m;
         summary.dense_max_bound_violation = rep.max_bound_violation;
-        let clean =
-            rep.points.is_empty() && rep.max_bound_violation <= BOUND_TOL && rep.min_separation_m >= scn.separation_m;
+        let clean = rep.points.is_empty() && rep.max_bound_violation <= BOUND_TOL && rep.min_separation_m >= sep_plan;
         report = Some(rep);
         if summary.status != Status::Converged || clean {
             break;

@@ -145,3 +145,32 @@ fn unknown_method_names_the_field_and_value() {
         "{e}"
     );
 }
+
+/// A flight plan keeps separation_m + separation_extra_m on the dense grid, and the extra must fit
+/// between the starts.
+#[test]
+fn flight_margin_keeps_the_extra_separation() {
+    let scn = scenario("cross4.toml");
+    let sol = solve(
+        &scn,
+        &Options {
+            flight_margin: Some(planner::FlightMargin::default()),
+            ..convex()
+        },
+    )
+    .unwrap();
+    let s = &sol.summary;
+    assert_eq!(s.status, Status::Converged, "{}", s.text());
+    let extra = planner::FlightMargin::default().separation_extra_m;
+    assert!(extra > 0.0);
+    assert!(s.dense_min_separation_m >= scn.separation_m + extra, "{}", s.text());
+
+    let text = "separation_m = 5.0\nk = 10\n[bounds]\nxy_m = 300.0\nalt_max_m = 300.0\nspeed_m_s = 10.0\nangle_deg = 25.0\n\
+                thrust_min_m_s2 = -19.62\nthrust_max_m_s2 = 0.0\n[flight_margin]\nseparation_extra_m = 1.0\n\
+                [[airframes]]\nstart = [0.0, 0.0, 0.0]\ngoal = [50.0, 0.0, 0.0]\n[[airframes]]\nstart = [0.0, 5.5, 0.0]\ngoal = [50.0, 20.0, 0.0]\n";
+    let e = Scenario::parse(text, Path::new("close.toml")).unwrap_err().to_string();
+    assert!(
+        e.contains("close.toml") && e.contains("flight_margin.separation_extra_m") && e.contains("5.500 m apart"),
+        "{e}"
+    );
+}
