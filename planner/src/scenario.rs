@@ -179,7 +179,9 @@ impl Default for RrtSettings {
 }
 
 /// Planning inside tighter limits than the hard ones, so the autopilot has room to correct errors,
-/// and a small weight on control rates against bang-bang switching. The comparison figures use the
+/// and a small weight on control rates against bang-bang switching. With the `convex` method a
+/// flight plan also arrives level (hover thrust at t_f), so the reference acceleration does not
+/// jump to zero at the goal (lock-step paper10: largest tracking error 0.43 m instead of 1.6 m). The comparison figures use the
 /// paper's problem as is (no margin).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightMargin {

@@ -291,6 +291,11 @@ fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow], penalty:
     let w = &tr.lg.w;
     let mut rw = Rows::default();
     let mut e: Vec<(usize, f64)> = Vec::with_capacity(kk + 2);
+    let end_basis = if tr.level_at_end {
+        tr.lg.control_basis(1.0)
+    } else {
+        Vec::new()
+    };
     // Equalities: collocation (eq. 17), quadrature end point (eq. 15-16), initial attitude (E17).
     let zero_start = rw.m();
     for i in 0..na {
@@ -338,6 +343,19 @@ fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow], penalty:
                 e.push((lay.iz(i, k, 6 + c), tr.theta0_basis()[k]));
             }
             rw.row(&e, 0.0);
+        }
+        if tr.level_at_end {
+            // F̂(τ = 1) = −σ g e3: hover thrust at t_f, the reference acceleration ends at zero.
+            for c in 0..3 {
+                e.clear();
+                for k in 0..kk {
+                    e.push((lay.iz(i, k, 6 + c), end_basis[k]));
+                }
+                if c == 2 {
+                    e.push((isig, G));
+                }
+                rw.row(&e, 0.0);
+            }
         }
     }
     rw.cone(ConeKind::Zero, rw.m() - zero_start);

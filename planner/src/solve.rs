@@ -339,6 +339,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         sep_plan + SEPARATION_MARGIN_M,
         rate,
     );
+    tr.level_at_end = scn.flight_margin.is_some() && method == Method::Convex;
     let t_guess = Instant::now();
     let mut x = match guess_kind {
         Guess::Straight => guess::straight(&tr, lim.speed, tlb),

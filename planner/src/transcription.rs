@@ -159,6 +159,9 @@ pub struct Transcription {
     pub band: f64,
     /// Control-rate weight ρ (flight margin), 0 for the paper's problem.
     pub rate_weight: f64,
+    /// Arrive level: the control interpolant extrapolated to `τ = 1` is hover thrust, so the
+    /// reference acceleration comes to zero at t_f with the velocity (flight plans; method `convex`).
+    pub level_at_end: bool,
     /// Refinement constraints (E20).
     pub extra: Vec<PointConstraint>,
     working: Vec<Ineq>,
@@ -235,6 +238,7 @@ impl Transcription {
             sep,
             band: 15.0,
             rate_weight,
+            level_at_end: false,
             extra: Vec::new(),
             working: Vec::new(),
             in_working: vec![false; npairs * k],

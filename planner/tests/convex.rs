@@ -146,8 +146,8 @@ fn unknown_method_names_the_field_and_value() {
     );
 }
 
-/// A flight plan keeps separation_m + separation_extra_m on the dense grid, and the extra must fit
-/// between the starts.
+/// A flight plan keeps separation_m + separation_extra_m on the dense grid and arrives level; the
+/// extra separation must fit between the starts.
 #[test]
 fn flight_margin_keeps_the_extra_separation() {
     let scn = scenario("cross4.toml");
@@ -164,6 +164,12 @@ fn flight_margin_keeps_the_extra_separation() {
     let extra = planner::FlightMargin::default().separation_extra_m;
     assert!(extra > 0.0);
     assert!(s.dense_min_separation_m >= scn.separation_m + extra, "{}", s.text());
+    // A flight plan arrives level: the reference acceleration ends at zero with the velocity.
+    let plan = sol.plan.unwrap();
+    for tr in &plan.trajectories {
+        let e = tr.sample(plan.tf_s);
+        assert!(e.a_ned.iter().all(|a| a.abs() < 1e-6), "a(t_f) = {:?}", e.a_ned);
+    }
 
     let text = "separation_m = 5.0\nk = 10\n[bounds]\nxy_m = 300.0\nalt_max_m = 300.0\nspeed_m_s = 10.0\nangle_deg = 25.0\n\
                 thrust_min_m_s2 = -19.62\nthrust_max_m_s2 = 0.0\n[flight_margin]\nseparation_extra_m = 1.0\n\
