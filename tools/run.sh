@@ -98,7 +98,8 @@ if [ -z "$BIN_DIR" ]; then
   fi
   echo "run.sh: building (release) ..." >&2
   (cd "$ROOT" && cargo build --release --quiet -p planner -p plant -p autopilot -p tools --bin planner --bin plant \
-    --bin autopilot --bin plan-serve --bin flight-summary --bin latency-report --bin baseline-periodic --bin baseline-udp) \
+    --bin autopilot --bin plan-serve --bin flight-summary --bin latency-report --bin baseline-periodic --bin baseline-udp \
+    --bin status-monitor) \
     || { echo "run.sh: build failed" >&2; exit 1; }
 fi
 for b in planner plant autopilot flight-summary; do
@@ -192,8 +193,15 @@ PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" 
 [ -n "$DURATION" ] && PLANT_ARGS+=(--duration "$DURATION")
 [ -n "$PLANT_CONFIG" ] && PLANT_ARGS+=(--config "$PLANT_CONFIG")
 [ "$WAKE" = event ] && PLANT_ARGS+=(--notify)
+# The health monitor (heartbeats of every process; health.json at the end), not real time.
+MONITOR_PID=""
+if [ -x "$BIN/status-monitor" ]; then
+  start monitor "$CORE_A" "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT"
+  MONITOR_PID="${PIDS[-1]}"
+fi
 start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}"
-PLANT_PID="${PIDS[1]}"
+PLANT_PID="${PIDS[-1]}"
+FIRST_AP=${#PIDS[@]}
 for ((i = 0; i < N; i++)); do
   if [ "$NCORES" = 2 ] && [ $(((i + 1) % 2)) = 1 ]; then c="$CORE_B"; else c="$CORE_A"; fi
   start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
@@ -208,7 +216,7 @@ wait "$PLANT_PID" && EXIT[$PLANT_PID]=0 || EXIT[$PLANT_PID]=$?
 # Autopilots stop on the plant's last state; give them 5 s, then stop what is left (and the planner).
 for _ in $(seq 50); do
   alive=0
-  for ((i = 2; i < ${#PIDS[@]}; i++)); do kill -0 "${PIDS[$i]}" 2>/dev/null && alive=1; done
+  for ((i = FIRST_AP; i < ${#PIDS[@]}; i++)); do kill -0 "${PIDS[$i]}" 2>/dev/null && alive=1; done
   [ "$alive" = 0 ] && break
   sleep 0.1
 done

@@ -13,7 +13,7 @@
 //! | `heli/<p>/af<I>/cmd`          | pub-sub | [`ActuatorCommandSample`]| autopilot I                  | plant                            |
 //! | `heli/<p>/cmd_ready`          | event   | —                        | every autopilot (N)          | plant (lock-step)                |
 //! | `heli/<p>/plan`               | pub-sub | `[PlanRow]` + [`PlanHeader`], history 1 | planner       | every autopilot and the plant (N+1) |
-//! | `heli/<p>/status`             | pub-sub | [`StatusSample`]         | every process (N+2)          | plant, monitors                  |
+//! | `heli/<p>/status`             | pub-sub | [`StatusSample`]         | plant and autopilots (N+1)   | `status-monitor` (run.sh starts one) |
 //!
 //! The per-airframe state and command services together are the whole interface between the plant and
 //! the autopilots: a MAVLink bridge that publishes `af<I>/state` (and `state_ready`) and subscribes

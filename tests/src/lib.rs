@@ -202,6 +202,14 @@ pub fn start_plan_serve(ps: &mut Processes, plan: &Path, prefix: &str, dir: &Pat
     ps.start("planner", cmd, dir)
 }
 
+/// Starts `status-monitor` for a run of `n` airframes; it writes `dir/health.json` on SIGTERM.
+pub fn start_monitor(ps: &mut Processes, n: usize, prefix: &str, dir: &Path) -> usize {
+    let mut cmd = Command::new(bin("status-monitor"));
+    cmd.args(["--prefix", prefix, "--airframes", &n.to_string(), "--out"])
+        .arg(dir);
+    ps.start("monitor", cmd, dir)
+}
+
 /// Starts the plant and `n` autopilots in `mode` with `extra` plant arguments; returns the plant's index.
 pub fn start_stack(ps: &mut Processes, n: usize, prefix: &str, mode: &str, dir: &Path, extra: &[&str]) -> usize {
     let mut plant = Command::new(bin("plant"));

@@ -115,6 +115,7 @@ fn killed_autopilot_is_detected_and_the_others_fly_on() {
     let victim = 3;
     let mut ps = Processes::new();
     let planner = start_plan_serve(&mut ps, &paper10_plan(), &prefix, &dir);
+    let monitor = start_monitor(&mut ps, 10, &prefix, &dir);
     let plant = start_stack(&mut ps, 10, &prefix, "lockstep", &dir, &["--hover", "1"]);
 
     // Watch the victim's own state topic until the flight is 5 s (plant time) in.
@@ -158,6 +159,18 @@ fn killed_autopilot_is_detected_and_the_others_fly_on() {
     }
     ps.signal(planner, libc::SIGTERM);
     ps.wait(planner, LIMIT);
+    ps.signal(monitor, libc::SIGTERM);
+    assert!(ps.wait(monitor, LIMIT).success());
+    // The heartbeats tell the same story: the victim went silent, the plant reported it dead, the
+    // others stopped on purpose.
+    let h = read_json(&dir.join("health.json"));
+    assert_eq!(h["dead_reported"], serde_json::json!([victim]), "{h}");
+    let senders = h["senders"].as_array().unwrap();
+    assert_eq!(senders.len(), 11, "plant and 10 autopilots: {h}");
+    for s in senders {
+        let silent = s["silent_at_end"].as_bool().unwrap();
+        assert_eq!(silent, s["name"] == format!("ap{victim}").as_str(), "{s}");
+    }
 
     let s = read_json(&dir.join("plant-summary.json"));
     let dead = s["dead_autopilots"].as_array().unwrap();

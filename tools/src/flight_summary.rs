@@ -1,5 +1,6 @@
 //! The run summary of `tools/run.sh`: reads what the processes of one run wrote into its output folder
-//! (`plant-summary.json`, `ap<I>-summary.json`, `processes.tsv`, `latency-verdict.txt`) and composes
+//! (`plant-summary.json`, `ap<I>-summary.json`, `processes.tsv`, `latency-verdict.txt`, and the status
+//! monitor's `health.json` when there is one) and composes
 //! `summary.json` and the printed summary.
 //!
 //! `processes.tsv` (written by run.sh) has one line per process it started:
@@ -84,6 +85,13 @@ fn read_json(path: &Path) -> Result<Value, SummaryError> {
 pub fn summarize(dir: &Path, reach_tol_m: f64) -> Result<Value, SummaryError> {
     let plant_path = dir.join("plant-summary.json");
     let plant = read_json(&plant_path)?;
+    // The status monitor's report, when the run had one (`null` otherwise).
+    let health_path = dir.join("health.json");
+    let health = if health_path.exists() {
+        read_json(&health_path)?
+    } else {
+        Value::Null
+    };
     let field = |k: &str| {
         plant.get(k).cloned().ok_or_else(|| SummaryError::Format {
             path: plant_path.clone(),
@@ -176,6 +184,7 @@ pub fn summarize(dir: &Path, reach_tol_m: f64) -> Result<Value, SummaryError> {
     reports.push(dir.join("latency-report.txt"));
     reports.push(dir.join("latency.json"));
     reports.push(dir.join("latency.png"));
+    reports.push(dir.join("health.json"));
     let reports: Vec<String> = reports
         .into_iter()
         .filter(|p| p.exists())
@@ -209,6 +218,7 @@ pub fn summarize(dir: &Path, reach_tol_m: f64) -> Result<Value, SummaryError> {
         "latency_checks": verdict_checks,
         "reports": reports,
         "final_state_bits": plant["final_state_bits"],
+        "health": health,
     }))
 }
 
@@ -255,6 +265,27 @@ pub fn text(s: &Value) -> String {
         "latency verdict:      {}\n",
         s["latency_verdict"].as_str().unwrap_or("?")
     );
+    if s["health"].is_object() {
+        let h = &s["health"];
+        let list = |v: &Value| {
+            v.as_array()
+                .filter(|a| !a.is_empty())
+                .map(|a| {
+                    a.iter()
+                        .map(|x| x.to_string().trim_matches('"').to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                })
+                .unwrap_or_else(|| "none".to_string())
+        };
+        o += &format!(
+            "health (heartbeats):  {} senders; degraded: {}; silences: {}; plant reported dead: {}\n",
+            h["senders"].as_array().map(|a| a.len()).unwrap_or(0),
+            list(&h["degraded"]),
+            h["silences"],
+            list(&h["dead_reported"])
+        );
+    }
     o += "processes (name pid core peak-RSS exit):\n";
     if let Some(a) = s["processes"].as_array() {
         for p in a {

@@ -5,10 +5,12 @@
 //!   autopilots in one process, faster than real time), with its metrics and CSV logs.
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
+//! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
 //! * [`latency_report`]: latency tables, plots and verdicts from HdrHistogram interval logs
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
 
 pub mod flight_plot;
 pub mod flight_summary;
+pub mod health;
 pub mod latency_report;
 pub mod lockstep;

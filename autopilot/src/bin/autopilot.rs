@@ -268,6 +268,18 @@ fn run(args: Args) -> Result<(), String> {
         }
     };
     let wall_s = lp.wall_start.elapsed().as_secs_f64();
+    // A last heartbeat that says this autopilot stops on purpose (monitors do not call it silent).
+    let _ = lp.status_pub.send_copy(StatusSample {
+        seq: lp.steps / 100 + 1,
+        t_publish_ns: monotonic_ns(),
+        step_index: lp.last.map(|s| s.step_index).unwrap_or(0),
+        deadline_misses: lp.deadline_misses,
+        dead_mask: 0,
+        source: StatusSource::Autopilot as u32,
+        airframe: me as u32,
+        mode: StatusMode::Stopping as u32,
+        reserved: 0,
+    });
     drop(rt_report);
     let final_err = lp.last.map(|s| (Vector3::from(s.p_ned_m) - goal).norm());
     let summary = serde_json::json!({
