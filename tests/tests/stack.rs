@@ -40,6 +40,7 @@ fn lockstep_paper10_reaches_formation_without_sequence_gaps() {
     let prefix = prefix("p10");
     let mut ps = Processes::new();
     let planner = start_planner(&mut ps, &paper10(), &prefix, &dir);
+    let monitor = start_monitor(&mut ps, 10, &prefix, &dir);
     let plant = start_stack(&mut ps, 10, &prefix, "lockstep", &dir, &["--hover", "1"]);
     assert!(
         ps.wait(plant, LIMIT).success(),
@@ -54,6 +55,17 @@ fn lockstep_paper10_reaches_formation_without_sequence_gaps() {
         ps.wait(planner, LIMIT).success(),
         "planner did not stop cleanly on SIGTERM"
     );
+    ps.signal(monitor, libc::SIGTERM);
+    assert!(ps.wait(monitor, LIMIT).success());
+    // Heartbeats: every process ran, none degraded or fell silent, none lost, all said they stop.
+    let h = read_json(&dir.join("health.json"));
+    assert_eq!(h["senders"].as_array().unwrap().len(), 11, "{h}");
+    assert_eq!(h["silences"], 0, "{h}");
+    assert!(h["degraded"].as_array().unwrap().is_empty(), "{h}");
+    for snd in h["senders"].as_array().unwrap() {
+        assert_eq!(snd["seq_missing"], 0, "{snd}");
+        assert_eq!(snd["mode"], "stopping", "{snd}");
+    }
 
     let s = read_json(&dir.join("plant-summary.json"));
     assert_eq!(s["end_reason"], "formation reached", "{s}");
