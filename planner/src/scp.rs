@@ -18,9 +18,12 @@
 //!
 //! The tilt square is a slight inner approximation of the set `|φ|, |θ| ≤ α` reaches at `ψ = 0` (it
 //! gives up the corners where both angles are at their bound, up to a factor 1/cos α on one axis),
-//! and `ψ = 0` gives up using yaw; both can only lengthen `t_f`. On paper10 the difference to the
-//! exact Euler-angle NLP of [`crate::transcription`] (solved by [`crate::sqp`]) is below 0.1 %
-//! (see the crate's tests and the closing note of issue 3).
+//! and `ψ = 0` gives up using yaw, with which the Euler-angle set reaches about 0.64 g of horizontal
+//! acceleration along a diagonal against 0.47 g per axis here (α = 25°). Both can only lengthen
+//! `t_f`: on paper10 at K = 20, 26.44 s at the nodes against 26.056 s of the Euler-angle NLP of
+//! [`crate::transcription`] solved by [`crate::sqp`] (+1.5 %). The reachable set with yaw is not
+//! convex, which is why it is not used here. A flight plan (`Transcription::level_at_end`) also
+//! ends at hover thrust, `F̂(τ = 1) = −σ g e3`.
 //!
 //! # The iteration
 //! Only the separation of eq. 9 / E18 stays nonconvex. Its Lagrangian curvature is negative
@@ -35,7 +38,9 @@
 //!
 //! Separation rows enter for the node pairs closer than `s_min + band`; a step that brings an outside
 //! pair below `s_min` is re-solved with that pair added. Refinement points (E20) enter as the
-//! same rows on the interpolants of eq. 13-14.
+//! same rows on the interpolants of eq. 13-14. The iteration ends when a feasible step no longer
+//! lowers σ (relative change below `tol_obj`), or at once when no separation row binds at the step:
+//! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there.
 
 use crate::model::{ThrustAxis, G};
 use crate::sqp::IterationRecord;
