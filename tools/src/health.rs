@@ -7,6 +7,9 @@ use ipc_types::samples::{StatusMode, StatusSample, StatusSource};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
+/// A sender is silent after this many of its typical heartbeat gaps (and at least the set limit).
+pub const SILENCE_GAPS: u64 = 5;
+
 /// A sender: its [`StatusSource`] as `u32` and airframe (`u32::MAX` for the plant or planner).
 pub type SenderId = (u32, u32);
 
@@ -82,8 +85,10 @@ pub struct SenderHealth {
     /// Current mode and heartbeats per mode (indexed by [`StatusMode`]).
     pub mode: u32,
     pub per_mode: [u64; 4],
-    /// Longest gap between heartbeats (ns), and whether the sender is silent now.
+    /// Longest gap between heartbeats (ns), a running average of the gaps, and whether the sender
+    /// is silent now.
     pub max_gap_ns: u64,
+    pub typical_gap_ns: u64,
     pub silent: bool,
     /// Deadline misses the sender reported last.
     pub deadline_misses: u64,
@@ -121,6 +126,11 @@ impl HealthTracker {
         } else {
             let gap = now_ns.saturating_sub(h.last_ns);
             h.max_gap_ns = h.max_gap_ns.max(gap);
+            h.typical_gap_ns = if h.heartbeats == 1 {
+                gap
+            } else {
+                (7 * h.typical_gap_ns + gap) / 8
+            };
             if h.silent {
                 h.silent = false;
                 ev.push(HealthEvent::Resumed { who, after_ns: gap });
@@ -162,8 +172,16 @@ impl HealthTracker {
         let mut ev = Vec::new();
         for (who, h) in self.senders.iter_mut() {
             let gap = now_ns.saturating_sub(h.last_ns);
+            // Heartbeats come every 100 plant steps: 10 Hz in real time, slower in a lock-step run
+            // that is slower than real time. Silence is judged against both.
+            // Until a second heartbeat shows the sender's rate, allow ten times the set limit.
+            let limit = if h.heartbeats < 2 {
+                10 * self.silence_ns
+            } else {
+                self.silence_ns.max(SILENCE_GAPS * h.typical_gap_ns)
+            };
             // A sender that said it is stopping may go quiet.
-            if !h.silent && gap > self.silence_ns && h.mode != StatusMode::Stopping as u32 {
+            if !h.silent && gap > limit && h.mode != StatusMode::Stopping as u32 {
                 h.silent = true;
                 ev.push(HealthEvent::Silent { who: *who, for_ns: gap });
             }
@@ -198,7 +216,7 @@ impl HealthTracker {
                     "heartbeats_degraded": h.per_mode[StatusMode::Degraded as usize],
                     "max_gap_s": h.max_gap_ns as f64 * 1e-9,
                     "silent_at_end": h.silent || (h.mode != StatusMode::Stopping as u32
-                        && now_ns.saturating_sub(h.last_ns) > self.silence_ns),
+                        && now_ns.saturating_sub(h.last_ns) > self.silence_ns.max(SILENCE_GAPS * h.typical_gap_ns)),
                     "deadline_misses": h.deadline_misses,
                 })
             })
@@ -260,23 +278,44 @@ mod tests {
                 to: StatusMode::Degraded as u32
             }]
         );
-        assert!(t.check(800 * MS).is_empty(), "400 ms of silence is within the limit");
+        // Gaps of 100 and 300 ms: the typical gap is 125 ms, the limit max(500 ms, 5 × 125 ms) = 625 ms.
+        assert!(
+            t.check(1000 * MS).is_empty(),
+            "600 ms of silence is within 5 typical gaps"
+        );
         assert_eq!(
-            t.check(1000 * MS),
+            t.check(1100 * MS),
             vec![HealthEvent::Silent {
                 who: ap,
-                for_ns: 600 * MS
+                for_ns: 700 * MS
             }]
         );
-        assert!(t.check(1100 * MS).is_empty(), "reported once");
-        let ev = t.observe(&hb(StatusSource::Autopilot, 3, 6, StatusMode::Running, 0), 1200 * MS);
+        assert!(t.check(1200 * MS).is_empty(), "reported once");
+        let ev = t.observe(&hb(StatusSource::Autopilot, 3, 6, StatusMode::Running, 0), 1300 * MS);
         assert_eq!(ev.len(), 2, "{ev:?}");
         let h = t.sender(ap).unwrap();
-        assert_eq!((h.heartbeats, h.seq_missing, h.max_gap_ns), (4, 2, 800 * MS));
-        let r = t.report(1200 * MS);
+        assert_eq!((h.heartbeats, h.seq_missing, h.max_gap_ns), (4, 2, 900 * MS));
+        let r = t.report(1300 * MS);
         assert_eq!(r["degraded"][0], "ap3");
         assert_eq!(r["silences"], 1);
         assert_eq!(r["senders"][0]["silent_at_end"], false);
+    }
+
+    #[test]
+    fn slow_heartbeats_of_a_slow_lock_step_run_are_not_silence() {
+        let mut t = HealthTracker::new(500 * MS);
+        for k in 0..10 {
+            t.observe(
+                &hb(StatusSource::Autopilot, 1, k + 1, StatusMode::Running, 0),
+                k * 900 * MS,
+            );
+            assert!(t.check(k * 900 * MS + 890 * MS).is_empty(), "heartbeat {k}");
+        }
+        assert_eq!(
+            t.check(9 * 900 * MS + 5 * 900 * MS + MS).len(),
+            1,
+            "five typical gaps without one"
+        );
     }
 
     #[test]

@@ -66,7 +66,7 @@ const MAX_CATCH_UP_STEPS: u64 = 5;
 /// Time an autopilot gets to answer its first state (process start, plan reception) (s).
 const STARTUP_TIMEOUT_S: u64 = 30;
 /// Lock-step: how often the current step's state is sent again to an autopilot still starting.
-const RESEND_STARTING_EVERY: Duration = Duration::from_millis(100);
+const RESEND_EVERY: Duration = Duration::from_millis(100);
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 enum Mode {
@@ -676,7 +676,7 @@ fn run_lockstep(
             *g = false;
         }
         let wait_start = Instant::now();
-        let mut resend_at = RESEND_STARTING_EVERY;
+        let mut resend_at = RESEND_EVERY;
         loop {
             let mut all = true;
             for i in 0..st.n {
@@ -718,11 +718,16 @@ fn run_lockstep(
                 if waited >= limit {
                     mark_dead(st, i, fleet, waited, DeadHow::LockstepTimeout, log);
                     timed_out = true;
-                } else if st.holds[i].rx_ns().is_none() {
-                    // Still starting: deliver the history sample (this step's state) to a subscriber that
-                    // connected after the publish, and every 100 ms send it again: under load the history
-                    // sample alone was seen to miss (an autopilot never saw step 0 and was declared dead).
-                    let _ = pubs[i].update_connections();
+                } else {
+                    if st.holds[i].rx_ns().is_none() {
+                        // Still starting: deliver the history sample (this step's state) to a subscriber
+                        // that connected after the publish.
+                        let _ = pubs[i].update_connections();
+                    }
+                    // Every 100 ms without an answer, send this step's state and wake-up again: under
+                    // load a start-up history sample (10 airframes) and a running autopilot's wake-up
+                    // (40 airframes on two cores) were each seen to go missing, and the plant then
+                    // declared a live autopilot dead. The autopilot skips a state it already answered.
                     if waited >= resend_at {
                         republish_state(fleet, st, pubs, i);
                         let _ = ready[i].notify();
@@ -730,7 +735,7 @@ fn run_lockstep(
                 }
             }
             if waited >= resend_at {
-                resend_at = waited + RESEND_STARTING_EVERY;
+                resend_at = waited + RESEND_EVERY;
             }
             if timed_out {
                 continue;
