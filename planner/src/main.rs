@@ -122,7 +122,7 @@ enum Cmd {
 
 fn log_iteration(r: &IterationRecord) {
     if r.iter == 0 {
-        eprintln!("{}", IterationRecord::HEADER);
+        eprintln!("{}", r.header());
     }
     eprintln!("{}", r.line());
 }

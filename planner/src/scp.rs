@@ -819,8 +819,9 @@ pub fn solve(
                 working: seps.len(),
                 elastic: slack > s.tol_feas,
                 penalty,
-                delta: 0.0,
+                delta: PROXIMAL,
                 elapsed_s: start.elapsed().as_secs_f64(),
+                convex: true,
             });
         }
         if added > 0 {

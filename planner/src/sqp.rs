@@ -152,12 +152,30 @@ pub struct IterationRecord {
     pub delta: f64,
     /// Seconds since the SQP started.
     pub elapsed_s: f64,
+    /// Written by the convex method ([`crate::scp`]), whose columns mean other things: see
+    /// [`IterationRecord::HEADER_CONVEX`].
+    pub convex: bool,
 }
 
 impl IterationRecord {
     /// Header of the log.
     pub const HEADER: &'static str =
         "iter    objective    inf_pr     ||d||      alpha   ls  qp_it  work   penalty     delta   elapsed";
+
+    /// Header of the convex method's log: σ = (t_f/2)² of the step, largest separation slack (m),
+    /// largest position change (m), 1 if the step was accepted (0: re-solved with `added` outside
+    /// pairs), interior-point iterations, separation rows, slack penalty, proximal strength.
+    pub const HEADER_CONVEX: &'static str =
+        "iter         sigma   slack_m    dpos_m    accept add qp_it  seprw   penalty      prox   elapsed";
+
+    /// The header that fits this record.
+    pub fn header(&self) -> &'static str {
+        if self.convex {
+            Self::HEADER_CONVEX
+        } else {
+            Self::HEADER
+        }
+    }
 
     /// One log line.
     pub fn line(&self) -> String {
@@ -535,6 +553,7 @@ pub fn solve<P: Nlp>(
                     elastic,
                     penalty: nu,
                     elapsed_s: start.elapsed().as_secs_f64(),
+                    convex: false,
                 });
             }
             return finish(x, Status::Converged, it, &ev, qp.lam_eq, Vec::new(), qp_s, eval_s);
@@ -630,6 +649,7 @@ pub fn solve<P: Nlp>(
                 elastic,
                 penalty: nu,
                 elapsed_s: start.elapsed().as_secs_f64(),
+                convex: false,
             });
         }
         // Levenberg-style trust: a short step means the QP model overreached, so strengthen the
