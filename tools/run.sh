@@ -10,7 +10,8 @@
 #      serving the plan over iceoryx2 (history, for late subscribers). A malformed or unsolvable
 #      scenario ends here: the planner's message, a non-zero exit, and nothing else started.
 #      With --plan FILE a plan solved earlier is flown instead (`plan-serve` publishes it).
-#   2. `plant` and one `autopilot --airframe I` per airframe fly the plan, in real time (default:
+#   2. `status-monitor` follows every process's heartbeat (health.json at the end); then `plant` and
+#      one `autopilot --airframe I` per airframe fly the plan, in real time (default:
 #      absolute CLOCK_MONOTONIC deadlines, SCHED_FIFO and mlockall where permitted) or --lockstep.
 #      The plant ends the run once the formation is reached plus --hover seconds (or at --duration).
 #   3. Real time only: the same-run latency baselines (`baseline-periodic`, `baseline-udp`, on the
