@@ -195,10 +195,8 @@ PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" 
 [ -n "$PLANT_CONFIG" ] && PLANT_ARGS+=(--config "$PLANT_CONFIG")
 [ "$WAKE" = event ] && PLANT_ARGS+=(--notify)
 # The health monitor (heartbeats of every process; health.json at the end), not real time.
-MONITOR_PID=""
 if [ -x "$BIN/status-monitor" ]; then
   start monitor "$CORE_A" "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT"
-  MONITOR_PID="${PIDS[-1]}"
 fi
 start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}"
 PLANT_PID="${PIDS[-1]}"

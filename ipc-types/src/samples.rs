@@ -117,6 +117,16 @@ pub enum StatusMode {
 }
 
 impl StatusMode {
+    /// `starting`, `running`, `degraded` or `stopping`, as reports and monitors print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Starting => "starting",
+            Self::Running => "running",
+            Self::Degraded => "degraded",
+            Self::Stopping => "stopping",
+        }
+    }
+
     /// Decodes the `mode` field of a [`StatusSample`].
     pub fn from_u32(v: u32) -> Option<Self> {
         match v {

@@ -42,10 +42,10 @@
 //! lowers σ (relative change below `tol_obj`), or at once when no separation row binds at the step:
 //! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there.
 
-use crate::model::{ThrustAxis, G};
+use crate::model::{controls_for, ThrustAxis, G};
 use crate::sqp::IterationRecord;
 use crate::status::Status;
-use crate::transcription::{PointConstraint, Transcription, NV};
+use crate::transcription::{norm, PointConstraint, Transcription, NV};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use std::time::Instant;
@@ -110,19 +110,19 @@ pub struct ScpResult {
 
 /// One separation row `n̂ᵀ(P_i(τ) − P_j(τ)) ≥ s_min − e`.
 #[derive(Debug, Clone)]
-struct SepRow {
+struct SepRow<'a> {
     i: usize,
     j: usize,
     /// Node `k` (a single unit weight) or a refinement point's state basis over the K+1 support
     /// points (index 0 is the start).
-    at: Where,
+    at: Where<'a>,
     n: [f64; 3],
 }
 
 #[derive(Debug, Clone)]
-enum Where {
+enum Where<'a> {
     Node(usize),
-    Basis(Vec<f64>),
+    Basis(&'a [f64]),
 }
 
 /// The iterate of the convex program: `z` of length `N K NZ + 1` (σ last).
@@ -165,7 +165,7 @@ fn from_transcription(tr: &Transcription, x: &[f64], lay: &Layout) -> Vec<f64> {
     z
 }
 
-/// Transcription variables from `z`: `T̂ = −‖F̂‖`, `R e3 = −F̂/‖F̂‖ = [cφ sθ, −sφ, cφ cθ]` at `ψ = 0`.
+/// Transcription variables from `z`: `T̂ = −‖F̂‖`, `R e3 = −F̂/‖F̂‖` at `ψ = 0` (eq. 4 inverted).
 fn to_transcription(tr: &Transcription, z: &[f64], lay: &Layout) -> Vec<f64> {
     let mut x = vec![0.0; tr.isig() + 1];
     for i in 0..lay.na {
@@ -173,27 +173,17 @@ fn to_transcription(tr: &Transcription, z: &[f64], lay: &Layout) -> Vec<f64> {
             for c in 0..6 {
                 x[tr.ix(i, k, c)] = z[lay.iz(i, k, c)];
             }
-            let f = [z[lay.iz(i, k, 6)], z[lay.iz(i, k, 7)], z[lay.iz(i, k, 8)]];
-            let nf = norm(f);
-            let (phi, theta) = if nf > 1e-12 {
-                let r = [-f[0] / nf, -f[1] / nf, -f[2] / nf];
-                ((-r[1]).clamp(-1.0, 1.0).asin(), r[0].atan2(r[2]))
-            } else {
-                (0.0, 0.0)
-            };
-            x[tr.ix(i, k, 6)] = phi;
-            x[tr.ix(i, k, 7)] = theta;
-            x[tr.ix(i, k, 8)] = 0.0;
-            x[tr.ix(i, k, 9)] = -nf;
+            // F̂ is σ times the specific thrust, and the inverse of eq. 4 is homogeneous in it:
+            // `controls_for` of the "acceleration" F̂ + g e3 gives Θ at ψ = 0 and T̂ = −‖F̂‖.
+            let u = controls_for([z[lay.iz(i, k, 6)], z[lay.iz(i, k, 7)], z[lay.iz(i, k, 8)] + G]);
+            for (c, uc) in u.iter().enumerate() {
+                x[tr.ix(i, k, 6 + c)] = *uc;
+            }
         }
     }
     x[tr.isig()] = z[lay.isig()];
     debug_assert_eq!(NV, 10);
     x
-}
-
-fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 /// Position of airframe `i` at `at` in `z`.
@@ -284,7 +274,7 @@ struct Subproblem {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow], penalty: f64) -> Subproblem {
+fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], penalty: f64) -> Subproblem {
     let lim = &tr.limits;
     let (na, kk) = (lay.na, lay.k);
     let n = lay.n();
@@ -746,7 +736,7 @@ pub fn solve(
         }
         for pc in &tr.extra {
             if let PointConstraint::Separation { i, j, basis, .. } = pc {
-                let at = Where::Basis(basis.clone());
+                let at = Where::Basis(basis);
                 let (dv, dn) = distance(tr, &zb, &lay, *i, *j, &at);
                 seps.push(SepRow {
                     i: *i,
@@ -963,7 +953,7 @@ pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
     }
     for pc in &tr.extra {
         if let PointConstraint::Separation { i, j, basis, .. } = pc {
-            v = v.max(sep_hard - distance(tr, &z, &lay, *i, *j, &Where::Basis(basis.clone())).1);
+            v = v.max(sep_hard - distance(tr, &z, &lay, *i, *j, &Where::Basis(basis)).1);
         }
     }
     v.max(0.0)

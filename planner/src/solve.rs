@@ -375,14 +375,11 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             ..settings
         };
         let log: Option<&mut dyn FnMut(&IterationRecord)> = cb.as_mut().map(|c| c as &mut dyn FnMut(&IterationRecord));
-        let (status, conflicts) = match method {
+        // Both methods report the same outcome; the bookkeeping is shared.
+        let (x_new, status, conflicts, iterations, qp_s, eval_s) = match method {
             Method::Nlp => {
-                let res = sqp::solve(&mut tr, &x, &remaining, log);
-                summary.iterations += res.iterations;
-                summary.qp_s += res.qp_s;
-                summary.eval_s += res.eval_s;
-                x = res.x;
-                (res.status, res.conflicts)
+                let r = sqp::solve(&mut tr, &x, &remaining, log);
+                (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
             Method::Convex => {
                 let st = ScpSettings {
@@ -390,14 +387,14 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     tol_feas: scn.solver.tol_feas.min(1e-4),
                     ..ScpSettings::default()
                 };
-                let res = scp::solve(&tr, &x, &st, log);
-                summary.iterations += res.iterations;
-                summary.qp_s += res.qp_s;
-                summary.eval_s += res.eval_s;
-                x = res.x;
-                (res.status, res.conflicts)
+                let r = scp::solve(&tr, &x, &st, log);
+                (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
         };
+        x = x_new;
+        summary.iterations += iterations;
+        summary.qp_s += qp_s;
+        summary.eval_s += eval_s;
         summary.tf_s = tr.tf(&x);
         if refinements == 0 {
             summary.tf_nodes_s = summary.tf_s;

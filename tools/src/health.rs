@@ -24,13 +24,7 @@ pub fn sender_name(id: SenderId) -> String {
 }
 
 fn mode_name(m: u32) -> &'static str {
-    match StatusMode::from_u32(m) {
-        Some(StatusMode::Starting) => "starting",
-        Some(StatusMode::Running) => "running",
-        Some(StatusMode::Degraded) => "degraded",
-        Some(StatusMode::Stopping) => "stopping",
-        None => "unknown",
-    }
+    StatusMode::from_u32(m).map(StatusMode::name).unwrap_or("unknown")
 }
 
 /// Something that changed in the stack's health.
@@ -92,6 +86,18 @@ pub struct SenderHealth {
     pub silent: bool,
     /// Deadline misses the sender reported last.
     pub deadline_misses: u64,
+}
+
+/// How long `h` may go without a heartbeat. Heartbeats come every 100 plant steps: 10 Hz in real
+/// time, slower in a lock-step run that is slower than real time, so silence is judged against both
+/// the set limit and the sender's own rate; until a second heartbeat shows that rate, ten times the
+/// set limit.
+fn silence_limit(set_ns: u64, h: &SenderHealth) -> u64 {
+    if h.heartbeats < 2 {
+        10 * set_ns
+    } else {
+        set_ns.max(SILENCE_GAPS * h.typical_gap_ns)
+    }
 }
 
 /// Follows every sender's heartbeats.
@@ -172,14 +178,7 @@ impl HealthTracker {
         let mut ev = Vec::new();
         for (who, h) in self.senders.iter_mut() {
             let gap = now_ns.saturating_sub(h.last_ns);
-            // Heartbeats come every 100 plant steps: 10 Hz in real time, slower in a lock-step run
-            // that is slower than real time. Silence is judged against both.
-            // Until a second heartbeat shows the sender's rate, allow ten times the set limit.
-            let limit = if h.heartbeats < 2 {
-                10 * self.silence_ns
-            } else {
-                self.silence_ns.max(SILENCE_GAPS * h.typical_gap_ns)
-            };
+            let limit = silence_limit(self.silence_ns, h);
             // A sender that said it is stopping may go quiet.
             if !h.silent && gap > limit && h.mode != StatusMode::Stopping as u32 {
                 h.silent = true;
@@ -216,7 +215,7 @@ impl HealthTracker {
                     "heartbeats_degraded": h.per_mode[StatusMode::Degraded as usize],
                     "max_gap_s": h.max_gap_ns as f64 * 1e-9,
                     "silent_at_end": h.silent || (h.mode != StatusMode::Stopping as u32
-                        && now_ns.saturating_sub(h.last_ns) > self.silence_ns.max(SILENCE_GAPS * h.typical_gap_ns)),
+                        && now_ns.saturating_sub(h.last_ns) > silence_limit(self.silence_ns, h)),
                     "deadline_misses": h.deadline_misses,
                 })
             })

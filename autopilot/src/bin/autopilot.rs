@@ -269,17 +269,7 @@ fn run(args: Args) -> Result<(), String> {
     };
     let wall_s = lp.wall_start.elapsed().as_secs_f64();
     // A last heartbeat that says this autopilot stops on purpose (monitors do not call it silent).
-    let _ = lp.status_pub.send_copy(StatusSample {
-        seq: lp.steps / 100 + 1,
-        t_publish_ns: monotonic_ns(),
-        step_index: lp.last.map(|s| s.step_index).unwrap_or(0),
-        deadline_misses: lp.deadline_misses,
-        dead_mask: 0,
-        source: StatusSource::Autopilot as u32,
-        airframe: me as u32,
-        mode: StatusMode::Stopping as u32,
-        reserved: 0,
-    });
+    lp.send_status(lp.last.map(|s| s.step_index).unwrap_or(0), StatusMode::Stopping);
     drop(rt_report);
     let final_err = lp.last.map(|s| (Vector3::from(s.p_ned_m) - goal).norm());
     let summary = serde_json::json!({
@@ -370,7 +360,27 @@ fn to_state(s: &AirframeStateSample) -> State {
     }
 }
 
+/// Steps between two heartbeats on the status service (10 Hz at 1 kHz).
+const HEARTBEAT_EVERY: u64 = 100;
+
 impl Loop {
+    /// Publishes a heartbeat (no allocation, no blocking: a copy into shared memory). Its sequence
+    /// counts heartbeats; the last one, `Stopping`, follows the last periodic one.
+    fn send_status(&self, step_index: u64, mode: StatusMode) {
+        let stopping = u64::from(mode == StatusMode::Stopping);
+        let _ = self.status_pub.send_copy(StatusSample {
+            seq: self.steps / HEARTBEAT_EVERY + stopping,
+            t_publish_ns: monotonic_ns(),
+            step_index,
+            deadline_misses: self.deadline_misses,
+            dead_mask: 0,
+            source: StatusSource::Autopilot as u32,
+            airframe: self.me as u32,
+            mode: mode as u32,
+            reserved: 0,
+        });
+    }
+
     fn record(&self, m: MetricId, v: u64) {
         if let Some(r) = &self.rec {
             r.record(m, v);
@@ -500,22 +510,13 @@ impl Loop {
                 flags,
             });
         }
-        if self.steps % 100 == 0 {
-            let _ = self.status_pub.send_copy(StatusSample {
-                seq: self.steps / 100,
-                t_publish_ns: monotonic_ns(),
-                step_index: s.step_index,
-                deadline_misses: self.deadline_misses,
-                dead_mask: 0,
-                source: StatusSource::Autopilot as u32,
-                airframe: self.me as u32,
-                mode: if degraded {
-                    StatusMode::Degraded
-                } else {
-                    StatusMode::Running
-                } as u32,
-                reserved: 0,
-            });
+        if self.steps % HEARTBEAT_EVERY == 0 {
+            let mode = if degraded {
+                StatusMode::Degraded
+            } else {
+                StatusMode::Running
+            };
+            self.send_status(s.step_index, mode);
         }
     }
 
