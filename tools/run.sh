@@ -3,7 +3,7 @@
 #
 #   tools/run.sh [--scenario FILE | --airframes N] [--lockstep] [--duration S] [--out DIR]
 #                [--wake timer|event] [--plant-config FILE] [--hover S] [--baseline-s S] [--no-baselines]
-#                [--prefix P] [--bin-dir DIR] [--plan plan.json]
+#                [--prefix P] [--bin-dir DIR] [--plan plan.json] [--no-cpu-dma-latency]
 #
 # From a fresh clone it builds in release mode if needed (cargo is quick when nothing changed), then:
 #   1. `planner solve --flight --publish PREFIX` solves the scenario, writes plan.json and stays up
@@ -14,6 +14,10 @@
 #      one `autopilot --airframe I` per airframe fly the plan, in real time (default:
 #      absolute CLOCK_MONOTONIC deadlines, SCHED_FIFO and mlockall where permitted) or --lockstep.
 #      The plant ends the run once the formation is reached plus --hover seconds (or at --duration).
+#      Real time holds /dev/cpu_dma_latency at 0 (idle CPUs poll instead of halting), in the plant,
+#      the autopilots and the baselines alike, as cyclictest does by default; on these VMs it cuts
+#      wake-up latency and ms-long stalls several-fold (docs/latency.md). --no-cpu-dma-latency lets
+#      idle CPUs halt everywhere, cyclictest included (--laptop).
 #   3. Real time only: the same-run latency baselines (`baseline-periodic`, `baseline-udp`, on the
 #      stack's cores), then `latency-report` on the run folder.
 #   4. `flight-summary` prints the summary and writes summary.json in the run folder.
@@ -41,8 +45,9 @@ PREFIX=""
 SCENARIO_SET=0
 BIN_DIR=""
 PLAN_FILE=""
+DMA_ZERO=1
 
-usage() { sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run.sh: $*" >&2; exit 2; }
 need_arg() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value"; }
 
@@ -61,6 +66,7 @@ while [ $# -gt 0 ]; do
     --prefix) need_arg "$@"; PREFIX="$2"; shift 2 ;;
     --bin-dir) need_arg "$@"; BIN_DIR="$2"; shift 2 ;;
     --plan) need_arg "$@"; PLAN_FILE="$2"; shift 2 ;;
+    --no-cpu-dma-latency) DMA_ZERO=0; shift ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
@@ -194,17 +200,19 @@ PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" 
 [ -n "$DURATION" ] && PLANT_ARGS+=(--duration "$DURATION")
 [ -n "$PLANT_CONFIG" ] && PLANT_ARGS+=(--config "$PLANT_CONFIG")
 [ "$WAKE" = event ] && PLANT_ARGS+=(--notify)
+RT_ARGS=()
+[ "$DMA_ZERO" = 1 ] && [ "$MODE" = realtime ] && RT_ARGS+=(--cpu-dma-latency-zero)
 # The health monitor (heartbeats of every process; health.json at the end), not real time.
 if [ -x "$BIN/status-monitor" ]; then
   start monitor "$CORE_A" "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT"
 fi
-start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}"
+start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 PLANT_PID="${PIDS[-1]}"
 FIRST_AP=${#PIDS[@]}
 for ((i = 0; i < N; i++)); do
   if [ "$NCORES" = 2 ] && [ $(((i + 1) % 2)) = 1 ]; then c="$CORE_B"; else c="$CORE_A"; fi
   start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
-    --wake "$WAKE" --cores "$NCORES" --core "$c" --out "$OUT"
+    --wake "$WAKE" --cores "$NCORES" --core "$c" --out "$OUT" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 done
 echo "run.sh: flying $N airframes ($MODE, wake $WAKE); plant pid $PLANT_PID; logs in $OUT" >&2
 
@@ -243,9 +251,11 @@ if [ "$MODE" = realtime ]; then
   if [ "$BASELINES" = 1 ]; then
     echo "run.sh: latency baselines (${BASELINE_S} s each) on cores $CORE_A/$CORE_B ..." >&2
     "$BIN/baseline-periodic" --duration "$BASELINE_S" --out "$OUT/baseline-periodic.hlog" --core "$CORE_B" \
-      --priority 70 >"$OUT/baseline-periodic.log" 2>&1 || echo "run.sh: baseline-periodic failed (see its log)" >&2
+      --priority 70 ${RT_ARGS[@]+"${RT_ARGS[@]}"} >"$OUT/baseline-periodic.log" 2>&1 \
+      || echo "run.sh: baseline-periodic failed (see its log)" >&2
     "$BIN/baseline-udp" --duration "$BASELINE_S" --out "$OUT/baseline-udp.hlog" --plant-core "$CORE_A" \
-      --autopilot-core "$CORE_B" >"$OUT/baseline-udp.log" 2>&1 || echo "run.sh: baseline-udp failed (see its log)" >&2
+      --autopilot-core "$CORE_B" ${RT_ARGS[@]+"${RT_ARGS[@]}"} >"$OUT/baseline-udp.log" 2>&1 \
+      || echo "run.sh: baseline-udp failed (see its log)" >&2
   fi
   if "$BIN/latency-report" "$OUT" >"$OUT/latency-report.txt" 2>&1; then
     grep -i -m1 'verdict' "$OUT/latency-report.txt" | sed 's/^[[:space:]]*//' >"$OUT/latency-verdict.txt" || true

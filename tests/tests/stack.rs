@@ -235,3 +235,41 @@ fn malformed_scenario_makes_run_sh_fail_and_start_nothing() {
         );
     }
 }
+
+/// A short real-time flight through run.sh: every process asks for the real-time set-up (the plant's
+/// `rt:` line reaches summary.json with the idle-policy request, held or refused with its reason),
+/// every process exits 0 and nothing is left behind; `--no-cpu-dma-latency` drops the request.
+/// Timing is not judged here (shared VM); docs/latency.md has the figures.
+#[test]
+fn realtime_run_reports_its_rt_setup_and_stops_cleanly() {
+    for (tag, extra) in [("rt-dma", None), ("rt-nodma", Some("--no-cpu-dma-latency"))] {
+        let dir = out_dir(tag);
+        let out = dir.join("run");
+        let mut cmd = Command::new(root().join("tools/run.sh"));
+        cmd.arg("--plan")
+            .arg(paper10_plan())
+            .args(["--duration", "2", "--no-baselines", "--prefix", &prefix(tag), "--out"])
+            .arg(&out)
+            .arg("--bin-dir")
+            .arg(bin_dir());
+        if let Some(e) = extra {
+            cmd.arg(e);
+        }
+        let r = cmd.output().expect("run tools/run.sh");
+        assert!(
+            r.status.success(),
+            "run.sh failed:\n{}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        let s = read_json(&out.join("summary.json"));
+        assert_eq!(s["mode"], "realtime");
+        let rt = s["rt_plant"].as_str().expect("rt_plant in summary.json");
+        assert!(rt.starts_with("rt: "), "{rt}");
+        assert_eq!(rt.contains("cpu_dma_latency"), extra.is_none(), "{rt}");
+        assert_eq!(s["left_behind"]["processes"], 0, "{s}");
+        assert_eq!(s["left_behind"]["services"], 0, "{s}");
+        for p in s["processes"].as_array().expect("processes") {
+            assert_eq!(p["exit_status"], "0", "{p}");
+        }
+    }
+}

@@ -192,6 +192,7 @@ pub fn summarize(dir: &Path, reach_tol_m: f64) -> Result<Value, SummaryError> {
         .collect();
     Ok(json!({
         "mode": plant["mode"],
+        "rt_plant": plant["rt"],
         "planned_tf_s": field("planned_tf_s")?,
         "final_pos_err_m": final_err,
         "max_final_pos_err_m": max_err,
@@ -227,6 +228,9 @@ pub fn text(s: &Value) -> String {
     let mut o = String::new();
     let f = |v: &Value| v.as_f64().map(|x| format!("{x:.3}")).unwrap_or_else(|| v.to_string());
     o += &format!("mode:                 {}\n", s["mode"].as_str().unwrap_or("?"));
+    if let Some(rt) = s["rt_plant"].as_str() {
+        o += &format!("plant real time:      {rt}\n");
+    }
     o += &format!("planned t_f:          {} s\n", f(&s["planned_tf_s"]));
     o += &format!(
         "end:                  {} at plant time {} s (formation reached at {} s), {} s wall\n",

@@ -5,7 +5,8 @@
 //!
 //! ```text
 //! autopilot --airframe I --airframes N [--prefix P] [--mode lockstep|realtime] [--wake timer|event]
-//!           [--config ap.toml] [--phase-us U] [--core C] [--fifo-priority P] [--no-mlock] [--out DIR]
+//!           [--config ap.toml] [--phase-us U] [--core C] [--fifo-priority P] [--no-mlock]
+//!           [--cpu-dma-latency-zero] [--out DIR]
 //! ```
 //!
 //! How it wakes:
@@ -93,6 +94,11 @@ struct Args {
     /// Do not mlockall.
     #[arg(long)]
     no_mlock: bool,
+    /// Real time: hold /dev/cpu_dma_latency at 0 while running, so idle CPUs poll instead of halting
+    /// (on a VM a halted vCPU is rescheduled by the host, which adds tens of µs to every wake-up and
+    /// ms-long stalls; docs/latency.md). Falls back with a message where it is not permitted.
+    #[arg(long)]
+    cpu_dma_latency_zero: bool,
     /// Output directory for ap<I>.csv, autopilot-<I>.hlog and ap<I>-summary.json.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -215,10 +221,12 @@ fn run(args: Args) -> Result<(), String> {
     let watch = PeerWatch::spawn_with_period(vec![services::plant_node_name(&args.prefix)], Duration::from_secs(2))
         .map_err(|e| format!("peer watch: {e}"))?;
 
+    let realtime = args.mode == Mode::Realtime;
     let rt_opts = RtOptions::control_loop(
         args.core,
-        (args.mode == Mode::Realtime).then_some(args.fifo_priority),
+        realtime.then_some(args.fifo_priority),
         !args.no_mlock,
+        realtime && args.cpu_dma_latency_zero,
     );
     let rt_report = rt::apply(&rt_opts);
     eprintln!(

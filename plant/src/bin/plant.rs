@@ -5,7 +5,7 @@
 //! ```text
 //! plant --prefix P --airframes N [--mode lockstep|realtime] [--rate-hz 1000] [--config plant.toml]
 //!       [--duration S] [--hover S] [--reach-tol-m 0.1] [--out DIR] [--core C] [--fifo-priority P]
-//!       [--no-mlock] [--notify] [--plan-timeout S]
+//!       [--no-mlock] [--cpu-dma-latency-zero] [--notify] [--plan-timeout S]
 //! ```
 //!
 //! * **Lock-step** (`--mode lockstep`, deterministic, used by the tests): step k is taken only once every
@@ -115,6 +115,11 @@ struct Args {
     /// Do not mlockall.
     #[arg(long)]
     no_mlock: bool,
+    /// Real time: hold /dev/cpu_dma_latency at 0 while running, so idle CPUs poll instead of halting
+    /// (on a VM a halted vCPU is rescheduled by the host, which adds tens of µs to every wake-up and
+    /// ms-long stalls; docs/latency.md). Falls back with a message where it is not permitted.
+    #[arg(long)]
+    cpu_dma_latency_zero: bool,
     /// Real-time mode: signal `state_ready` after each publish (for autopilots run with `--wake event`).
     #[arg(long)]
     notify: bool,
@@ -280,13 +285,16 @@ fn run(args: Args) -> Result<(), String> {
         .map_err(|e| format!("peer watch thread: {e}"))?;
 
     // Real-time set-up (after every thread that must stay SCHED_OTHER was spawned).
+    let realtime = args.mode == Mode::Realtime;
     let rt_opts = RtOptions::control_loop(
         args.core,
-        (args.mode == Mode::Realtime).then_some(args.fifo_priority),
+        realtime.then_some(args.fifo_priority),
         !args.no_mlock,
+        realtime && args.cpu_dma_latency_zero,
     );
     let rt_report = rt::apply(&rt_opts);
     eprintln!("plant: {rt_report}");
+    let rt_text = rt_report.to_string();
 
     let mut st = LoopState {
         n,
@@ -363,6 +371,7 @@ fn run(args: Args) -> Result<(), String> {
         .collect();
     let summary = serde_json::json!({
         "mode": format!("{:?}", args.mode).to_lowercase(),
+        "rt": rt_text,
         "prefix": args.prefix,
         "airframes": n,
         "rate_hz": args.rate_hz,

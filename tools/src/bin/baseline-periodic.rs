@@ -116,8 +116,10 @@ fn main() -> ExitCode {
         core: report.core.or(args.core),
         lock_memory: report.memory_locked,
         histogram_us: 10_000,
+        // The same idle policy as our loop: cyclictest holds 0 itself unless told `--laptop`.
+        cpu_dma_latency_zero: report.cpu_dma_latency.is_some(),
     };
-    drop(report); // releases cpu_dma_latency; cyclictest sets it itself.
+    drop(report); // releases cpu_dma_latency; cyclictest requests it itself when asked to.
     match cyclictest::run(&opts) {
         Ok(r) => {
             let s = Summary::of(&r.hist);

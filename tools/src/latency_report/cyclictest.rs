@@ -22,6 +22,9 @@ pub struct CyclictestOptions {
     pub lock_memory: bool,
     /// Histogram limit (`-h`), µs.
     pub histogram_us: u64,
+    /// Hold `/dev/cpu_dma_latency` at 0 while measuring, cyclictest's own default; `false` adds
+    /// `--laptop`, so cyclictest measures under the same idle policy as a loop that does not hold it.
+    pub cpu_dma_latency_zero: bool,
 }
 
 impl CyclictestOptions {
@@ -36,6 +39,9 @@ impl CyclictestOptions {
         }
         if let Some(c) = self.core {
             a.extend(["-a".into(), c.to_string()]);
+        }
+        if !self.cpu_dma_latency_zero {
+            a.push("--laptop".into());
         }
         a.extend([
             "-i".into(),
@@ -203,14 +209,16 @@ mod tests {
             core: Some(1),
             lock_memory: true,
             histogram_us: 10_000,
+            cpu_dma_latency_zero: true,
         };
         assert_eq!(o.args().join(" "), "-q -t 1 -m -p 80 -a 1 -i 1000 -l 5000 -h 10000");
         let o = CyclictestOptions {
             priority: None,
             core: None,
             lock_memory: false,
+            cpu_dma_latency_zero: false,
             ..o
         };
-        assert_eq!(o.args().join(" "), "-q -t 1 -i 1000 -l 5000 -h 10000");
+        assert_eq!(o.args().join(" "), "-q -t 1 --laptop -i 1000 -l 5000 -h 10000");
     }
 }
