@@ -9,6 +9,7 @@
 //!   (zero-order hold); the extended law ramps its feedback acceleration over the outer period
 //!   (one period of lag) and resolves attitude and feed-forward at the inner rate.
 //! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.
+//! * [`phase`]: when a timer-woken autopilot wakes after the plant's tick.
 //!
 //! Everything here is pure: controllers are structs whose `step` methods take the measurement and the
 //! reference and return the command, with no allocation, I/O, clock reads or locks. The processes in
@@ -45,6 +46,7 @@ pub mod filter;
 pub mod inner;
 pub mod observer;
 pub mod outer;
+pub mod phase;
 pub mod potential;
 pub mod reference;
 pub mod sig;

@@ -13,8 +13,8 @@
 //! * lock-step, and real time with `--wake event`: on the plant's `af<I>/state_ready` event, answering
 //!   each state with one command (and `cmd_ready`);
 //! * real time with `--wake timer` (the default): on its own absolute CLOCK_MONOTONIC deadlines, on the
-//!   plant's period grid shifted by a phase (default: airframes on one core spread over 0.1-0.9 ms after
-//!   the plant's tick, so they do not queue behind each other), reading the newest state. This needs no
+//!   plant's period grid shifted by a phase (default: the airframes on one core at 100, 180, 260, ... µs
+//!   after the plant's tick, so they do not queue behind each other), reading the newest state. This needs no
 //!   cross-core wake-up (≈ 60 µs on these VMs, against 20-40 µs for a timer) and keeps running when the
 //!   plant stalls, which is what makes stale-state detection possible.
 //!
@@ -26,6 +26,7 @@
 //! `LatencyLogger` thread (`autopilot-<I>.hlog`, the name `latency-report` reads) and flight records to a CSV writer thread (`ap<I>.csv`, 50 Hz),
 //! both over bounded crossbeam channels with `try_send`; `ap<I>-summary.json` is written at exit.
 
+use autopilot::phase::timer_phase_ns;
 use autopilot::{Autopilot, AutopilotConfig};
 use clap::{Parser, ValueEnum};
 use crossbeam::channel::{bounded, Receiver, Sender};
@@ -79,9 +80,14 @@ struct Args {
     /// Autopilot TOML configuration (law, gains, rates); default: extended law, tuned gains, 1 kHz / 250 Hz.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Timer wake: phase after the plant's tick (µs); default spreads the airframes sharing a core.
+    /// Timer wake: phase after the plant's tick (µs); default: 100 µs plus `--phase-step-us` per
+    /// airframe ahead of this one on its core.
     #[arg(long)]
     phase_us: Option<u64>,
+    /// Timer wake: default phase step between the airframes that share a core (µs; capped so the last
+    /// one wakes by 0.9 of the period).
+    #[arg(long, default_value_t = DEFAULT_PHASE_STEP_US)]
+    phase_step_us: u64,
     /// Cores the stack runs on (for the default phase).
     #[arg(long, default_value_t = 2)]
     cores: usize,
@@ -131,6 +137,10 @@ fn main() -> ExitCode {
 
 /// Most states the autopilot catches up on after a stall (the own subscriber's buffer).
 const PENDING: usize = 8;
+/// Default timer-wake phase step between airframes on one core (µs): an inner step with its publish
+/// and notify takes 10-20 µs, so 40 µs keeps them from queueing behind each other in the common case
+/// while the state is at most 100 µs + 4 · 40 µs old when read at 5 airframes per core.
+const DEFAULT_PHASE_STEP_US: u64 = 80;
 
 type Sub = iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, AirframeStateSample, ()>;
 type CmdPub = iceoryx2::port::publisher::Publisher<iceoryx2::prelude::ipc::Service, ActuatorCommandSample, ()>;
@@ -266,11 +276,9 @@ fn run(args: Args) -> Result<(), String> {
             lp.run_event(&ready, &watch, args.mode == Mode::Realtime)
         }
         (Mode::Realtime, Wake::Timer) => {
-            let per_core = n.div_ceil(args.cores).max(1);
-            let slot = me / args.cores;
             let phase_ns = match args.phase_us {
                 Some(u) => u * 1_000,
-                None => period_ns / 10 + (slot as u64) * (period_ns * 8 / 10) / per_core as u64,
+                None => timer_phase_ns(me, n, args.cores, period_ns, args.phase_step_us * 1_000),
             };
             lp.run_timer(&watch, period_ns, phase_ns % period_ns)
         }
