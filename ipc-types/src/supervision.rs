@@ -16,7 +16,8 @@
 //!   [`PEER_POLL_MS`] = 500 ms (a listing parses every node's details file, ≈ 0.3 ms per node: polling
 //!   it at 100 Hz from 11 processes cost half a core). The plant pokes it as soon as an autopilot's
 //!   command is late by the stale time (5 ms), and listings are at most [`PEER_POKE_MIN_MS`] = 10 ms
-//!   apart, so an autopilot seen alive once and then reported `Dead` or gone is found dead within about
+//!   apart (and three listing times apart, so that poked listings never take more than a quarter of
+//!   a CPU: ≈ 36 ms at 20 airframes, whose listing parses 41 nodes), so an autopilot seen alive once and then reported `Dead` or gone is found dead within about
 //!   5 + 10 ms + one listing after its last command (measured: 27 ms in lock-step on a loaded 2-core VM),
 //!   and at most 500 ms + one listing in any case.
 //!   In lock-step mode the plant additionally declares an autopilot dead when its command for a step has
@@ -217,13 +218,21 @@ pub struct PeerWatch {
 }
 
 impl PeerWatch {
-    /// Starts watching the nodes named `names`, listing them every [`PEER_POLL_MS`].
+    /// Starts watching the nodes named `names`, listing them every [`PEER_POLL_MS`] and when poked,
+    /// at most every [`PEER_POKE_MIN_MS`].
     pub fn spawn(names: Vec<String>) -> std::io::Result<Self> {
-        Self::spawn_with_period(names, Duration::from_millis(PEER_POLL_MS))
+        Self::spawn_with(
+            names,
+            Duration::from_millis(PEER_POLL_MS),
+            Duration::from_millis(PEER_POKE_MIN_MS),
+        )
     }
 
-    /// Starts watching the nodes named `names`, listing them every `period` and when poked.
-    pub fn spawn_with_period(names: Vec<String>, period: Duration) -> std::io::Result<Self> {
+    /// Starts watching the nodes named `names`, listing them every `period`, and when poked at most
+    /// every `poke_min`. A listing costs ≈ 0.3 ms per node of the whole system, so a watcher that needs
+    /// no quick answer (an autopilot watching its plant) should not list at 100 Hz when the load
+    /// makes its input stale: that only adds to the load.
+    pub fn spawn_with(names: Vec<String>, period: Duration, poke_min: Duration) -> std::io::Result<Self> {
         let states: Arc<Vec<AtomicU8>> = Arc::new(names.iter().map(|_| AtomicU8::new(0)).collect());
         let dead_at_ns: Arc<Vec<AtomicU64>> = Arc::new(names.iter().map(|_| AtomicU64::new(0)).collect());
         let stop = Arc::new(AtomicBool::new(false));
@@ -235,11 +244,15 @@ impl PeerWatch {
             .spawn(move || {
                 let _ = crate::rt::run_as_normal_thread();
                 let mut last = std::time::Instant::now() - period;
+                let nap = poke_min.min(period);
+                // Poked listings keep to a quarter of one CPU however many nodes there are.
+                let mut gap = poke_min;
                 while !st.load(Ordering::Relaxed) {
                     let due = last.elapsed() >= period;
-                    if due || pk.swap(false, Ordering::AcqRel) {
+                    if due || (last.elapsed() >= gap && pk.swap(false, Ordering::AcqRel)) {
                         last = std::time::Instant::now();
                         let live = node_liveness(&names);
+                        gap = poke_min.max(3 * last.elapsed());
                         for (i, l) in live.into_iter().enumerate() {
                             let prev = Self::decode(s[i].load(Ordering::Relaxed));
                             let next = next_peer_state(prev, l);
@@ -249,7 +262,7 @@ impl PeerWatch {
                             s[i].store(next as u8, Ordering::Relaxed);
                         }
                     }
-                    std::thread::park_timeout(Duration::from_millis(PEER_POKE_MIN_MS));
+                    std::thread::park_timeout(nap);
                 }
             })?;
         Ok(Self {
@@ -261,7 +274,7 @@ impl PeerWatch {
         })
     }
 
-    /// Asks for a listing soon (within [`PEER_POKE_MIN_MS`]). Real-time safe: one atomic store.
+    /// Asks for a listing soon (within the watcher's `poke_min`). Real-time safe: one atomic store.
     pub fn poke(&self) {
         self.poked.store(true, Ordering::Release);
     }
@@ -364,7 +377,12 @@ mod tests {
     fn peer_watch_follows_a_real_node() {
         let name = format!("t{}-watch.ap0", std::process::id());
         let node = crate::services::create_node(&name).unwrap();
-        let w = PeerWatch::spawn_with_period(vec![name], Duration::from_secs(3600)).unwrap();
+        let w = PeerWatch::spawn_with(
+            vec![name],
+            Duration::from_secs(3600),
+            Duration::from_millis(PEER_POKE_MIN_MS),
+        )
+        .unwrap();
         while w.state(0) != PeerState::Alive {
             std::thread::sleep(Duration::from_millis(1));
         }

@@ -137,6 +137,11 @@ fn main() -> ExitCode {
 
 /// Most states the autopilot catches up on after a stall (the own subscriber's buffer).
 const PENDING: usize = 8;
+/// Shortest time between two listings of the plant's node when the state is stale (ms). The answer
+/// only decides when to exit (the stale state itself already holds attitude level), so it need not
+/// come at the plant's 10 ms: at 20 airframes, 100 Hz listings from every autopilot under load took
+/// 8 % of the machine.
+const PLANT_POKE_MIN_MS: u64 = 250;
 /// Default timer-wake phase step between airframes on one core (µs): an inner step with its publish
 /// and notify takes 10-20 µs, so 40 µs keeps them from queueing behind each other in the common case
 /// while the state is at most 100 µs + 4 · 40 µs old when read at 5 airframes per core.
@@ -228,8 +233,12 @@ fn run(args: Args) -> Result<(), String> {
     let (flight_tx, flight_rx) = bounded::<FlightRec>(8_192);
     let writer = spawn_writer(flight_rx, args.out.as_ref().map(|d| d.join(format!("ap{me}.csv"))))?;
     // The plant's liveness only decides when to exit: a slow routine poll, poked when the state is stale.
-    let watch = PeerWatch::spawn_with_period(vec![services::plant_node_name(&args.prefix)], Duration::from_secs(2))
-        .map_err(|e| format!("peer watch: {e}"))?;
+    let watch = PeerWatch::spawn_with(
+        vec![services::plant_node_name(&args.prefix)],
+        Duration::from_secs(2),
+        Duration::from_millis(PLANT_POKE_MIN_MS),
+    )
+    .map_err(|e| format!("peer watch: {e}"))?;
 
     let realtime = args.mode == Mode::Realtime;
     let rt_opts = RtOptions::control_loop(
@@ -476,9 +485,12 @@ impl Loop {
     fn control(&mut self, degraded: bool) {
         let Some(s) = self.last else { return };
         let x = to_state(&s);
-        if self.lockstep {
+        // Neighbours enter only the outer loop (the collision potential, eq. 20-21): read them at its
+        // rate. Reading 19 subscribers at 1 kHz was 15 % of the stack's CPU at 20 airframes.
+        let outer = !degraded && self.ap.outer_due();
+        if outer && self.lockstep {
             self.neighbors_of_step(s.step_index);
-        } else {
+        } else if outer {
             self.update_neighbors();
         }
         let all_seen = self.neighbor_seen.iter().enumerate().all(|(j, v)| *v || j == self.me);
@@ -491,7 +503,7 @@ impl Loop {
             self.record(MetricId::InnerCompute, monotonic_ns().saturating_sub(t0));
             u
         } else {
-            if self.ap.outer_due() {
+            if outer {
                 let t0 = monotonic_ns();
                 self.ap.step_outer(&x, &r, neighbors);
                 self.record(MetricId::OuterCompute, monotonic_ns().saturating_sub(t0));
