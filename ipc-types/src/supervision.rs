@@ -17,8 +17,9 @@
 //!   it at 100 Hz from 11 processes cost half a core). The plant pokes it as soon as an autopilot's
 //!   command is late by the stale time (5 ms), and listings are at most [`PEER_POKE_MIN_MS`] = 10 ms
 //!   apart (and three listing times apart, so that poked listings never take more than a quarter of
-//!   a CPU: ≈ 36 ms at 20 airframes, whose listing parses 41 nodes), so an autopilot seen alive once and then reported `Dead` or gone is found dead within about
-//!   5 + 10 ms + one listing after its last command (measured: 27 ms in lock-step on a loaded 2-core VM),
+//!   a CPU: ≈ 36 ms at 20 airframes, whose listing parses 41 nodes), so an autopilot seen alive once
+//!   and then reported `Dead` or gone is found dead within about 5 + 10 ms + one listing after its
+//!   last command (measured: 27 ms in lock-step on a loaded 2-core VM),
 //!   and at most 500 ms + one listing in any case.
 //!   In lock-step mode the plant additionally declares an autopilot dead when its command for a step has
 //!   not come within [`LOCKSTEP_CMD_TIMEOUT_MS`] = 2 s of wall-clock time (a hung process that still

@@ -142,9 +142,10 @@ const PENDING: usize = 8;
 /// come at the plant's 10 ms: at 20 airframes, 100 Hz listings from every autopilot under load took
 /// 8 % of the machine.
 const PLANT_POKE_MIN_MS: u64 = 250;
-/// Default timer-wake phase step between airframes on one core (µs): an inner step with its publish
-/// and notify takes 10-20 µs, so 40 µs keeps them from queueing behind each other in the common case
-/// while the state is at most 100 µs + 4 · 40 µs old when read at 5 airframes per core.
+/// Default timer-wake phase step between airframes on one core (µs). At 40 µs the airframes queued
+/// behind each other (wake lateness p50 66-182 µs); at 80 µs they do not in the common case, and at
+/// 5 airframes per core the state is read at most 100 + 4 · 80 µs after the plant's tick
+/// (docs/latency.md).
 const DEFAULT_PHASE_STEP_US: u64 = 80;
 
 type Sub = iceoryx2::port::subscriber::Subscriber<iceoryx2::prelude::ipc::Service, AirframeStateSample, ()>;
