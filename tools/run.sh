@@ -27,6 +27,8 @@
 # fewer; the planner, idle after publishing, is pinned to the first core. With one core, everything
 # shares it.
 #
+# --out DIR must be new or empty (default out/run-<UTC time>): a folder with an earlier run's files is
+# refused before anything starts, so nothing recorded is overwritten or mistaken for this run's.
 # Ctrl-C (SIGINT) or SIGTERM stops every process this script started, by PID, and only those.
 set -euo pipefail
 
@@ -47,7 +49,7 @@ BIN_DIR=""
 PLAN_FILE=""
 DMA_ZERO=1
 
-usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run.sh: $*" >&2; exit 2; }
 need_arg() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value"; }
 
@@ -79,6 +81,11 @@ fi
 if [ -n "$DURATION" ]; then [[ "$DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--duration '$DURATION': must be a number of seconds"; fi
 
 OUT="${OUT:-$ROOT/out/run-$(date -u +%Y%m%dT%H%M%SZ)}"
+# A run folder holds one run: files left by an earlier run (plan.json, plant-summary.json) would be
+# taken for this run's, and overwriting them would lose what was recorded.
+if [ -d "$OUT" ] && [ -n "$(ls -A "$OUT" 2>/dev/null)" ]; then
+  die "--out '$OUT' is not empty (an earlier run's files are there); give a new or empty folder"
+fi
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 PREFIX="${PREFIX:-r$$-$(date +%s)}"

@@ -273,3 +273,30 @@ fn realtime_run_reports_its_rt_setup_and_stops_cleanly() {
         }
     }
 }
+
+/// A run folder that already holds a run is refused before anything starts, and what it holds stays.
+#[test]
+fn run_sh_refuses_a_used_run_folder() {
+    let out = out_dir("used-folder");
+    let earlier = out.join("summary.json");
+    std::fs::write(&earlier, "{\"earlier\":true}").unwrap();
+    let r = Command::new(root().join("tools/run.sh"))
+        .arg("--lockstep")
+        .arg("--out")
+        .arg(&out)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .output()
+        .expect("run tools/run.sh");
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("is not empty") && stderr.contains(&*out.to_string_lossy()),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read_to_string(&earlier).unwrap(), "{\"earlier\":true}");
+    assert!(
+        !out.join("plan.json").exists() && !out.join("planner.log").exists(),
+        "something was started"
+    );
+}
