@@ -4,6 +4,7 @@
 
 use e2e_tests::*;
 use ipc_types::services::{self, StackServices};
+use std::ffi::OsStr;
 use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
@@ -11,6 +12,16 @@ use std::time::Duration;
 const PAPER10: &str = "planner/scenarios/paper10.toml";
 /// Guard against a hung test only; a lock-step flight of paper10 takes well under a minute here.
 const LIMIT: Duration = Duration::from_secs(600);
+
+/// `tools/run.sh ARGS --bin-dir <the test binaries>` (tests cannot build from inside cargo).
+fn run_sh(args: &[&OsStr]) -> std::process::Output {
+    Command::new(root().join("tools/run.sh"))
+        .args(args)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .output()
+        .expect("run tools/run.sh")
+}
 
 fn paper10() -> std::path::PathBuf {
     root().join(PAPER10)
@@ -212,15 +223,12 @@ fn malformed_scenario_makes_run_sh_fail_and_start_nothing() {
     assert!(text.contains("separation_m = -5.0"));
     std::fs::write(&scenario, text).unwrap();
     let out = dir.join("run");
-    let r = Command::new(root().join("tools/run.sh"))
-        .arg("--scenario")
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
-        .arg("--bin-dir")
-        .arg(bin_dir())
-        .output()
-        .expect("run tools/run.sh");
+    let r = run_sh(&[
+        OsStr::new("--scenario"),
+        scenario.as_os_str(),
+        OsStr::new("--out"),
+        out.as_os_str(),
+    ]);
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success(), "run.sh succeeded on a malformed scenario");
     assert!(
@@ -245,17 +253,16 @@ fn realtime_run_reports_its_rt_setup_and_stops_cleanly() {
     for (tag, extra) in [("rt-dma", None), ("rt-nodma", Some("--no-cpu-dma-latency"))] {
         let dir = out_dir(tag);
         let out = dir.join("run");
-        let mut cmd = Command::new(root().join("tools/run.sh"));
-        cmd.arg("--plan")
-            .arg(paper10_plan())
-            .args(["--duration", "2", "--no-baselines", "--prefix", &prefix(tag), "--out"])
-            .arg(&out)
-            .arg("--bin-dir")
-            .arg(bin_dir());
-        if let Some(e) = extra {
-            cmd.arg(e);
-        }
-        let r = cmd.output().expect("run tools/run.sh");
+        let (plan, pfx) = (paper10_plan(), prefix(tag));
+        let mut args: Vec<&OsStr> = vec![
+            OsStr::new("--plan"),
+            plan.as_os_str(),
+            OsStr::new("--out"),
+            out.as_os_str(),
+        ];
+        args.extend(["--duration", "2", "--no-baselines", "--prefix", &pfx].map(OsStr::new));
+        args.extend(extra.map(OsStr::new));
+        let r = run_sh(&args);
         assert!(
             r.status.success(),
             "run.sh failed:\n{}",
@@ -280,14 +287,7 @@ fn run_sh_refuses_a_used_run_folder() {
     let out = out_dir("used-folder");
     let earlier = out.join("summary.json");
     std::fs::write(&earlier, "{\"earlier\":true}").unwrap();
-    let r = Command::new(root().join("tools/run.sh"))
-        .arg("--lockstep")
-        .arg("--out")
-        .arg(&out)
-        .arg("--bin-dir")
-        .arg(bin_dir())
-        .output()
-        .expect("run tools/run.sh");
+    let r = run_sh(&[OsStr::new("--lockstep"), OsStr::new("--out"), out.as_os_str()]);
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(2), "{stderr}");
     assert!(
