@@ -19,7 +19,8 @@
 #      wake-up latency and ms-long stalls several-fold (docs/latency.md). --no-cpu-dma-latency lets
 #      idle CPUs halt everywhere, cyclictest included (--laptop).
 #   3. Real time only: the same-run latency baselines (`baseline-periodic`, `baseline-udp`, on the
-#      stack's cores), then `latency-report` on the run folder.
+#      stack's cores; the plain loop also beside the flight, on the second core at the autopilots'
+#      priority), then `latency-report` on the run folder.
 #   4. `flight-summary` prints the summary and writes summary.json in the run folder.
 #
 # Placement on two cores (change with CORES=a,b): the plant's real-time thread on the first core,
@@ -221,6 +222,16 @@ for ((i = 0; i < N; i++)); do
   start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
     --wake "$WAKE" --cores "$NCORES" --core "$c" --out "$OUT" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 done
+# Real time: the plain-loop baseline also runs beside the flight, on the second core at the autopilots'
+# priority, so one wake-up baseline shares the flight's window of host noise (the one after the flight
+# does not). It ends on its own a second before the planned t_f (or --duration).
+if [ "$MODE" = realtime ] && [ "$BASELINES" = 1 ] && [ -x "$BIN/baseline-periodic" ]; then
+  TF="$(grep -o '"tf_s": *[0-9.eE+-]*' "$OUT/plan.json" | head -1 | sed 's/.*: *//')"
+  IN_FLIGHT_S="$(awk -v t="${TF:-0}" -v d="${DURATION:-0}" \
+    'BEGIN { x = t - 1; if (d > 0 && d - 1 < x) x = d - 1; if (x < 1) x = 1; printf "%d", x }')"
+  start baseline-flight "$CORE_B" "$BIN/baseline-periodic" --duration "$IN_FLIGHT_S" --core "$CORE_B" \
+    --priority 70 --no-cyclictest --out "$OUT/baseline-periodic-in-flight.hlog" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+fi
 echo "run.sh: flying $N airframes ($MODE, wake $WAKE); plant pid $PLANT_PID; logs in $OUT" >&2
 
 # Wait for the plant to end the run, sampling memory once a second.

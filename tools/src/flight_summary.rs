@@ -171,7 +171,12 @@ pub fn summarize(dir: &Path, reach_tol_m: f64) -> Result<Value, SummaryError> {
         .as_array()
         .map(|a| a.iter().filter_map(|v| v.as_u64()).sum())
         .unwrap_or(0);
-    let total_peak: u64 = procs.iter().map(|p| p.peak_rss_kib).sum();
+    // The stack's memory: a baseline that ran beside the flight is listed, not counted.
+    let total_peak: u64 = procs
+        .iter()
+        .filter(|p| !p.name.starts_with("baseline"))
+        .map(|p| p.peak_rss_kib)
+        .sum();
     let mut reports = vec![
         dir.join("plant-summary.json"),
         dir.join("plant.csv"),
@@ -343,7 +348,7 @@ mod tests {
         std::fs::write(dir.join("ap1-summary.json"), r#"{"state_seq_missing":3}"#).unwrap();
         std::fs::write(
             dir.join("processes.tsv"),
-            "plant\t1\t0\t100\t90\t0\nap0\t2\t1\t50\t40\t0\n",
+            "plant\t1\t0\t100\t90\t0\nap0\t2\t1\t50\t40\t0\nbaseline-flight\t3\t1\t1000\t900\t0\n",
         )
         .unwrap();
         let s = summarize(&dir, 0.1).unwrap();

@@ -70,6 +70,9 @@ fn panels(data: &RunData) -> Vec<(&'static str, Vec<Curve>)> {
         curve("baseline-periodic", MetricId::WakeLateness, &|s| {
             *s == Source::BaselinePeriodic
         }),
+        curve("baseline-periodic during the flight", MetricId::WakeLateness, &|s| {
+            *s == Source::BaselineInFlight
+        }),
         curve("cyclictest", MetricId::WakeLateness, &|s| *s == Source::Cyclictest),
     ];
     let s2a = [

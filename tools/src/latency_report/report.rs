@@ -63,11 +63,15 @@ pub fn verdict_input(data: &RunData, period_ns: u64, max_miss_fraction: f64) -> 
         wake: merged_summary(data, MetricId::WakeLateness, autopilot),
         baseline_wake: merged_summary(data, MetricId::WakeLateness, |s| *s == Source::BaselinePeriodic),
         cyclictest_wake: merged_summary(data, MetricId::WakeLateness, |s| *s == Source::Cyclictest),
+        in_flight_wake: merged_summary(data, MetricId::WakeLateness, |s| *s == Source::BaselineInFlight),
         sense_to_actuate: merged_summary(data, MetricId::SenseToActuate, |s| s.is_stack()),
         udp_sense_to_actuate: merged_summary(data, MetricId::SenseToActuate, |s| *s == Source::BaselineUdp),
         deadline_misses: data.merged(MetricId::DeadlineMiss.name(), autopilot).map(|h| h.len()),
         baseline_deadline_misses: data
             .merged(MetricId::DeadlineMiss.name(), |s| *s == Source::BaselinePeriodic)
+            .map(|h| h.len()),
+        in_flight_deadline_misses: data
+            .merged(MetricId::DeadlineMiss.name(), |s| *s == Source::BaselineInFlight)
             .map(|h| h.len()),
         inner_compute: merged_summary(data, MetricId::InnerCompute, autopilot),
         max_miss_fraction,

@@ -5,6 +5,7 @@
 //! | `autopilot-<I>.hlog` | autopilot of airframe I | wake_lateness, inner_compute, outer_compute, state_age, deadline_miss |
 //! | `plant.hlog` | plant | plant_step, plant_wake_lateness, sense_to_actuate |
 //! | `baseline-periodic.hlog` | `baseline-periodic` | wake_lateness (plain loop, same rate/priority/core) |
+//! | `baseline-periodic-in-flight.hlog` | `baseline-periodic`, run during the flight | wake_lateness (the same loop beside the stack) |
 //! | `cyclictest.hlog` | `baseline-periodic` (when cyclictest is installed) | wake_lateness |
 //! | `baseline-udp.hlog` | `baseline-udp` | sense_to_actuate over UDP loopback |
 //!
@@ -18,6 +19,8 @@ use std::path::{Path, PathBuf};
 
 /// Plain periodic-loop baseline.
 pub const BASELINE_PERIODIC: &str = "baseline-periodic.hlog";
+/// The same plain loop, run beside the stack during the flight (same window of host noise).
+pub const BASELINE_IN_FLIGHT: &str = "baseline-periodic-in-flight.hlog";
 /// cyclictest's histogram, converted to an interval log.
 pub const CYCLICTEST: &str = "cyclictest.hlog";
 /// UDP loopback sense-to-actuate baseline.
@@ -39,6 +42,7 @@ pub enum Source {
     Autopilot(u32),
     Plant,
     BaselinePeriodic,
+    BaselineInFlight,
     Cyclictest,
     BaselineUdp,
     /// Any other `*.hlog` in the folder, by file stem.
@@ -52,6 +56,7 @@ impl Source {
         Some(match name {
             PLANT => Source::Plant,
             BASELINE_PERIODIC => Source::BaselinePeriodic,
+            BASELINE_IN_FLIGHT => Source::BaselineInFlight,
             CYCLICTEST => Source::Cyclictest,
             BASELINE_UDP => Source::BaselineUdp,
             _ => match stem.strip_prefix("autopilot-").and_then(|i| i.parse().ok()) {
@@ -71,7 +76,7 @@ impl Source {
     pub fn is_baseline(&self) -> bool {
         matches!(
             self,
-            Source::BaselinePeriodic | Source::Cyclictest | Source::BaselineUdp
+            Source::BaselinePeriodic | Source::BaselineInFlight | Source::Cyclictest | Source::BaselineUdp
         )
     }
 }
@@ -82,6 +87,7 @@ impl fmt::Display for Source {
             Source::Autopilot(i) => write!(f, "autopilot-{i}"),
             Source::Plant => write!(f, "plant"),
             Source::BaselinePeriodic => write!(f, "baseline-periodic"),
+            Source::BaselineInFlight => write!(f, "baseline-in-flight"),
             Source::Cyclictest => write!(f, "cyclictest"),
             Source::BaselineUdp => write!(f, "baseline-udp"),
             Source::Other(s) => write!(f, "{s}"),

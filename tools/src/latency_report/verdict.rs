@@ -22,6 +22,8 @@ pub struct VerdictInput {
     pub baseline_wake: Option<Summary>,
     /// cyclictest on the same core and priority (reported beside; used if the plain loop is missing).
     pub cyclictest_wake: Option<Summary>,
+    /// The plain loop run beside the stack during the flight (same core and priority).
+    pub in_flight_wake: Option<Summary>,
     /// Sense-to-actuate through the stack, all airframes merged.
     pub sense_to_actuate: Option<Summary>,
     /// The same round trip over UDP loopback.
@@ -30,6 +32,8 @@ pub struct VerdictInput {
     pub deadline_misses: Option<u64>,
     /// Deadlines the plain periodic loop skipped (shown beside the stack's: the machine's own floor).
     pub baseline_deadline_misses: Option<u64>,
+    /// Deadlines the in-flight plain loop skipped.
+    pub in_flight_deadline_misses: Option<u64>,
     /// Inner step compute time, all autopilots merged.
     pub inner_compute: Option<Summary>,
     /// Largest acceptable fraction of missed deadlines.
@@ -72,6 +76,7 @@ pub struct Verdict {
 pub fn verdict(input: &VerdictInput) -> Verdict {
     let checks = vec![
         wake_ratio(input),
+        wake_ratio_in_flight(input),
         s2a(input, "sense_to_actuate_p50", "p50", |s| s.p50_ns),
         s2a(input, "sense_to_actuate_p99", "p99", |s| s.p99_ns),
         misses(input),
@@ -107,9 +112,73 @@ fn pass_if(ok: bool) -> Status {
 }
 
 fn wake_ratio(input: &VerdictInput) -> Check {
-    let name = "wake_p99_ratio";
-    let target = format!("attitude wake-up lateness p99 / baseline p99 <= {WAKE_P99_RATIO_MAX}");
-    let Some(wake) = input.wake.filter(|s| s.count > 0) else {
+    let base = match (
+        input.baseline_wake.filter(|s| s.count > 0),
+        input.cyclictest_wake.filter(|s| s.count > 0),
+    ) {
+        (Some(b), _) => Ok((b, "baseline-periodic")),
+        (None, Some(c)) => Ok((c, "cyclictest (no baseline-periodic log)")),
+        (None, None) => {
+            Err("no wake-up baseline: neither baseline-periodic.hlog nor cyclictest.hlog in the run folder".into())
+        }
+    };
+    p99_ratio("wake_p99_ratio", "baseline p99", input.wake, base, |wake| {
+        match (
+            input.cyclictest_wake.filter(|s| s.count > 0 && s.p99_ns > 0),
+            input.baseline_wake.is_some(),
+        ) {
+            (Some(c), true) => format!(
+                "; cyclictest p99 {:.1} µs (stack/cyclictest {:.2})",
+                us(c.p99_ns),
+                wake.p99_ns as f64 / c.p99_ns as f64
+            ),
+            _ => String::new(),
+        }
+    })
+}
+
+/// The same ratio against the plain loop that ran beside the stack, on an autopilot core at the
+/// autopilots' priority, during the flight: both see the same window of host noise, which the
+/// sequential baseline does not (its 10 s and the flight's differ by up to 10× at p99 on these VMs).
+/// What remains is what being an autopilot among autopilots costs over an empty loop.
+fn wake_ratio_in_flight(input: &VerdictInput) -> Check {
+    let base = input
+        .in_flight_wake
+        .filter(|s| s.count > 0)
+        .map(|b| (b, "in-flight loop"))
+        .ok_or_else(|| {
+            "no baseline-periodic-in-flight.hlog in the run folder (tools/run.sh runs it beside real-time flights)"
+                .into()
+        });
+    p99_ratio(
+        "wake_p99_ratio_in_flight",
+        "in-flight plain loop p99",
+        input.wake,
+        base,
+        |_| match (input.in_flight_deadline_misses, input.in_flight_wake) {
+            (Some(m), Some(b)) => {
+                let total = b.count + m;
+                format!(
+                    "; the in-flight loop missed {m} of {total} deadlines ({:.4} %)",
+                    m as f64 / total as f64 * 100.0
+                )
+            }
+            _ => String::new(),
+        },
+    )
+}
+
+/// `wake p99 / base p99 <= WAKE_P99_RATIO_MAX`, or `Unknown` saying what is missing; `extra` adds
+/// to the detail from the stack's summary.
+fn p99_ratio(
+    name: &'static str,
+    base_words: &str,
+    wake: Option<Summary>,
+    base: Result<(Summary, &str), String>,
+    extra: impl FnOnce(&Summary) -> String,
+) -> Check {
+    let target = format!("attitude wake-up lateness p99 / {base_words} <= {WAKE_P99_RATIO_MAX}");
+    let Some(wake) = wake.filter(|s| s.count > 0) else {
         return unknown(
             name,
             "ratio",
@@ -117,20 +186,9 @@ fn wake_ratio(input: &VerdictInput) -> Check {
             "no attitude-loop wake_lateness in the autopilot logs".into(),
         );
     };
-    let (base, which) = match (
-        input.baseline_wake.filter(|s| s.count > 0),
-        input.cyclictest_wake.filter(|s| s.count > 0),
-    ) {
-        (Some(b), _) => (b, "baseline-periodic"),
-        (None, Some(c)) => (c, "cyclictest (no baseline-periodic log)"),
-        (None, None) => {
-            return unknown(
-                name,
-                "ratio",
-                target,
-                "no wake-up baseline: neither baseline-periodic.hlog nor cyclictest.hlog in the run folder".into(),
-            )
-        }
+    let (base, which) = match base {
+        Ok(b) => b,
+        Err(why) => return unknown(name, "ratio", target, why),
     };
     if base.p99_ns == 0 {
         return unknown(
@@ -141,21 +199,12 @@ fn wake_ratio(input: &VerdictInput) -> Check {
         );
     }
     let ratio = wake.p99_ns as f64 / base.p99_ns as f64;
-    let mut detail = format!(
-        "stack p99 {:.1} µs / {which} p99 {:.1} µs",
+    let detail = format!(
+        "stack p99 {:.1} µs / {which} p99 {:.1} µs{}",
         us(wake.p99_ns),
-        us(base.p99_ns)
+        us(base.p99_ns),
+        extra(&wake)
     );
-    if let (Some(c), true) = (
-        input.cyclictest_wake.filter(|s| s.count > 0 && s.p99_ns > 0),
-        input.baseline_wake.is_some(),
-    ) {
-        detail += &format!(
-            "; cyclictest p99 {:.1} µs (stack/cyclictest {:.2})",
-            us(c.p99_ns),
-            wake.p99_ns as f64 / c.p99_ns as f64
-        );
-    }
     Check {
         name,
         status: pass_if(ratio <= WAKE_P99_RATIO_MAX),
@@ -221,6 +270,11 @@ fn misses(input: &VerdictInput) -> Check {
             "; baseline-periodic {base_missed} of {base_total} ({:.4} %)",
             base_missed as f64 / base_total as f64 * 100.0
         );
+    }
+    if let Some(base) = input.in_flight_wake.filter(|s| s.count > 0) {
+        let m = input.in_flight_deadline_misses.unwrap_or(0);
+        let t = base.count + m;
+        detail += &format!("; in-flight loop {m} of {t} ({:.4} %)", m as f64 / t as f64 * 100.0);
     }
     Check {
         name,
@@ -290,10 +344,12 @@ mod tests {
             wake: s(30, 100, 10_000),
             baseline_wake: s(25, 90, 10_000),
             cyclictest_wake: s(20, 60, 10_000),
+            in_flight_wake: s(28, 95, 40_000),
             sense_to_actuate: s(10, 40, 10_000),
             udp_sense_to_actuate: s(40, 700, 10_000),
             deadline_misses: Some(5),
             baseline_deadline_misses: Some(10),
+            in_flight_deadline_misses: Some(40),
             inner_compute: s(8, 20, 10_000),
             max_miss_fraction: MISS_FRACTION_MAX,
         }
@@ -313,11 +369,40 @@ mod tests {
         let miss = check(&v, "deadline_miss_fraction");
         assert!((miss.value.unwrap() - 5.0 / 10_005.0).abs() < 1e-15);
         assert!(
-            miss.detail.ends_with("baseline-periodic 10 of 10010 (0.0999 %)"),
+            miss.detail
+                .ends_with("baseline-periodic 10 of 10010 (0.0999 %); in-flight loop 40 of 40040 (0.0999 %)"),
             "{}",
             miss.detail
         );
         assert_eq!(check(&v, "inner_fits_period").value, Some(120.0));
+    }
+
+    #[test]
+    fn in_flight_ratio_uses_the_loop_beside_the_stack() {
+        let mut i = full();
+        let c = verdict(&i)
+            .checks
+            .into_iter()
+            .find(|c| c.name == "wake_p99_ratio_in_flight")
+            .unwrap();
+        assert_eq!(c.status, Status::Pass);
+        assert!((c.value.unwrap() - 100.0 / 95.0).abs() < 1e-12);
+        assert!(
+            c.detail.ends_with("missed 40 of 40040 deadlines (0.0999 %)"),
+            "{}",
+            c.detail
+        );
+        // Judged on its own: a quiet sequential baseline does not change it.
+        i.baseline_wake = s(25, 20, 10_000);
+        i.in_flight_wake = s(28, 79, 40_000);
+        let v = verdict(&i);
+        assert_eq!(check(&v, "wake_p99_ratio").status, Status::Fail);
+        assert_eq!(check(&v, "wake_p99_ratio_in_flight").status, Status::Fail);
+        i.in_flight_wake = None;
+        let v = verdict(&i);
+        let c = check(&v, "wake_p99_ratio_in_flight");
+        assert_eq!(c.status, Status::Unknown);
+        assert!(c.detail.contains("baseline-periodic-in-flight.hlog"), "{}", c.detail);
     }
 
     #[test]
