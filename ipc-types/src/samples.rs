@@ -165,6 +165,18 @@ pub struct StatusSample {
     pub reserved: u32,
 }
 
+/// Steps (plant periods) between two heartbeats of a sender: 10 Hz at 1 kHz in real time.
+pub const HEARTBEAT_EVERY_STEPS: u64 = 100;
+
+impl StatusSample {
+    /// The sequence number of the heartbeat a sender sends after `steps` steps in `mode`: it counts
+    /// heartbeats (one per [`HEARTBEAT_EVERY_STEPS`]), and the last one, `Stopping`, follows the last
+    /// periodic one, so a monitor sees no gap at a clean stop.
+    pub fn heartbeat_seq(steps: u64, mode: StatusMode) -> u64 {
+        steps / HEARTBEAT_EVERY_STEPS + u64::from(mode == StatusMode::Stopping)
+    }
+}
+
 /// User header of a plan sample: what the rows that follow describe.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
@@ -428,6 +440,16 @@ pub(crate) mod tests_support {
 mod tests {
     use super::tests_support::test_plan;
     use super::*;
+
+    #[test]
+    fn heartbeat_sequence_counts_heartbeats_and_a_clean_stop_leaves_no_gap() {
+        let seq = |k, m| StatusSample::heartbeat_seq(k * HEARTBEAT_EVERY_STEPS, m);
+        assert_eq!((seq(0, StatusMode::Running), seq(7, StatusMode::Running)), (0, 7));
+        assert_eq!(
+            StatusSample::heartbeat_seq(7 * HEARTBEAT_EVERY_STEPS + 42, StatusMode::Stopping),
+            8
+        );
+    }
     use crate::Reference;
 
     #[test]

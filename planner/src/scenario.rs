@@ -611,26 +611,14 @@ impl Scenario {
                 ck.point(Some(p.to_vec()), &format!("airframes[{i}].{name}"), &self.bounds)?;
             }
         }
-        for name in ["start", "goal"] {
-            for i in 0..self.airframes.len() {
-                for j in i + 1..self.airframes.len() {
-                    let (a, b) = if name == "start" {
-                        (self.airframes[i].start, self.airframes[j].start)
-                    } else {
-                        (self.airframes[i].goal, self.airframes[j].goal)
-                    };
-                    let d = dist(a, b);
-                    if d < self.separation_m {
-                        return Err(ScenarioError::TooClose {
-                            path: path.to_path_buf(),
-                            field_a: format!("airframes[{i}].{name}"),
-                            field_b: format!("airframes[{j}].{name}"),
-                            distance_m: d,
-                            separation_m: self.separation_m,
-                        });
-                    }
-                }
-            }
+        if let Some((name, i, j, d)) = self.first_pair_closer_than(self.separation_m) {
+            return Err(ScenarioError::TooClose {
+                path: path.to_path_buf(),
+                field_a: format!("airframes[{i}].{name}"),
+                field_b: format!("airframes[{j}].{name}"),
+                distance_m: d,
+                separation_m: self.separation_m,
+            });
         }
         if let Some(f) = &self.flight_margin {
             if !(f.tilt_deg > 0.0 && f.tilt_deg <= self.bounds.angle_deg) {
@@ -663,33 +651,31 @@ impl Scenario {
             }
             // The extra separation must fit between the starts and between the goals.
             let need = self.separation_m + f.separation_extra_m;
-            let n = self.airframes.len();
-            for (name, pick) in [("start", 0), ("goal", 1)] {
-                for i in 0..n {
-                    for j in i + 1..n {
-                        let at = |k: usize| {
-                            if pick == 0 {
-                                self.airframes[k].start
-                            } else {
-                                self.airframes[k].goal
-                            }
-                        };
-                        let d = dist(at(i), at(j));
-                        if d < need {
-                            return Err(ck.invalid(
-                                "flight_margin.separation_extra_m",
-                                f.separation_extra_m,
-                                &format!(
-                                    "airframes[{i}].{name} and airframes[{j}].{name} are {d:.3} m apart, less than \
-                                     separation_m + separation_extra_m = {need}"
-                                ),
-                            ));
-                        }
-                    }
-                }
+            if let Some((name, i, j, d)) = self.first_pair_closer_than(need) {
+                return Err(ck.invalid(
+                    "flight_margin.separation_extra_m",
+                    f.separation_extra_m,
+                    &format!(
+                        "airframes[{i}].{name} and airframes[{j}].{name} are {d:.3} m apart, less than \
+                         separation_m + separation_extra_m = {need}"
+                    ),
+                ));
             }
         }
         Ok(())
+    }
+
+    /// The first pair of starts, then of goals, closer than `limit_m`: (`"start"` or `"goal"`, i, j,
+    /// distance).
+    fn first_pair_closer_than(&self, limit_m: f64) -> Option<(&'static str, usize, usize, f64)> {
+        let n = self.airframes.len();
+        let ends: [(&'static str, fn(&Airframe) -> [f64; 3]); 2] = [("start", |a| a.start), ("goal", |a| a.goal)];
+        ends.into_iter().find_map(|(name, at)| {
+            (0..n)
+                .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+                .map(|(i, j)| (name, i, j, dist(at(&self.airframes[i]), at(&self.airframes[j]))))
+                .find(|&(.., d)| d < limit_m)
+        })
     }
 
     /// A generated scenario of `n` airframes whose straight-line paths cross: starts on a 10 m grid in

@@ -88,7 +88,8 @@ pub struct SenderHealth {
     pub deadline_misses: u64,
 }
 
-/// How long `h` may go without a heartbeat. Heartbeats come every 100 plant steps: 10 Hz in real
+/// How long `h` may go without a heartbeat. Heartbeats come every
+/// [`ipc_types::samples::HEARTBEAT_EVERY_STEPS`] plant steps: 10 Hz in real
 /// time, slower in a lock-step run that is slower than real time, so silence is judged against both
 /// the set limit and the sender's own rate; until a second heartbeat shows that rate, ten times the
 /// set limit.
@@ -98,6 +99,11 @@ fn silence_limit(set_ns: u64, h: &SenderHealth) -> u64 {
     } else {
         set_ns.max(SILENCE_GAPS * h.typical_gap_ns)
     }
+}
+
+/// True when `h` has been quiet past its limit at `now_ns` without having said it stops.
+fn quiet_too_long(set_ns: u64, h: &SenderHealth, now_ns: u64) -> bool {
+    h.mode != StatusMode::Stopping as u32 && now_ns.saturating_sub(h.last_ns) > silence_limit(set_ns, h)
 }
 
 /// Follows every sender's heartbeats.
@@ -177,12 +183,12 @@ impl HealthTracker {
     pub fn check(&mut self, now_ns: u64) -> Vec<HealthEvent> {
         let mut ev = Vec::new();
         for (who, h) in self.senders.iter_mut() {
-            let gap = now_ns.saturating_sub(h.last_ns);
-            let limit = silence_limit(self.silence_ns, h);
-            // A sender that said it is stopping may go quiet.
-            if !h.silent && gap > limit && h.mode != StatusMode::Stopping as u32 {
+            if !h.silent && quiet_too_long(self.silence_ns, h, now_ns) {
                 h.silent = true;
-                ev.push(HealthEvent::Silent { who: *who, for_ns: gap });
+                ev.push(HealthEvent::Silent {
+                    who: *who,
+                    for_ns: now_ns.saturating_sub(h.last_ns),
+                });
             }
         }
         self.events.extend(ev.iter().cloned().map(|e| (now_ns, e)));
@@ -214,8 +220,7 @@ impl HealthTracker {
                     "mode": mode_name(h.mode),
                     "heartbeats_degraded": h.per_mode[StatusMode::Degraded as usize],
                     "max_gap_s": h.max_gap_ns as f64 * 1e-9,
-                    "silent_at_end": h.silent || (h.mode != StatusMode::Stopping as u32
-                        && now_ns.saturating_sub(h.last_ns) > silence_limit(self.silence_ns, h)),
+                    "silent_at_end": h.silent || quiet_too_long(self.silence_ns, h, now_ns),
                     "deadline_misses": h.deadline_misses,
                 })
             })

@@ -386,16 +386,11 @@ fn to_state(s: &AirframeStateSample) -> State {
     }
 }
 
-/// Steps between two heartbeats on the status service (10 Hz at 1 kHz).
-const HEARTBEAT_EVERY: u64 = 100;
-
 impl Loop {
-    /// Publishes a heartbeat (no allocation, no blocking: a copy into shared memory). Its sequence
-    /// counts heartbeats; the last one, `Stopping`, follows the last periodic one.
+    /// Publishes a heartbeat (no allocation, no blocking: a copy into shared memory).
     fn send_status(&self, step_index: u64, mode: StatusMode) {
-        let stopping = u64::from(mode == StatusMode::Stopping);
         let _ = self.status_pub.send_copy(StatusSample {
-            seq: self.steps / HEARTBEAT_EVERY + stopping,
+            seq: StatusSample::heartbeat_seq(self.steps, mode),
             t_publish_ns: monotonic_ns(),
             step_index,
             deadline_misses: self.deadline_misses,
@@ -494,8 +489,6 @@ impl Loop {
         } else if outer {
             self.update_neighbors();
         }
-        let all_seen = self.neighbor_seen.iter().enumerate().all(|(j, v)| *v || j == self.me);
-        let neighbors: &[Vector3<f64>] = if all_seen { &self.neighbors } else { &[] };
         let r = self.traj.sample(s.sim_time_s);
         let u: Command = if degraded {
             self.degraded_steps += 1;
@@ -505,6 +498,8 @@ impl Loop {
             u
         } else {
             if outer {
+                let all_seen = self.neighbor_seen.iter().enumerate().all(|(j, v)| *v || j == self.me);
+                let neighbors: &[Vector3<f64>] = if all_seen { &self.neighbors } else { &[] };
                 let t0 = monotonic_ns();
                 self.ap.step_outer(&x, &r, neighbors);
                 self.record(MetricId::OuterCompute, monotonic_ns().saturating_sub(t0));
@@ -539,7 +534,7 @@ impl Loop {
                 flags,
             });
         }
-        if self.steps % HEARTBEAT_EVERY == 0 {
+        if self.steps % HEARTBEAT_EVERY_STEPS == 0 {
             let mode = if degraded {
                 StatusMode::Degraded
             } else {

@@ -629,9 +629,6 @@ fn mark_dead(st: &mut LoopState, i: usize, fleet: &Fleet, waited: Duration, how:
     });
 }
 
-/// Steps between two heartbeats (10 Hz at 1 kHz).
-const STATUS_EVERY: u64 = 100;
-
 fn send_status(p: &StatusPub, st: &LoopState, step: u64, mode: StatusMode) {
     let mut mask = 0u64;
     for (i, d) in st.dead.iter().enumerate().take(64) {
@@ -640,8 +637,7 @@ fn send_status(p: &StatusPub, st: &LoopState, step: u64, mode: StatusMode) {
         }
     }
     let _ = p.send_copy(StatusSample {
-        // Heartbeats go out every STATUS_EVERY steps: their sequence is the step over that.
-        seq: step / STATUS_EVERY + u64::from(mode == StatusMode::Stopping),
+        seq: StatusSample::heartbeat_seq(step, mode),
         t_publish_ns: monotonic_ns(),
         step_index: step,
         deadline_misses: st.deadline_misses,
@@ -675,7 +671,7 @@ fn run_lockstep(
                 let _ = r.notify();
             }
         }
-        if fleet.step_index % STATUS_EVERY == 0 {
+        if fleet.step_index % HEARTBEAT_EVERY_STEPS == 0 {
             send_status(status, st, fleet.step_index, StatusMode::Running);
         }
         let k = fleet.step_index;
@@ -857,7 +853,7 @@ fn run_realtime(
                 let _ = r.notify();
             }
         }
-        if fleet.step_index % STATUS_EVERY == 0 {
+        if fleet.step_index % HEARTBEAT_EVERY_STEPS == 0 {
             send_status(status, st, fleet.step_index, StatusMode::Running);
         }
         if let Some(r) = rec {
