@@ -11,6 +11,8 @@
 
 use crate::prng::SplitMix64;
 use crate::scenario::{dist, Scenario};
+use kiddo::{KdTree, SquaredEuclidean};
+use std::collections::HashMap;
 
 /// Why the RRT found no path.
 #[derive(Debug, Clone, PartialEq)]
@@ -98,6 +100,55 @@ fn smooth(path: &[[f64; 3]], others: &[Vec<[f64; 3]>], sep: f64, step: f64) -> O
     Some(out)
 }
 
+/// One airframe's tree: nodes `(point, parent, depth)` and a k-d tree over their distinct points
+/// for Step 2. A linear scan made Step 2 quadratic in the samples, most of the RRT's time on the
+/// generated scenarios where one airframe uses all `max_samples`.
+struct Tree {
+    nodes: Vec<([f64; 3], usize, usize)>,
+    kd: KdTree<f64, 3>,
+    /// Per distinct point (the k-d tree's item): its newest node. A wait adds a node at a point the
+    /// tree already holds, and ties in Step 2 prefer the newest node, so later samples extend the
+    /// wait; the k-d tree itself holds each point once (its buckets cannot split duplicates).
+    newest: Vec<usize>,
+    slot: HashMap<[u64; 3], usize>,
+}
+
+impl Tree {
+    fn new(root: [f64; 3]) -> Self {
+        let mut t = Self {
+            nodes: Vec::new(),
+            kd: KdTree::new(),
+            newest: Vec::new(),
+            slot: HashMap::new(),
+        };
+        t.push(root, usize::MAX, 0);
+        t
+    }
+
+    /// Adds a node and returns its index.
+    fn push(&mut self, q: [f64; 3], parent: usize, depth: usize) -> usize {
+        let id = self.nodes.len();
+        self.nodes.push((q, parent, depth));
+        let key = q.map(f64::to_bits);
+        match self.slot.get(&key) {
+            Some(&s) => self.newest[s] = id,
+            None => {
+                let s = self.newest.len();
+                self.newest.push(id);
+                self.slot.insert(key, s);
+                self.kd.add(&q, s as u64);
+            }
+        }
+        id
+    }
+
+    /// Step 2: the node nearest to `q` and its distance.
+    fn nearest(&self, q: [f64; 3]) -> (usize, f64) {
+        let n = self.kd.nearest_one::<SquaredEuclidean>(&q);
+        (self.newest[n.item as usize], n.distance.sqrt())
+    }
+}
+
 /// Plans the RRT paths of all airframes of `scn`.
 pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
     let r = &scn.rrt;
@@ -124,7 +175,7 @@ pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
     let mut total = 0;
     for (i, af) in scn.airframes.iter().enumerate() {
         // Tree: point, parent, depth.
-        let mut tree: Vec<([f64; 3], usize, usize)> = vec![(af.start, usize::MAX, 0)];
+        let mut tree = Tree::new(af.start);
         let mut reached = None;
         if dist(af.start, af.goal) < 1e-9 && hold_free(af.goal, 0, &paths, sep) {
             reached = Some(0);
@@ -143,13 +194,9 @@ pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
                 ]
             };
             // Step 2.
-            let (near, dn) = tree
-                .iter()
-                .enumerate()
-                .map(|(idx, n)| (idx, dist(n.0, q_rand)))
-                .fold((0, f64::INFINITY), |b, c| if c.1 <= b.1 { c } else { b });
+            let (near, dn) = tree.nearest(q_rand);
             // Step 3.
-            let qn = tree[near].0;
+            let qn = tree.nodes[near].0;
             let q_new = if dn <= step {
                 q_rand
             } else {
@@ -160,7 +207,7 @@ pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
                     qn[2] + t * (q_rand[2] - qn[2]),
                 ]
             };
-            let depth = tree[near].2 + 1;
+            let depth = tree.nodes[near].2 + 1;
             if !free(q_new, depth, &paths, sep) {
                 continue;
             }
@@ -169,12 +216,11 @@ pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
                 // one iteration at q_near instead (ties in Step 2 prefer the newest node, so later
                 // goal samples extend the wait).
                 if free(qn, depth, &paths, sep) {
-                    tree.push((qn, near, depth));
+                    tree.push(qn, near, depth);
                 }
                 continue;
             }
-            tree.push((q_new, near, depth));
-            let id = tree.len() - 1;
+            let id = tree.push(q_new, near, depth);
             // Step 4.
             if dist(q_new, af.goal) <= step {
                 if dist(q_new, af.goal) < 1e-9 {
@@ -182,17 +228,16 @@ pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
                         reached = Some(id);
                     }
                 } else if free(af.goal, depth + 1, &paths, sep) && hold_free(af.goal, depth + 1, &paths, sep) {
-                    tree.push((af.goal, id, depth + 1));
-                    reached = Some(tree.len() - 1);
+                    reached = Some(tree.push(af.goal, id, depth + 1));
                 } else if free(q_new, depth + 1, &paths, sep) {
                     // The goal is not yet free to hold (an earlier airframe still passes it): wait
                     // one iteration at q_new. Ties in Step 2 prefer the newest node, so later goal
                     // samples extend the wait.
-                    tree.push((q_new, id, depth + 1));
+                    tree.push(q_new, id, depth + 1);
                 }
             }
         }
-        total += tree.len();
+        total += tree.nodes.len();
         let Some(mut id) = reached else {
             return Err(RrtError::NoPath {
                 airframe: i,
@@ -201,11 +246,11 @@ pub fn plan(scn: &Scenario) -> Result<RrtPaths, RrtError> {
         };
         let mut path = Vec::new();
         loop {
-            path.push(tree[id].0);
-            if tree[id].1 == usize::MAX {
+            path.push(tree.nodes[id].0);
+            if tree.nodes[id].1 == usize::MAX {
                 break;
             }
-            id = tree[id].1;
+            id = tree.nodes[id].1;
         }
         path.reverse();
         if r.smooth {
@@ -230,4 +275,49 @@ pub fn min_clock_separation(paths: &[Vec<[f64; 3]>]) -> f64 {
         }
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Step 2 by the k-d tree answers as a linear scan over all nodes does, ties (a point held by
+    /// several nodes: waits) going to the newest node; 40 duplicates exceed one k-d bucket.
+    #[test]
+    fn nearest_node_matches_a_linear_scan() {
+        let mut rng = SplitMix64::new(7);
+        let mut pt = || {
+            [
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-50.0, 50.0),
+                rng.uniform(-30.0, 0.0),
+            ]
+        };
+        let mut tree = Tree::new([0.0, 0.0, -10.0]);
+        for n in 0..3000 {
+            let q = pt();
+            let parent = tree.nodes.len() - 1;
+            let id = tree.push(q, parent, n + 1);
+            if n % 100 == 0 {
+                for w in 0..40 {
+                    tree.push(q, id, n + 2 + w);
+                }
+            }
+        }
+        let queries: Vec<[f64; 3]> = (0..500)
+            .map(|_| pt())
+            .chain(tree.nodes.iter().step_by(97).map(|n| n.0))
+            .collect();
+        for q in queries {
+            let linear = tree
+                .nodes
+                .iter()
+                .enumerate()
+                .map(|(idx, n)| (idx, dist(n.0, q)))
+                .fold((0, f64::INFINITY), |b, c| if c.1 <= b.1 { c } else { b });
+            let (idx, d) = tree.nearest(q);
+            assert_eq!(idx, linear.0, "query {q:?}");
+            assert!((d - linear.1).abs() <= 1e-9 * (1.0 + linear.1));
+        }
+    }
 }
