@@ -76,10 +76,6 @@ pub struct ScpSettings {
     pub slack_penalty: f64,
     /// Node pairs closer than `s_min + band` (m) enter the subproblem.
     pub band_m: f64,
-    /// The start is a converged iterate of the same problem with fewer point constraints (a
-    /// refinement round, E20): then a first step that no longer lowers `σ` ends the iteration, as
-    /// later steps do. The dense check after the round judges safety either way.
-    pub from_converged: bool,
 }
 
 impl Default for ScpSettings {
@@ -91,7 +87,6 @@ impl Default for ScpSettings {
             tol_step_m: 1e-3,
             slack_penalty: 10.0,
             band_m: 3.0,
-            from_converged: false,
         }
     }
 }
@@ -877,8 +872,7 @@ pub fn solve(
         // A step at which no linearised separation row binds solves the true problem locally
         // (‖Δ‖ ≥ n̂ᵀΔ > s_min there): no second subproblem is needed to confirm it.
         let unbound = sep_margin > SEP_ACTIVE_M;
-        let settled = dpos <= s.tol_step_m || iterations >= 2 || s.from_converged;
-        if unbound || (dsig <= s.tol_obj && settled) {
+        if unbound || (dsig <= s.tol_obj && (dpos <= s.tol_step_m || iterations >= 2)) {
             status = Status::Converged;
             break;
         }

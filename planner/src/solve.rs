@@ -385,7 +385,6 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 let st = ScpSettings {
                     max_iterations: remaining.max_iterations,
                     tol_feas: scn.solver.tol_feas.min(1e-4),
-                    from_converged: refinements > 0,
                     ..ScpSettings::default()
                 };
                 let r = scp::solve(&tr, &x, &st, log);
