@@ -662,8 +662,10 @@ fn scaled(sp: &Subproblem, col: &[f64]) -> Subproblem {
 /// Why: on these subproblems refinement costs a third of clarabel's time (each refinement step is
 /// one more triangular solve and one product with the KKT matrix) and changes nothing that
 /// matters: `t_f` agrees to 1e-6 relative on paper10 and on generated N = 20 and 40 scenarios, while
-/// the planner runs 1.45x faster. The repeat keeps the robustness refinement buys for the rare
-/// subproblem where the unrefined directions stall.
+/// the planner runs 1.25-1.75x faster (medians of three interleaved runs: paper10 0.84 -> 0.67 s,
+/// N = 20 5.8 -> 3.9 s, N = 40 22.6 -> 12.9 s). The repeat keeps the robustness refinement buys
+/// for the rare subproblem where the unrefined directions stall (one in the 40 solves of
+/// `planner bench`).
 fn solve_sub(sp: &Subproblem, col: &[f64], n: usize) -> Result<SubOut, SubFail> {
     let sp = &scaled(sp, col);
     let first = solve_scaled(sp, col, n, false);
@@ -1093,8 +1095,11 @@ mod tests {
         let sp = build(&tr, &lay, &zb, &seps, 10.0);
         let col = column_scale(&tr, &lay, zb[lay.isig()], lay.n() + seps.len());
         let scaled_sp = scaled(&sp, &col);
-        let fast = solve_scaled(&scaled_sp, &col, lay.n(), false).ok().unwrap();
-        let refined = solve_scaled(&scaled_sp, &col, lay.n(), true).ok().unwrap();
+        let run = |refine| {
+            solve_scaled(&scaled_sp, &col, lay.n(), refine)
+                .unwrap_or_else(|_| panic!("subproblem failed (refinement {refine})"))
+        };
+        let (fast, refined) = (run(false), run(true));
         assert!(fast.clean && refined.clean);
         let isig = lay.isig();
         let rel = (fast.z[isig] - refined.z[isig]).abs() / refined.z[isig];
