@@ -117,7 +117,10 @@ pub struct SolverSettings {
     pub tol_step: f64,
     /// Upper bound on `t_f` (s); an unreachable value makes the problem infeasible.
     pub tf_max_s: f64,
-    /// Dense-grid refinement rounds (E20).
+    /// Dense-grid refinement rounds (E20). A round ends the loop as soon as the dense check is
+    /// clean, so the cap only decides when a plan that keeps needing points is given up. Default 30:
+    /// the flight plans (`--flight`) of the generated 40-airframe scenarios need 9, 14 and 15
+    /// rounds (seeds 1-3), and at 10 two of the three ended `unsafe_between_nodes` a few mm short.
     pub max_refinements: usize,
     /// Samples per node interval of the dense check (E20: at least 20).
     pub dense_samples: usize,
@@ -134,7 +137,7 @@ impl Default for SolverSettings {
             tol_feas: 1e-5,
             tol_step: 1e-6,
             tf_max_s: 1000.0,
-            max_refinements: 10,
+            max_refinements: 30,
             dense_samples: 20,
             guess: Guess::Rrt,
             method: Method::Convex,
