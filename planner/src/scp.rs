@@ -33,8 +33,10 @@
 //! `n̂ᵀ(P_i − P_j) ≥ s_min` with `n̂` the unit direction between the airframes. That half-space lies
 //! inside the true feasible set, so from a feasible iterate every subproblem is feasible, every
 //! step is feasible and `t_f` decreases monotonically (the convex-concave procedure): no merit
-//! function or line search is needed. From an infeasible guess the separation rows carry ℓ1 slacks
-//! with a growing penalty until they vanish.
+//! function or line search is needed. (A flight plan's control-rate weight trades σ against the
+//! rate term, and σ then moves by up to about 1e-5 relative either way between late steps, as on
+//! the generated 40-airframe flight plans.) From an infeasible guess the separation rows carry ℓ1
+//! slacks with a growing penalty until they vanish.
 //!
 //! Separation rows enter for the node pairs closer than `s_min + band`; a step that brings an outside
 //! pair below `s_min` is re-solved with that pair added. Refinement points (E20) enter as the
@@ -868,8 +870,10 @@ pub fn solve(
             continue;
         }
         last_slack = slack;
-        // Every accepted iterate is feasible and σ decreases monotonically, so a step that no longer
-        // lowers σ ends the iteration. Positions of airframes that do not set t_f may still move
+        // Every accepted iterate is feasible and σ decreases monotonically (without a rate weight),
+        // so a step that no longer moves σ ends the iteration. Judging the whole objective instead
+        // (σ/σ̄ plus the rate term) ended the 20-airframe flight plan later, after 45 subproblems
+        // against 34, because the rate term keeps moving while σ has settled. Positions of airframes that do not set t_f may still move
         // (the minimiser is not unique for them); that is not a lack of convergence.
         // A step at which no linearised separation row binds solves the true problem locally
         // (‖Δ‖ ≥ n̂ᵀΔ > s_min there): no second subproblem is needed to confirm it.
