@@ -103,12 +103,19 @@ fn smooth(path: &[[f64; 3]], others: &[Vec<[f64; 3]>], sep: f64, step: f64) -> O
 /// One airframe's tree: nodes `(point, parent, depth)` and a k-d tree over their distinct points
 /// for Step 2. A linear scan made Step 2 quadratic in the samples, most of the RRT's time on the
 /// generated scenarios where one airframe uses all `max_samples`.
+///
+/// Ties between distinct points at exactly the same distance go to whichever the k-d tree finds
+/// (the linear scan took the newest); with uniformly sampled points that needs exact equidistance.
+/// kiddo 5's buckets also answer wrongly for thousands of points that share two coordinates (on a
+/// few lines), which the RRT's samples never do; points on a plane (a scenario whose altitude box
+/// is flat) are tested.
 struct Tree {
     nodes: Vec<([f64; 3], usize, usize)>,
     kd: KdTree<f64, 3>,
     /// Per distinct point (the k-d tree's item): its newest node. A wait adds a node at a point the
-    /// tree already holds, and ties in Step 2 prefer the newest node, so later samples extend the
-    /// wait; the k-d tree itself holds each point once (its buckets cannot split duplicates).
+    /// tree already holds, and among the nodes at one point Step 2 takes the newest, so later
+    /// samples extend the wait; the k-d tree itself holds each point once (its buckets cannot split
+    /// duplicates).
     newest: Vec<usize>,
     slot: HashMap<[u64; 3], usize>,
 }
@@ -281,8 +288,29 @@ pub fn min_clock_separation(paths: &[Vec<[f64; 3]>]) -> f64 {
 mod tests {
     use super::*;
 
-    /// Step 2 by the k-d tree answers as a linear scan over all nodes does, ties (a point held by
-    /// several nodes: waits) going to the newest node; 40 duplicates exceed one k-d bucket.
+    /// Points on one plane (all samples at one altitude, as in a scenario whose altitude box is
+    /// flat) are answered as a linear scan answers them.
+    #[test]
+    fn nearest_node_on_a_plane_matches_a_linear_scan() {
+        let mut rng = SplitMix64::new(11);
+        let mut tree = Tree::new([0.0, 0.0, -10.0]);
+        for n in 0..5000 {
+            let q = [rng.uniform(-50.0, 200.0), rng.uniform(-50.0, 300.0), -10.0];
+            tree.push(q, tree.nodes.len() - 1, n + 1);
+        }
+        for _ in 0..5000 {
+            let q = [rng.uniform(-60.0, 210.0), rng.uniform(-60.0, 310.0), -10.0];
+            let best = tree.nodes.iter().map(|n| dist(n.0, q)).fold(f64::INFINITY, f64::min);
+            let (idx, d) = tree.nearest(q);
+            assert!(
+                (d - best).abs() <= 1e-9 && (dist(tree.nodes[idx].0, q) - best).abs() <= 1e-9,
+                "query {q:?}"
+            );
+        }
+    }
+
+    /// Step 2 by the k-d tree answers as a linear scan over all nodes does, ties between the nodes
+    /// at one point (waits) going to the newest; 40 duplicates exceed one k-d bucket.
     #[test]
     fn nearest_node_matches_a_linear_scan() {
         let mut rng = SplitMix64::new(7);

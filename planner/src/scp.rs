@@ -663,7 +663,8 @@ fn scaled(sp: &Subproblem, col: &[f64]) -> Subproblem {
 ///
 /// Why: on these subproblems refinement costs a third of clarabel's time (each refinement step is
 /// one more triangular solve and one product with the KKT matrix) and changes nothing that
-/// matters: `t_f` agrees to 1e-6 relative on paper10 and on generated N = 20 and 40 scenarios, while
+/// matters: `t_f` agrees to within 1e-5 relative (paper10 1.2e-6, generated N = 20 7.4e-6, N = 40
+/// 2.9e-7 against always refining; the SCP's own tolerance on σ is 1e-7 per step), while
 /// the planner runs 1.25-1.75x faster (medians of three interleaved runs: paper10 0.84 -> 0.67 s,
 /// N = 20 5.8 -> 3.9 s, N = 40 22.6 -> 12.9 s). The repeat keeps the robustness refinement buys
 /// for the rare subproblem where the unrefined directions stall (one in the 40 solves of
@@ -679,7 +680,10 @@ fn solve_sub(sp: &Subproblem, col: &[f64], n: usize) -> Result<SubOut, SubFail> 
             again.iterations += first.map_or(0, |f| f.iterations);
             Ok(again)
         }
-        // The refined run failed where the unrefined one stopped early with small residuals.
+        // The refined run's certificate of infeasibility outranks an early stop of the unrefined one.
+        (_, Err(SubFail::Infeasible)) => Err(SubFail::Infeasible),
+        // The refined run failed numerically where the unrefined one stopped early with small
+        // residuals: that iterate is usable.
         (Ok(first), Err(_)) => Ok(first),
         (Err(_), Err(e)) => Err(e),
     }
