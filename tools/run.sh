@@ -49,6 +49,9 @@ SCENARIO_SET=0
 BIN_DIR=""
 PLAN_FILE=""
 DMA_ZERO=1
+# SCHED_FIFO priority of the autopilots' attitude loops, and of the plain-loop baselines that are
+# compared with them (the plant runs at its own default, 80).
+AP_PRIORITY=70
 
 usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run.sh: $*" >&2; exit 2; }
@@ -220,7 +223,8 @@ FIRST_AP=${#PIDS[@]}
 for ((i = 0; i < N; i++)); do
   if [ "$NCORES" = 2 ] && [ $(((i + 1) % 2)) = 1 ]; then c="$CORE_B"; else c="$CORE_A"; fi
   start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
-    --wake "$WAKE" --cores "$NCORES" --core "$c" --out "$OUT" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+    --wake "$WAKE" --cores "$NCORES" --core "$c" --fifo-priority "$AP_PRIORITY" --out "$OUT" \
+    ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 done
 # Real time: the plain-loop baseline also runs beside the flight, on the second core at the autopilots'
 # priority, so one wake-up baseline shares the flight's window of host noise (the one after the flight
@@ -230,7 +234,7 @@ if [ "$MODE" = realtime ] && [ "$BASELINES" = 1 ] && [ -x "$BIN/baseline-periodi
   IN_FLIGHT_S="$(awk -v t="${TF:-0}" -v d="${DURATION:-0}" \
     'BEGIN { x = t - 1; if (d > 0 && d - 1 < x) x = d - 1; if (x < 1) x = 1; printf "%d", x }')"
   start baseline-flight "$CORE_B" "$BIN/baseline-periodic" --duration "$IN_FLIGHT_S" --core "$CORE_B" \
-    --priority 70 --no-cyclictest --out "$OUT/baseline-periodic-in-flight.hlog" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+    --priority "$AP_PRIORITY" --no-cyclictest --out "$OUT/baseline-periodic-in-flight.hlog" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 fi
 echo "run.sh: flying $N airframes ($MODE, wake $WAKE); plant pid $PLANT_PID; logs in $OUT" >&2
 
@@ -269,7 +273,7 @@ if [ "$MODE" = realtime ]; then
   if [ "$BASELINES" = 1 ]; then
     echo "run.sh: latency baselines (${BASELINE_S} s each) on cores $CORE_A/$CORE_B ..." >&2
     "$BIN/baseline-periodic" --duration "$BASELINE_S" --out "$OUT/baseline-periodic.hlog" --core "$CORE_B" \
-      --priority 70 ${RT_ARGS[@]+"${RT_ARGS[@]}"} >"$OUT/baseline-periodic.log" 2>&1 \
+      --priority "$AP_PRIORITY" ${RT_ARGS[@]+"${RT_ARGS[@]}"} >"$OUT/baseline-periodic.log" 2>&1 \
       || echo "run.sh: baseline-periodic failed (see its log)" >&2
     "$BIN/baseline-udp" --duration "$BASELINE_S" --out "$OUT/baseline-udp.hlog" --plant-core "$CORE_A" \
       --autopilot-core "$CORE_B" ${RT_ARGS[@]+"${RT_ARGS[@]}"} >"$OUT/baseline-udp.log" 2>&1 \

@@ -34,21 +34,23 @@ pub struct RtOptions {
 }
 
 impl RtOptions {
-    /// What the stack's control loops ask for: pinned to `core`, SCHED_FIFO at `fifo_priority` if
-    /// given (and > 0), memory locked if `lock_memory`, 1 ns timer slack, `/dev/cpu_dma_latency` held
-    /// at 0 if `cpu_dma_latency_zero`. One place, so the plant and the autopilots cannot drift apart.
+    /// What the stack's control loops ask for: pinned to `core`, memory locked if `lock_memory`, 1 ns
+    /// timer slack, and in `realtime` mode only, SCHED_FIFO at `fifo_priority` (if > 0) and
+    /// `/dev/cpu_dma_latency` held at 0 if `cpu_dma_latency_zero` (lock-step runs stay SCHED_OTHER
+    /// and let idle CPUs halt). One place, so the plant and the autopilots cannot drift apart.
     pub fn control_loop(
         core: Option<usize>,
-        fifo_priority: Option<i32>,
+        realtime: bool,
+        fifo_priority: i32,
         lock_memory: bool,
         cpu_dma_latency_zero: bool,
     ) -> Self {
         Self {
             core,
-            fifo_priority: fifo_priority.filter(|p| *p > 0),
+            fifo_priority: (realtime && fifo_priority > 0).then_some(fifo_priority),
             lock_memory,
             timer_slack_ns: Some(1),
-            cpu_dma_latency_zero,
+            cpu_dma_latency_zero: realtime && cpu_dma_latency_zero,
         }
     }
 }
@@ -307,15 +309,17 @@ fn io_name(e: &std::io::Error) -> String {
 mod tests {
     #[test]
     fn control_loop_options() {
-        let o = RtOptions::control_loop(Some(1), Some(80), true, false);
+        let o = RtOptions::control_loop(Some(1), true, 80, true, false);
         assert_eq!(
             (o.core, o.fifo_priority, o.lock_memory, o.timer_slack_ns),
             (Some(1), Some(80), true, Some(1))
         );
         assert!(!o.cpu_dma_latency_zero);
-        assert!(RtOptions::control_loop(None, None, false, true).cpu_dma_latency_zero);
-        assert_eq!(RtOptions::control_loop(None, Some(0), false, false).fifo_priority, None);
-        assert_eq!(RtOptions::control_loop(None, None, false, false).fifo_priority, None);
+        assert!(RtOptions::control_loop(None, true, 80, false, true).cpu_dma_latency_zero);
+        assert_eq!(RtOptions::control_loop(None, true, 0, false, false).fifo_priority, None);
+        // Lock-step: neither SCHED_FIFO nor the idle-policy request.
+        let o = RtOptions::control_loop(None, false, 80, false, true);
+        assert_eq!((o.fifo_priority, o.cpu_dma_latency_zero), (None, false));
     }
 
     use super::*;

@@ -121,6 +121,22 @@ struct SepRow<'a> {
     n: [f64; 3],
 }
 
+impl<'a> SepRow<'a> {
+    /// The row of pair (i, j) at `at`, linearised at the iterate `z`, and the pair's distance there.
+    fn linearised(tr: &Transcription, z: &[f64], lay: &Layout, i: usize, j: usize, at: Where<'a>) -> (Self, f64) {
+        let (dv, dn) = distance(tr, z, lay, i, j, &at);
+        (
+            Self {
+                i,
+                j,
+                n: direction(dv, dn, i, j),
+                at,
+            },
+            dn,
+        )
+    }
+}
+
 #[derive(Debug, Clone)]
 enum Where<'a> {
     Node(usize),
@@ -760,15 +776,9 @@ pub fn solve(
         for i in 0..lay.na {
             for j in i + 1..lay.na {
                 for k in 0..lay.k {
-                    let at = Where::Node(k);
-                    let (dv, dn) = distance(tr, &zb, &lay, i, j, &at);
+                    let (row, dn) = SepRow::linearised(tr, &zb, &lay, i, j, Where::Node(k));
                     if dn < tr.sep + s.band_m || forced[p * lay.k + k] {
-                        seps.push(SepRow {
-                            i,
-                            j,
-                            n: direction(dv, dn, i, j),
-                            at,
-                        });
+                        seps.push(row);
                     }
                 }
                 p += 1;
@@ -776,14 +786,7 @@ pub fn solve(
         }
         for pc in &tr.extra {
             if let PointConstraint::Separation { i, j, basis, .. } = pc {
-                let at = Where::Basis(basis);
-                let (dv, dn) = distance(tr, &zb, &lay, *i, *j, &at);
-                seps.push(SepRow {
-                    i: *i,
-                    j: *j,
-                    n: direction(dv, dn, *i, *j),
-                    at,
-                });
+                seps.push(SepRow::linearised(tr, &zb, &lay, *i, *j, Where::Basis(basis)).0);
             }
         }
         let sp = build(tr, &lay, &zb, &seps, penalty);
@@ -1087,19 +1090,11 @@ mod tests {
         let lay = Layout { na: 3, k: 11 };
         let x0 = crate::guess::straight(&tr, 10.0, 8.0);
         let zb = from_transcription(&tr, &x0, &lay);
-        let mut seps = Vec::new();
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            for k in 0..lay.k {
-                let at = Where::Node(k);
-                let (dv, dn) = distance(&tr, &zb, &lay, i, j, &at);
-                seps.push(SepRow {
-                    i,
-                    j,
-                    n: direction(dv, dn, i, j),
-                    at,
-                });
-            }
-        }
+        let seps: Vec<SepRow> = [(0, 1), (0, 2), (1, 2)]
+            .into_iter()
+            .flat_map(|(i, j)| (0..lay.k).map(move |k| (i, j, k)))
+            .map(|(i, j, k)| SepRow::linearised(&tr, &zb, &lay, i, j, Where::Node(k)).0)
+            .collect();
         let sp = build(&tr, &lay, &zb, &seps, 10.0);
         let col = column_scale(&tr, &lay, zb[lay.isig()], lay.n() + seps.len());
         let scaled_sp = scaled(&sp, &col);

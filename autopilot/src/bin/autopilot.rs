@@ -241,12 +241,12 @@ fn run(args: Args) -> Result<(), String> {
     )
     .map_err(|e| format!("peer watch: {e}"))?;
 
-    let realtime = args.mode == Mode::Realtime;
     let rt_opts = RtOptions::control_loop(
         args.core,
-        realtime.then_some(args.fifo_priority),
+        args.mode == Mode::Realtime,
+        args.fifo_priority,
         !args.no_mlock,
-        realtime && args.cpu_dma_latency_zero,
+        args.cpu_dma_latency_zero,
     );
     let rt_report = rt::apply(&rt_opts);
     eprintln!(
@@ -484,10 +484,12 @@ impl Loop {
         // Neighbours enter only the outer loop (the collision potential, eq. 20-21): read them at its
         // rate. Reading 19 subscribers at 1 kHz was 15 % of the stack's CPU at 20 airframes.
         let outer = !degraded && self.ap.outer_due();
-        if outer && self.lockstep {
-            self.neighbors_of_step(s.step_index);
-        } else if outer {
-            self.update_neighbors();
+        if outer {
+            if self.lockstep {
+                self.neighbors_of_step(s.step_index);
+            } else {
+                self.update_neighbors();
+            }
         }
         let r = self.traj.sample(s.sim_time_s);
         let u: Command = if degraded {

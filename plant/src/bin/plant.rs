@@ -285,12 +285,12 @@ fn run(args: Args) -> Result<(), String> {
         .map_err(|e| format!("peer watch thread: {e}"))?;
 
     // Real-time set-up (after every thread that must stay SCHED_OTHER was spawned).
-    let realtime = args.mode == Mode::Realtime;
     let rt_opts = RtOptions::control_loop(
         args.core,
-        realtime.then_some(args.fifo_priority),
+        args.mode == Mode::Realtime,
+        args.fifo_priority,
         !args.no_mlock,
-        realtime && args.cpu_dma_latency_zero,
+        args.cpu_dma_latency_zero,
     );
     let rt_report = rt::apply(&rt_opts);
     eprintln!("plant: {rt_report}");

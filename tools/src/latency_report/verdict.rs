@@ -157,11 +157,8 @@ fn wake_ratio_in_flight(input: &VerdictInput) -> Check {
         base,
         |_| match (input.in_flight_deadline_misses, input.in_flight_wake) {
             (Some(m), Some(b)) => {
-                let total = b.count + m;
-                format!(
-                    "; the in-flight loop missed {m} of {total} deadlines ({:.4} %)",
-                    m as f64 / total as f64 * 100.0
-                )
+                let (m, total, pct) = missed_of(b.count, Some(m));
+                format!("; the in-flight loop missed {m} of {total} deadlines ({pct:.4} %)")
             }
             _ => String::new(),
         },
@@ -258,23 +255,17 @@ fn misses(input: &VerdictInput) -> Check {
             "no attitude-loop ticks (wake_lateness) recorded".into(),
         );
     };
-    // A log without deadline_miss lines means no miss was ever recorded.
-    let missed = input.deadline_misses.unwrap_or(0);
-    let total = wake.count + missed;
+    let (missed, total, pct) = missed_of(wake.count, input.deadline_misses);
     let fraction = missed as f64 / total as f64;
-    let mut detail = format!("{missed} missed of {total} deadlines ({:.4} %)", fraction * 100.0);
-    if let Some(base) = input.baseline_wake.filter(|s| s.count > 0) {
-        let base_missed = input.baseline_deadline_misses.unwrap_or(0);
-        let base_total = base.count + base_missed;
-        detail += &format!(
-            "; baseline-periodic {base_missed} of {base_total} ({:.4} %)",
-            base_missed as f64 / base_total as f64 * 100.0
-        );
-    }
-    if let Some(base) = input.in_flight_wake.filter(|s| s.count > 0) {
-        let m = input.in_flight_deadline_misses.unwrap_or(0);
-        let t = base.count + m;
-        detail += &format!("; in-flight loop {m} of {t} ({:.4} %)", m as f64 / t as f64 * 100.0);
+    let mut detail = format!("{missed} missed of {total} deadlines ({pct:.4} %)");
+    for (who, base, base_missed) in [
+        ("baseline-periodic", input.baseline_wake, input.baseline_deadline_misses),
+        ("in-flight loop", input.in_flight_wake, input.in_flight_deadline_misses),
+    ] {
+        if let Some(base) = base.filter(|s| s.count > 0) {
+            let (m, t, pct) = missed_of(base.count, base_missed);
+            detail += &format!("; {who} {m} of {t} ({pct:.4} %)");
+        }
     }
     Check {
         name,
@@ -284,6 +275,14 @@ fn misses(input: &VerdictInput) -> Check {
         target,
         detail,
     }
+}
+
+/// A loop's missed deadlines out of all its deadlines (`kept` ticks plus the missed ones) and the
+/// percentage; a log without deadline_miss lines means no miss was ever recorded.
+fn missed_of(kept: u64, missed: Option<u64>) -> (u64, u64, f64) {
+    let m = missed.unwrap_or(0);
+    let total = kept + m;
+    (m, total, m as f64 / total as f64 * 100.0)
 }
 
 fn fits_period(input: &VerdictInput) -> Check {
