@@ -71,6 +71,15 @@ pub struct ScpSettings {
     /// Feasibility tolerance on separation (m) and the node constraints.
     pub tol_feas: f64,
     /// Converged when the relative change of `σ` in one step is below this ...
+    ///
+    /// 1e-6, i.e. about 5e-7 of `t_f` (20 µs on a 40 s plan). Where two airframes keep contact
+    /// the iteration converges only linearly: each step slides the pair a little along the
+    /// linearised row, σ falls by a few 1e-7 per step and positions move by about a metre. With
+    /// 1e-7 a generated 3-airframe problem took 123 subproblems (66 with 1e-6); over 120
+    /// generated problems (2-16 airframes, seeds 1-5, both guesses, with and without `--flight`)
+    /// 1e-6 took 30 % fewer subproblems and moved `t_f` by at most 9e-5 relative, either way, and
+    /// every plan still passed the dense-grid check. Plans that converge because no separation
+    /// row binds (paper10, and its flight plan) are unchanged to the last bit.
     pub tol_obj: f64,
     /// ... and no position moved more than this (m).
     pub tol_step_m: f64,
@@ -85,7 +94,7 @@ impl Default for ScpSettings {
         Self {
             max_iterations: 100,
             tol_feas: 1e-6,
-            tol_obj: 1e-7,
+            tol_obj: 1e-6,
             tol_step_m: 1e-3,
             slack_penalty: 10.0,
             band_m: 3.0,

@@ -180,3 +180,18 @@ fn flight_margin_keeps_the_extra_separation() {
         "{e}"
     );
 }
+
+/// Two airframes that keep contact make the iteration converge only linearly (each step slides
+/// the pair a little along its linearised row, σ falls by a few 1e-7). The generated 3-airframe
+/// scenario of seed 1 is such a case: the default `tol_obj` ends each round once the steps stop
+/// paying (66 subproblems; 123 with a tolerance of 1e-7), and the plan is still safe.
+#[test]
+fn a_sliding_contact_ends_without_crawling() {
+    let scn = Scenario::generated(3, 1, 20);
+    let sol = solve(&scn, &convex()).unwrap();
+    let s = &sol.summary;
+    assert_eq!(s.status, Status::Converged, "{}", s.text());
+    assert!(s.iterations <= 90, "{} subproblems: {}", s.iterations, s.text());
+    assert!(s.dense_min_separation_m >= scn.separation_m, "{}", s.text());
+    assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+}
