@@ -20,7 +20,7 @@
 //! gives up the corners where both angles are at their bound, up to a factor 1/cos α on one axis),
 //! and `ψ = 0` gives up using yaw, with which the Euler-angle set reaches about 0.64 g of horizontal
 //! acceleration along a diagonal against 0.47 g per axis here (α = 25°). Both can only lengthen
-//! `t_f`: on paper10 at K = 20, 26.44 s at the nodes against 26.056 s of the Euler-angle NLP of
+//! `t_f`: on paper10 at K = 20, 26.44 s at the nodes against 26.058 s of the Euler-angle NLP of
 //! [`crate::transcription`] solved by [`crate::sqp`] (+1.5 %). The reachable set with yaw is not
 //! convex, which is why it is not used here. A flight plan (`Transcription::level_at_end`) also
 //! ends at hover thrust, `F̂(τ = 1) = −σ g e3`.
