@@ -689,7 +689,7 @@ fn scaled(sp: &Subproblem, col: &[f64]) -> Subproblem {
 /// Why: on these subproblems refinement costs a third of clarabel's time (each refinement step is
 /// one more triangular solve and one product with the KKT matrix) and changes nothing that
 /// matters: `t_f` agrees to within 1e-5 relative (paper10 1.2e-6, generated N = 20 7.4e-6, N = 40
-/// 2.9e-7 against always refining; the SCP's own tolerance on σ is 1e-7 per step), while
+/// 2.9e-7 against always refining, measured with the SCP's tolerance on σ at 1e-7 per step), while
 /// the planner runs 1.25-1.75x faster (medians of three interleaved runs: paper10 0.84 -> 0.67 s,
 /// N = 20 5.8 -> 3.9 s, N = 40 22.6 -> 12.9 s). The repeat keeps the robustness refinement buys
 /// for the rare subproblem where the unrefined directions stall (one in the 40 solves of
@@ -889,8 +889,9 @@ pub fn solve(
         // Every accepted iterate is feasible and σ decreases monotonically (without a rate weight),
         // so a step that no longer moves σ ends the iteration. Judging the whole objective instead
         // (σ/σ̄ plus the rate term) ended the 20-airframe flight plan later, after 45 subproblems
-        // against 34, because the rate term keeps moving while σ has settled. Positions of airframes that do not set t_f may still move
-        // (the minimiser is not unique for them); that is not a lack of convergence.
+        // against 34 (both at tol_obj 1e-7), because the rate term keeps moving while σ has
+        // settled. Positions of airframes that do not set t_f may still move (the minimiser is not
+        // unique for them); that is not a lack of convergence.
         // A step at which no linearised separation row binds solves the true problem locally
         // (‖Δ‖ ≥ n̂ᵀΔ > s_min there): no second subproblem is needed to confirm it.
         let unbound = sep_margin > SEP_ACTIVE_M;

@@ -256,7 +256,7 @@ fn misses(input: &VerdictInput) -> Check {
         );
     };
     let (missed, total, pct) = missed_of(wake.count, input.deadline_misses);
-    let fraction = missed as f64 / total as f64;
+    let fraction = pct / 100.0;
     let mut detail = format!("{missed} missed of {total} deadlines ({pct:.4} %)");
     for (who, base, base_missed) in [
         ("baseline-periodic", input.baseline_wake, input.baseline_deadline_misses),
