@@ -7,7 +7,8 @@
 //! ([`Method`]): `convex` ([`scp`], the default), whose subproblems keep eq. 4's dynamics and bounds
 //! exact as cones in thrust-vector controls and linearise only the separation, or `nlp` ([`sqp`]),
 //! the paper's Euler-angle controls with QP subproblems and a line search; the dense-grid check and
-//! refinement between the nodes ([`refine`]); the result as an [`ipc_types::Plan`] with a
+//! refinement between the nodes ([`refine`]; the convex method re-solves only the airframes a
+//! round concerns, [`scp_round`]); the result as an [`ipc_types::Plan`] with a
 //! [`Summary`] and an explicit [`Status`].
 //!
 //! The convex method holds ψ = 0 and a slightly inner tilt set, so its t_f is up to ~2 % above the
@@ -30,6 +31,7 @@ pub mod refine;
 pub mod rrt;
 pub mod scenario;
 pub mod scp;
+pub mod scp_round;
 pub mod solve;
 pub mod sqp;
 pub mod status;

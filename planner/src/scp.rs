@@ -213,6 +213,25 @@ fn to_transcription(tr: &Transcription, z: &[f64], lay: &Layout) -> Vec<f64> {
     x
 }
 
+/// `x` at `σ_new` with every airframe held: `P` and `W` at the nodes kept, `F̂ = D W − σ g e3`
+/// shifted by `−(σ_new − σ) g e3` so eq. 17 and the end-point equations stay exact
+/// (see [`crate::scp_round`] for why the convex constraints then still hold when `σ_new ≥ σ`).
+pub(crate) fn hold_at_sigma(tr: &Transcription, x: &[f64], sigma_new: f64) -> Vec<f64> {
+    let lay = Layout {
+        na: tr.airframes(),
+        k: tr.lg.k,
+    };
+    let mut z = from_transcription(tr, x, &lay);
+    let dsig = sigma_new - z[lay.isig()];
+    for i in 0..lay.na {
+        for k in 0..lay.k {
+            z[lay.iz(i, k, 8)] -= dsig * G;
+        }
+    }
+    z[lay.isig()] = sigma_new;
+    to_transcription(tr, &z, &lay)
+}
+
 /// Position of airframe `i` at `at` in `z`.
 fn pos(tr: &Transcription, z: &[f64], lay: &Layout, i: usize, at: &Where) -> [f64; 3] {
     match at {
@@ -1015,14 +1034,15 @@ pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::lg::LegendreGauss;
     use crate::sqp::Nlp;
     use crate::transcription::Limits;
 
-    fn crossing() -> Transcription {
-        let lim = Limits {
+    /// The limits of the unit tests' small problems: the paper's, in a 300 m box.
+    pub(crate) fn limits() -> Limits {
+        Limits {
             xy: 300.0,
             alt_max: 300.0,
             speed: 10.0,
@@ -1032,7 +1052,11 @@ mod tests {
             thrust_max: 0.0,
             tf_min: 1e-2,
             tf_max: 1000.0,
-        };
+        }
+    }
+
+    fn crossing() -> Transcription {
+        let lim = limits();
         Transcription::new(
             // Odd K: a node at τ = 0, where the straight-line guesses of all three meet.
             LegendreGauss::new(11).unwrap(),

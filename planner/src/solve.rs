@@ -8,6 +8,7 @@ use crate::refine::{dense_check, DenseReport, BOUND_TOL};
 use crate::rrt;
 use crate::scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
 use crate::scp::{self, ScpSettings};
+use crate::scp_round;
 use crate::sqp::{self, IterationRecord, Nlp, SqpSettings};
 use crate::status::Status;
 use crate::transcription::{Limits, Transcription};
@@ -367,6 +368,8 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     };
     let mut cb = opts.on_iteration.map(|f| move |r: &IterationRecord| f(r));
     let mut refinements = 0;
+    // Airframes the newest refinement points are on (None: the first round, over all of them).
+    let mut round: Option<Vec<usize>> = None;
     let mut report: Option<DenseReport>;
     let mut trajs;
     loop {
@@ -387,7 +390,15 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     tol_feas: scn.solver.tol_feas.min(1e-4),
                     ..ScpSettings::default()
                 };
-                let r = scp::solve(&tr, &x, &st, log);
+                // Flight plans trade σ against the control-rate term, so a round may lower σ and
+                // the held airframes' feasibility argument of `scp_round` does not apply.
+                let r = match &round {
+                    Some(touched) if tr.rate_weight == 0.0 => {
+                        let which = scp_round::round_airframes(&tr, &x, touched);
+                        scp_round::solve_round(&tr, &x, &which, &st, log)
+                    }
+                    _ => scp::solve(&tr, &x, &st, log),
+                };
                 (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
         };
@@ -426,6 +437,10 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         }
         summary.dense_max_control_excess = report.as_ref().map(|r| r.max_control_excess).unwrap_or(f64::NAN);
         let pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
+        let mut touched: Vec<usize> = pts.iter().flat_map(scp_round::point_airframes).flatten().collect();
+        touched.sort_unstable();
+        touched.dedup();
+        round = Some(touched);
         let added = tr.add_points(pts);
         if added == 0 {
             summary.status = Status::UnsafeBetweenNodes;
