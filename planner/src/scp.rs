@@ -117,6 +117,9 @@ pub struct ScpResult {
     pub qp_s: f64,
     /// Seconds assembling the subproblems.
     pub eval_s: f64,
+    /// Airframes the iteration solved (fewer than all in a partial refinement round,
+    /// [`crate::scp_round`]).
+    pub airframes_solved: usize,
 }
 
 /// One separation row `n̂ᵀ(P_i(τ) − P_j(τ)) ≥ s_min − e`.
@@ -926,6 +929,7 @@ pub fn solve(
         conflicts,
         qp_s,
         eval_s,
+        airframes_solved: lay.na,
     }
 }
 

@@ -172,7 +172,11 @@ pub fn solve_round(
     if scp::max_node_violation(tr, &x, tr.sep) > HELD_TOL {
         return full_round(r);
     }
-    ScpResult { x, ..r }
+    ScpResult {
+        x,
+        airframes_solved: ids.len(),
+        ..r
+    }
 }
 
 #[cfg(test)]

@@ -77,6 +77,8 @@ pub struct Summary {
     pub refinements: usize,
     /// Refinement constraints added.
     pub refinement_points: usize,
+    /// Refinement rounds that solved only the airframes they concern ([`crate::scp_round`]).
+    pub partial_rounds: usize,
     /// Seconds inside clarabel.
     pub qp_s: f64,
     /// Seconds in NLP function/derivative evaluations.
@@ -121,7 +123,7 @@ impl Summary {
              t_f                        {:.4} s (nodes-only first round {:.4} s in {:.4} s)\n\
              K / guess / method         {} / {} / {}\n\
              SQP iterations             {}\n\
-             refinements                {} rounds, {} point constraints\n\
+             refinements                {} rounds ({} on part of the airframes), {} point constraints\n\
              RRT (guess) time           {:.4} s\n\
              NLP time                   {:.4} s (QP {:.4} s, evaluations {:.4} s, dense check {:.4} s)\n\
              total time                 {:.4} s\n\
@@ -137,6 +139,7 @@ impl Summary {
             self.method.name(),
             self.iterations,
             self.refinements,
+            self.partial_rounds,
             self.refinement_points,
             self.rrt_s,
             self.nlp_s,
@@ -309,6 +312,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         method,
         refinements: 0,
         refinement_points: 0,
+        partial_rounds: 0,
         qp_s: 0.0,
         eval_s: 0.0,
         dense_s: 0.0,
@@ -399,6 +403,9 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     }
                     _ => scp::solve(&tr, &x, &st, log),
                 };
+                if r.airframes_solved < tr.airframes() {
+                    summary.partial_rounds += 1;
+                }
                 (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
         };

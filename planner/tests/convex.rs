@@ -66,6 +66,9 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
         assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
         assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
         assert!(s.max_node_violation <= 1e-5, "{}", s.text());
+        // The last refinement rounds concern few airframes and solve only those (scp_round), so
+        // the checks here and below cover plans merged from partial rounds.
+        assert!(s.partial_rounds >= 1, "{guess:?}: {}", s.text());
         let plan = sol.plan.unwrap();
         for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
             let r0 = tr.sample(0.0);
