@@ -122,11 +122,33 @@ pub struct ScpResult {
     pub airframes_solved: usize,
 }
 
-/// One separation row `n̂ᵀ(P_i(τ) − P_j(τ)) ≥ s_min − e`.
+/// A point an airframe of the program keeps `s_min` from: a held airframe's position at a node
+/// or at a refinement point, in a partial refinement round ([`crate::scp_round`]).
+#[derive(Debug, Clone)]
+pub struct Keepout {
+    /// Airframe of the program.
+    pub i: usize,
+    /// Node `k`, or `None` for a refinement point at `basis`.
+    pub node: Option<usize>,
+    /// State basis over the K+1 support points (index 0 is the start); empty for a node.
+    pub basis: Vec<f64>,
+    /// The point (m, NED).
+    pub p: [f64; 3],
+}
+
+/// The other side of a separation row.
+#[derive(Debug, Clone, Copy)]
+enum Partner {
+    Airframe(usize),
+    Fixed([f64; 3]),
+}
+
+/// One separation row `n̂ᵀ(P_i(τ) − P_j(τ)) ≥ s_min − e`, or `n̂ᵀ(P_i(τ) − p) ≥ s_min − e` for a
+/// fixed point `p`.
 #[derive(Debug, Clone)]
 struct SepRow<'a> {
     i: usize,
-    j: usize,
+    j: Partner,
     /// Node `k` (a single unit weight) or a refinement point's state basis over the K+1 support
     /// points (index 0 is the start).
     at: Where<'a>,
@@ -140,12 +162,41 @@ impl<'a> SepRow<'a> {
         (
             Self {
                 i,
-                j,
+                j: Partner::Airframe(j),
                 n: direction(dv, dn, i, j),
                 at,
             },
             dn,
         )
+    }
+
+    /// The row of keep-out `ko`, linearised at the iterate `z`.
+    fn keepout(tr: &Transcription, z: &[f64], lay: &Layout, ko: &'a Keepout) -> Self {
+        let at = match ko.node {
+            Some(k) => Where::Node(k),
+            None => Where::Basis(&ko.basis),
+        };
+        let mut row = Self {
+            i: ko.i,
+            j: Partner::Fixed(ko.p),
+            n: [0.0; 3],
+            at,
+        };
+        let (dv, dn) = row.gap(tr, z, lay);
+        row.n = direction(dv, dn, ko.i, usize::MAX);
+        row
+    }
+
+    /// `P_i − P_j` (or `P_i − p`) at the row's point in `z`, and its norm.
+    fn gap(&self, tr: &Transcription, z: &[f64], lay: &Layout) -> ([f64; 3], f64) {
+        match self.j {
+            Partner::Airframe(j) => distance(tr, z, lay, self.i, j, &self.at),
+            Partner::Fixed(p) => {
+                let a = pos(tr, z, lay, self.i, &self.at);
+                let d = [a[0] - p[0], a[1] - p[1], a[2] - p[2]];
+                (d, norm(d))
+            }
+        }
     }
 }
 
@@ -438,22 +489,37 @@ fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], pena
     rw.row(&[(isig, -1.0)], -(0.5 * lim.tf_min).powi(2));
     rw.row(&[(isig, 1.0)], (0.5 * lim.tf_max).powi(2));
     for (r, s) in seps.iter().enumerate() {
-        // −n̂ᵀ(P_i − P_j) − e ≤ −s_min, with the start positions of a basis row moved to b.
+        // −n̂ᵀ(P_i − P_j) − e ≤ −s_min (or −n̂ᵀ(P_i − p) for a fixed point p), with the start
+        // positions of a basis row and the fixed point moved to b.
         e.clear();
         let mut rhs = -tr.sep;
-        match &s.at {
-            Where::Node(k) => {
+        match (&s.at, s.j) {
+            (Where::Node(k), Partner::Airframe(j)) => {
                 for c in 0..3 {
                     e.push((lay.iz(s.i, *k, c), -s.n[c]));
-                    e.push((lay.iz(s.j, *k, c), s.n[c]));
+                    e.push((lay.iz(j, *k, c), s.n[c]));
                 }
             }
-            Where::Basis(bs) => {
+            (Where::Basis(bs), Partner::Airframe(j)) => {
                 for c in 0..3 {
-                    rhs += s.n[c] * bs[0] * (tr.starts[s.i][c] - tr.starts[s.j][c]);
+                    rhs += s.n[c] * bs[0] * (tr.starts[s.i][c] - tr.starts[j][c]);
                     for m in 1..bs.len() {
                         e.push((lay.iz(s.i, m - 1, c), -s.n[c] * bs[m]));
-                        e.push((lay.iz(s.j, m - 1, c), s.n[c] * bs[m]));
+                        e.push((lay.iz(j, m - 1, c), s.n[c] * bs[m]));
+                    }
+                }
+            }
+            (Where::Node(k), Partner::Fixed(p)) => {
+                for c in 0..3 {
+                    rhs -= s.n[c] * p[c];
+                    e.push((lay.iz(s.i, *k, c), -s.n[c]));
+                }
+            }
+            (Where::Basis(bs), Partner::Fixed(p)) => {
+                for c in 0..3 {
+                    rhs += s.n[c] * (bs[0] * tr.starts[s.i][c] - p[c]);
+                    for m in 1..bs.len() {
+                        e.push((lay.iz(s.i, m - 1, c), -s.n[c] * bs[m]));
                     }
                 }
             }
@@ -781,6 +847,17 @@ pub fn solve(
     tr: &Transcription,
     x0: &[f64],
     s: &ScpSettings,
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ScpResult {
+    solve_with(tr, x0, s, &[], log)
+}
+
+/// [`solve`] with separation rows to fixed points besides those between the airframes.
+pub fn solve_with(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ScpSettings,
+    keepouts: &[Keepout],
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> ScpResult {
     let start = Instant::now();
@@ -820,6 +897,7 @@ pub fn solve(
                 seps.push(SepRow::linearised(tr, &zb, &lay, *i, *j, Where::Basis(basis)).0);
             }
         }
+        seps.extend(keepouts.iter().map(|ko| SepRow::keepout(tr, &zb, &lay, ko)));
         let sp = build(tr, &lay, &zb, &seps, penalty);
         eval_s += t_eval.elapsed().as_secs_f64();
         let t_qp = Instant::now();
@@ -863,7 +941,7 @@ pub fn solve(
         let sep_margin = seps
             .iter()
             .map(|r| {
-                let (dv, _) = distance(tr, &out.z, &lay, r.i, r.j, &r.at);
+                let (dv, _) = r.gap(tr, &out.z, &lay);
                 r.n[0] * dv[0] + r.n[1] * dv[1] + r.n[2] * dv[2] - tr.sep
             })
             .fold(f64::INFINITY, f64::min);

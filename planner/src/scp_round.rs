@@ -2,12 +2,12 @@
 //!
 //! # Why
 //! A round adds point constraints to some airframes, yet every subproblem of [`scp::solve`] is a
-//! cold-started cone program over all of them. On paper10 at K = 20 the last two of its five
-//! rounds touch four airframes and one; solving those (and the airframes in contact with them)
-//! instead of all ten takes 4.67 G instructions against 5.97 G for the whole solve, and moves
-//! `t_f` by 9e-9 s. The airframes are coupled only through the common `σ` and separation rows
-//! that bind, so a round solves the touched airframes closed under node pairs within
-//! [`CONTACT_M`] of `s_min` and under refinement separation points, and holds the others.
+//! cold-started cone program over all of them. The late rounds touch few: paper10 at K = 20 four
+//! and one of ten, generated N = 40 eleven, three and one of forty. The airframes are coupled
+//! only through the common `σ` and the separation rows, so a round solves the airframes its new
+//! points are on and holds the others, which enter the subproblem as fixed points to keep
+//! `s_min` from ([`Keepout`]): their positions at the nodes where a pair is within the working
+//! set's band, and at the refinement separation points of a solved and a held airframe.
 //!
 //! # Why the held airframes stay feasible
 //! A round only adds constraints, so its `σ` is bounded below by the current one (imposed as
@@ -16,61 +16,29 @@
 //! new `σ`, which keeps eq. 17 and both end-point equations exact. With `Δσ ≥ 0` every convex
 //! constraint of [`scp`] only loosens: `W² ≤ v² σ`; `‖F̂ − Δσ g e3‖ ≤ ‖F̂‖ + Δσ g ≤ 2g σ`; the
 //! tilt rows `|F̂_x|, |F̂_y| ≤ tan α (−F̂_z)`; the hover end `F̂(1) = −σ g e3`; the control-rate term
-//! (differences of `F̂`) does not change. A round whose subproblems do not converge, or whose
-//! step brings a solved airframe within `s_min` of a held one at a node (their rows are not in the
-//! subproblem), is solved again over all airframes; between the nodes, the dense check that
-//! follows every round sees it and adds a separation point, which joins the two.
+//! (differences of `F̂`) does not change. The merged iterate is checked against every node
+//! constraint of the whole program all the same, and a round whose subproblems do not converge,
+//! whose step comes within `s_min` of a held airframe at a node, or whose merged iterate fails the
+//! check, is solved again over all airframes. Between the nodes, the dense check that follows
+//! every round sees a solved airframe too close to a held one and adds a separation point.
+//!
+//! What it gives up: a held airframe in contact with a solved one does not move aside for it, so
+//! a round may end at a slightly different local optimum (over 60 generated problems, `t_f` within
+//! 1.8e-6 relative of whole rounds). Flight plans keep whole rounds (their objective trades `σ`
+//! against the control-rate term, so `σ` may fall in a round).
 //!
 //! [`scp::solve`]: crate::scp::solve
 //! [`scp`]: crate::scp
 
 use crate::scenario::dist;
-use crate::scp::{self, ScpResult, ScpSettings};
+use crate::scp::{self, Keepout, ScpResult, ScpSettings};
 use crate::sqp::IterationRecord;
 use crate::status::Status;
 use crate::transcription::{Limits, PointConstraint, Transcription, NV};
 
-/// Node pairs closer than `s_min` + this (m) at the round's start are in contact: a round that
-/// solves one of them solves both. A row with more margin does not bind (the SCP's own test is
-/// 1 mm), and a step that closes it is caught by the node check of [`solve_round`]. The 3 m band
-/// of the SCP's working set instead joined every airframe of a crossing formation into one round.
-pub const CONTACT_M: f64 = 0.1;
-
 /// Largest node-constraint violation ([`scp::max_node_violation`]) a merged round may have; the
 /// rounds over all airframes end at 1e-8 to 5e-7.
 const HELD_TOL: f64 = 1e-6;
-
-/// The airframes a refinement round must solve: those in `touched`, closed under node pairs of
-/// the iterate `x` in contact ([`CONTACT_M`]) and under refinement separation points.
-pub fn round_airframes(tr: &Transcription, x: &[f64], touched: &[usize]) -> Vec<bool> {
-    let na = tr.airframes();
-    let mut solve = vec![false; na];
-    let mut queue: Vec<usize> = Vec::new();
-    for &i in touched {
-        if !solve[i] {
-            solve[i] = true;
-            queue.push(i);
-        }
-    }
-    let p = |i: usize, k: usize| [x[tr.ix(i, k, 0)], x[tr.ix(i, k, 1)], x[tr.ix(i, k, 2)]];
-    while let Some(i) = queue.pop() {
-        for j in 0..na {
-            if solve[j] {
-                continue;
-            }
-            let contact = (0..tr.lg.k).any(|k| dist(p(i, k), p(j, k)) < tr.sep + CONTACT_M)
-                || tr.extra.iter().any(|pc| {
-                    matches!(pc, PointConstraint::Separation { i: a, j: b, .. }
-                        if (*a == i && *b == j) || (*a == j && *b == i))
-                });
-            if contact {
-                solve[j] = true;
-                queue.push(j);
-            }
-        }
-    }
-    solve
-}
 
 /// The airframes a point constraint is on.
 pub fn point_airframes(pc: &PointConstraint) -> [Option<usize>; 2] {
@@ -78,6 +46,51 @@ pub fn point_airframes(pc: &PointConstraint) -> [Option<usize>; 2] {
         PointConstraint::Separation { i, j, .. } => [Some(*i), Some(*j)],
         PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } => [Some(*i), None],
     }
+}
+
+/// What the solved airframes (`map[i]` is `Some`) keep `s_min` from: the held airframes'
+/// positions in `x0` at the nodes where a pair is closer than `s_min + band_m`, and at every
+/// refinement separation point between a solved and a held airframe.
+fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) -> Vec<Keepout> {
+    let na = tr.airframes();
+    let p = |i: usize, k: usize| [x0[tr.ix(i, k, 0)], x0[tr.ix(i, k, 1)], x0[tr.ix(i, k, 2)]];
+    let mut out = Vec::new();
+    for i in 0..na {
+        let Some(a) = map[i] else { continue };
+        for j in (0..na).filter(|&j| map[j].is_none()) {
+            for k in 0..tr.lg.k {
+                if dist(p(i, k), p(j, k)) < tr.sep + band_m {
+                    out.push(Keepout {
+                        i: a,
+                        node: Some(k),
+                        basis: Vec::new(),
+                        p: p(j, k),
+                    });
+                }
+            }
+        }
+    }
+    for pc in &tr.extra {
+        let PointConstraint::Separation { i, j, basis, .. } = pc else {
+            continue;
+        };
+        let (solved, held) = match (map[*i], map[*j]) {
+            (Some(a), None) => (a, *j),
+            (None, Some(a)) => (a, *i),
+            _ => continue,
+        };
+        let mut q = [0.0; 3];
+        for (c, qc) in q.iter_mut().enumerate() {
+            *qc = basis[0] * tr.starts[held][c] + (1..basis.len()).map(|m| basis[m] * p(held, m - 1)[c]).sum::<f64>();
+        }
+        out.push(Keepout {
+            i: solved,
+            node: None,
+            basis: basis.clone(),
+            p: q,
+        });
+    }
+    out
 }
 
 /// `pc` with its airframe indices mapped by `map`, or `None` if one is not mapped.
@@ -94,17 +107,22 @@ fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstrai
 }
 
 /// Runs a refinement round of the convex method on `tr` from `x0` (the previous round's solution),
-/// solving the airframes marked in `solve` ([`round_airframes`]) and holding the others; over all
-/// airframes when `solve` marks every one, or when the partial round fails (module doc).
+/// solving the airframes in `touched` (those the round's new points are on) and holding the
+/// others; over all airframes when `touched` holds every one, or when the partial round fails
+/// (module doc).
 pub fn solve_round(
     tr: &Transcription,
     x0: &[f64],
-    solve: &[bool],
+    touched: &[usize],
     s: &ScpSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> ScpResult {
     let na = tr.airframes();
     let kk = tr.lg.k;
+    let mut solve = vec![false; na];
+    for &i in touched {
+        solve[i] = true;
+    }
     let ids: Vec<usize> = (0..na).filter(|&i| solve[i]).collect();
     if ids.len() == na || ids.is_empty() {
         return scp::solve(tr, x0, s, log);
@@ -145,7 +163,7 @@ pub fn solve_round(
                 f(rec)
             }
         };
-        scp::solve(&sub, &y0, s, Some(&mut fwd))
+        scp::solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
     };
     let pos = |x: &[f64], t: &Transcription, i: usize, k: usize| [x[t.ix(i, k, 0)], x[t.ix(i, k, 1)], x[t.ix(i, k, 2)]];
     let clear = (0..ids.len()).all(|a| {
@@ -248,10 +266,9 @@ mod tests {
             upper: true,
             limit: 9.0,
         }]);
-        let which = round_airframes(&tr, &x, &[3]);
-        assert_eq!(which, vec![false, false, false, true]);
         let s = ScpSettings::default();
-        let part = solve_round(&tr, &x, &which, &s, None);
+        let part = solve_round(&tr, &x, &[3], &s, None);
+        assert_eq!(part.airframes_solved, 1);
         let full = scp::solve(&tr, &x, &s, None);
         assert_eq!(part.status, Status::Converged);
         assert_eq!(full.status, Status::Converged);
@@ -269,34 +286,80 @@ mod tests {
         assert!(v < 1e-6, "partial round: node violation {v}");
     }
 
-    /// Airframes in contact (a node pair within `CONTACT_M` of s_min) join the round together, also
-    /// through a third; a pair with more margin, or far away, does not.
+    /// The keep-outs of a round that solves airframe 0: the held positions at every node where a
+    /// held airframe is within `s_min + band` of it (the crossing two), none of the far fourth.
     #[test]
-    fn airframes_in_contact_join_the_round() {
-        let (tr, mut x) = solved();
-        let gap = |x: &[f64], i: usize, j: usize| {
-            (0..tr.lg.k)
-                .map(|k| {
-                    let d: f64 = (0..3).map(|c| (x[tr.ix(i, k, c)] - x[tr.ix(j, k, c)]).powi(2)).sum();
-                    d.sqrt() - tr.sep
-                })
-                .fold(f64::INFINITY, f64::min)
-        };
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            assert!(gap(&x, i, j) > 2.0 * CONTACT_M, "pair ({i}, {j}) already in contact");
-        }
-        assert_eq!(round_airframes(&tr, &x, &[0]), vec![true, false, false, false]);
-        // Airframe 1 at s_min + 0.05 m from 0 at node 5, airframe 2 at s_min + 0.2 m from 1 at node 6.
-        let place = |x: &mut Vec<f64>, from: usize, to: usize, k: usize, d: f64| {
-            for c in 0..3 {
-                x[tr.ix(to, k, c)] = x[tr.ix(from, k, c)] + if c == 0 { d } else { 0.0 };
+    fn keepouts_are_the_held_positions_near_a_solved_airframe() {
+        let (tr, x) = solved();
+        let band = ScpSettings::default().band_m;
+        let ko = keepouts(&tr, &x, &[Some(0), None, None, None], band);
+        let p = |i: usize, k: usize| [x[tr.ix(i, k, 0)], x[tr.ix(i, k, 1)], x[tr.ix(i, k, 2)]];
+        let mut want = Vec::new();
+        for j in 1..4 {
+            for k in 0..tr.lg.k {
+                if dist(p(0, k), p(j, k)) < tr.sep + band {
+                    want.push((j, k));
+                }
             }
+        }
+        assert!(want.iter().any(|w| w.0 == 1) && want.iter().any(|w| w.0 == 2));
+        assert!(want.iter().all(|w| w.0 != 3));
+        assert_eq!(ko.len(), want.len());
+        for (o, (j, k)) in ko.iter().zip(&want) {
+            assert_eq!((o.i, o.node), (0, Some(*k)));
+            assert_eq!(o.p, p(*j, *k));
+        }
+    }
+
+    /// A keep-out holds an airframe off a fixed point on its straight path, at a node and at a
+    /// point between nodes (a state basis); without it the path passes within 1 m.
+    #[test]
+    fn a_keepout_holds_an_airframe_off_a_fixed_point() {
+        let tr = Transcription::new(
+            LegendreGauss::new(11).unwrap(),
+            vec![[-40.0, 0.0, -10.0]],
+            vec![[40.0, 0.0, -10.0]],
+            crate::scp::tests::limits(),
+            5.0,
+            0.0,
+        );
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let s = ScpSettings::default();
+        let at = |x: &[f64], b: &[f64]| {
+            let mut q = [0.0; 3];
+            for (c, qc) in q.iter_mut().enumerate() {
+                *qc = b[0] * tr.starts[0][c] + (1..b.len()).map(|m| b[m] * x[tr.ix(0, m - 1, c)]).sum::<f64>();
+            }
+            q
         };
-        place(&mut x, 0, 1, 5, tr.sep + 0.5 * CONTACT_M);
-        place(&mut x, 1, 2, 6, tr.sep + 2.0 * CONTACT_M);
-        assert_eq!(round_airframes(&tr, &x, &[0]), vec![true, true, false, false]);
-        place(&mut x, 1, 2, 6, tr.sep + 0.5 * CONTACT_M);
-        assert_eq!(round_airframes(&tr, &x, &[0]), vec![true, true, true, false]);
-        assert_eq!(round_airframes(&tr, &x, &[3]), vec![false, false, false, true]);
+        let node = tr.lg.state_basis(tr.lg.tau[5]);
+        let tau = 0.5 * (tr.lg.tau[6] + tr.lg.tau[7]);
+        let between = tr.lg.state_basis(tau);
+        let free = scp::solve(&tr, &x0, &s, None);
+        assert_eq!(free.status, Status::Converged);
+        let (p_node, p_between) = (at(&free.x, &node), at(&free.x, &between));
+        let near = |q: [f64; 3]| [q[0], q[1] + 1.0, q[2]];
+        assert!(dist(p_node, near(p_node)) < 1.5);
+        let ko = [
+            Keepout {
+                i: 0,
+                node: Some(5),
+                basis: Vec::new(),
+                p: near(p_node),
+            },
+            Keepout {
+                i: 0,
+                node: None,
+                basis: between.clone(),
+                p: near(p_between),
+            },
+        ];
+        let held = scp::solve_with(&tr, &x0, &s, &ko, None);
+        assert_eq!(held.status, Status::Converged);
+        for (k, b) in [(0, &node), (1, &between)] {
+            let d = dist(at(&held.x, b), ko[k].p);
+            assert!(d >= tr.sep - 1e-6, "keep-out {k}: {d} m");
+        }
+        assert!(held.x[tr.isig()] > free.x[tr.isig()], "the detour costs no time");
     }
 }

@@ -397,10 +397,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 // Flight plans trade σ against the control-rate term, so a round may lower σ and
                 // the held airframes' feasibility argument of `scp_round` does not apply.
                 let r = match &round {
-                    Some(touched) if tr.rate_weight == 0.0 => {
-                        let which = scp_round::round_airframes(&tr, &x, touched);
-                        scp_round::solve_round(&tr, &x, &which, &st, log)
-                    }
+                    Some(touched) if tr.rate_weight == 0.0 => scp_round::solve_round(&tr, &x, touched, &st, log),
                     _ => scp::solve(&tr, &x, &st, log),
                 };
                 if r.airframes_solved < tr.airframes() {
