@@ -17,8 +17,8 @@
 //! constraint of [`scp`] only loosens: `W² ≤ v² σ`; `‖F̂ − Δσ g e3‖ ≤ ‖F̂‖ + Δσ g ≤ 2g σ`; the
 //! tilt rows `|F̂_x|, |F̂_y| ≤ tan α (−F̂_z)`; the hover end `F̂(1) = −σ g e3`; the control-rate term
 //! (differences of `F̂`) does not change. The merged iterate is checked against every node
-//! constraint of the whole program all the same, and a round whose subproblems do not converge,
-//! whose step comes within `s_min` of a held airframe at a node, or whose merged iterate fails the
+//! constraint of the whole program all the same (the separation of solved from held airframes
+//! included), and a round whose subproblems do not converge, or whose merged iterate fails the
 //! check, is solved again over all airframes. Between the nodes, the dense check that follows
 //! every round sees a solved airframe too close to a held one and adds a separation point.
 //!
@@ -53,7 +53,7 @@ pub fn point_airframes(pc: &PointConstraint) -> [Option<usize>; 2] {
 /// refinement separation point between a solved and a held airframe.
 fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) -> Vec<Keepout> {
     let na = tr.airframes();
-    let p = |i: usize, k: usize| [x0[tr.ix(i, k, 0)], x0[tr.ix(i, k, 1)], x0[tr.ix(i, k, 2)]];
+    let p = |i: usize, k: usize| tr.node_pos(x0, i, k);
     let mut out = Vec::new();
     for i in 0..na {
         let Some(a) = map[i] else { continue };
@@ -79,15 +79,20 @@ fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) 
             (None, Some(a)) => (a, *i),
             _ => continue,
         };
-        let mut q = [0.0; 3];
-        for (c, qc) in q.iter_mut().enumerate() {
-            *qc = basis[0] * tr.starts[held][c] + (1..basis.len()).map(|m| basis[m] * p(held, m - 1)[c]).sum::<f64>();
-        }
         out.push(Keepout {
             i: solved,
             node: None,
             basis: basis.clone(),
-            p: q,
+            // Summed as scp's own rows sum the interpolant (start term apart): `Transcription::
+            // pos_at`'s order moves the point by an ulp, which changes the N = 20 round's path.
+            p: {
+                let mut q = [0.0; 3];
+                for (c, qc) in q.iter_mut().enumerate() {
+                    *qc = basis[0] * tr.starts[held][c]
+                        + (1..basis.len()).map(|m| basis[m] * p(held, m - 1)[c]).sum::<f64>();
+                }
+                q
+            },
         });
     }
     out
@@ -108,8 +113,8 @@ fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstrai
 
 /// Runs a refinement round of the convex method on `tr` from `x0` (the previous round's solution),
 /// solving the airframes in `touched` (those the round's new points are on) and holding the
-/// others; over all airframes when `touched` holds every one, or when the partial round fails
-/// (module doc).
+/// others; over all airframes when `touched` holds every one, for a flight plan (a control-rate
+/// weight), or when the partial round fails (module doc).
 pub fn solve_round(
     tr: &Transcription,
     x0: &[f64],
@@ -124,7 +129,7 @@ pub fn solve_round(
         solve[i] = true;
     }
     let ids: Vec<usize> = (0..na).filter(|&i| solve[i]).collect();
-    if ids.len() == na || ids.is_empty() {
+    if ids.len() == na || ids.is_empty() || tr.rate_weight > 0.0 {
         return scp::solve(tr, x0, s, log);
     }
     let mut map = vec![None; na];
@@ -165,12 +170,6 @@ pub fn solve_round(
         };
         scp::solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
     };
-    let pos = |x: &[f64], t: &Transcription, i: usize, k: usize| [x[t.ix(i, k, 0)], x[t.ix(i, k, 1)], x[t.ix(i, k, 2)]];
-    let clear = (0..ids.len()).all(|a| {
-        (0..na)
-            .filter(|&j| !solve[j])
-            .all(|j| (0..kk).all(|k| dist(pos(&r.x, &sub, a, k), pos(x0, tr, j, k)) >= tr.sep - s.tol_feas))
-    });
     let full_round = move |part: ScpResult| {
         let mut full = scp::solve(tr, x0, s, log);
         full.iterations += part.iterations;
@@ -178,15 +177,16 @@ pub fn solve_round(
         full.eval_s += part.eval_s;
         full
     };
-    if r.status != Status::Converged || !clear {
+    if r.status != Status::Converged {
         return full_round(r);
     }
     let mut x = scp::hold_at_sigma(tr, x0, r.x[sub.isig()]);
     for (a, &i) in ids.iter().enumerate() {
         copy(&r.x, &sub, a, &mut x, tr, i);
     }
-    // The argument above, checked on the merged iterate (it also covers what the argument does
-    // not: the linearised lower thrust bound of a scenario with `thrust_max < 0`).
+    // The argument above, checked on the merged iterate: it also covers the node separation of
+    // the solved airframes from the held ones beyond the keep-outs' band, and the linearised lower
+    // thrust bound of a scenario with `thrust_max < 0`, which the argument does not.
     if scp::max_node_violation(tr, &x, tr.sep) > HELD_TOL {
         return full_round(r);
     }
@@ -293,7 +293,7 @@ mod tests {
         let (tr, x) = solved();
         let band = ScpSettings::default().band_m;
         let ko = keepouts(&tr, &x, &[Some(0), None, None, None], band);
-        let p = |i: usize, k: usize| [x[tr.ix(i, k, 0)], x[tr.ix(i, k, 1)], x[tr.ix(i, k, 2)]];
+        let p = |i: usize, k: usize| tr.node_pos(&x, i, k);
         let mut want = Vec::new();
         for j in 1..4 {
             for k in 0..tr.lg.k {
@@ -325,13 +325,7 @@ mod tests {
         );
         let x0 = crate::guess::straight(&tr, 10.0, 8.0);
         let s = ScpSettings::default();
-        let at = |x: &[f64], b: &[f64]| {
-            let mut q = [0.0; 3];
-            for (c, qc) in q.iter_mut().enumerate() {
-                *qc = b[0] * tr.starts[0][c] + (1..b.len()).map(|m| b[m] * x[tr.ix(0, m - 1, c)]).sum::<f64>();
-            }
-            q
-        };
+        let at = |x: &[f64], b: &[f64]| tr.pos_at(x, 0, b);
         let node = tr.lg.state_basis(tr.lg.tau[5]);
         let tau = 0.5 * (tr.lg.tau[6] + tr.lg.tau[7]);
         let between = tr.lg.state_basis(tau);

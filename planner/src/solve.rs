@@ -394,11 +394,9 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     tol_feas: scn.solver.tol_feas.min(1e-4),
                     ..ScpSettings::default()
                 };
-                // Flight plans trade σ against the control-rate term, so a round may lower σ and
-                // the held airframes' feasibility argument of `scp_round` does not apply.
                 let r = match &round {
-                    Some(touched) if tr.rate_weight == 0.0 => scp_round::solve_round(&tr, &x, touched, &st, log),
-                    _ => scp::solve(&tr, &x, &st, log),
+                    Some(touched) => scp_round::solve_round(&tr, &x, touched, &st, log),
+                    None => scp::solve(&tr, &x, &st, log),
                 };
                 if r.airframes_solved < tr.airframes() {
                     summary.partial_rounds += 1;

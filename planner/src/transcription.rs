@@ -295,13 +295,19 @@ impl Transcription {
         x
     }
 
+    /// Position of airframe `i` at LG point `k` (m).
+    pub fn node_pos(&self, x: &[f64], i: usize, k: usize) -> [f64; 3] {
+        let b = self.ix(i, k, 0);
+        [x[b], x[b + 1], x[b + 2]]
+    }
+
     /// Physical values of airframe `i` at LG point `k`.
     pub fn node_values(&self, x: &[f64], i: usize, k: usize) -> NodeValues {
         let b = self.ix(i, k, 0);
         let sig = x[self.isig()];
         let s = sig.sqrt();
         NodeValues {
-            p: [x[b], x[b + 1], x[b + 2]],
+            p: self.node_pos(x, i, k),
             v: [x[b + 3] / s, x[b + 4] / s, x[b + 5] / s],
             u: [x[b + 6], x[b + 7], x[b + 8], x[b + 9] / sig],
         }
@@ -321,7 +327,9 @@ impl Transcription {
         }
     }
 
-    fn pos_at(&self, x: &[f64], i: usize, basis: &[f64]) -> [f64; 3] {
+    /// Position of airframe `i` at a point with state basis `basis` over the K+1 support points
+    /// (eq. 13).
+    pub fn pos_at(&self, x: &[f64], i: usize, basis: &[f64]) -> [f64; 3] {
         let mut p = [0.0; 3];
         for (m, &l) in basis.iter().enumerate() {
             for (c, pc) in p.iter_mut().enumerate() {
