@@ -16,6 +16,21 @@ fn convex() -> Options {
     }
 }
 
+/// A plan's end position within 5 cm of the goal on every axis.
+fn assert_at_goal(p_ned: [f64; 3], goal: [f64; 3]) {
+    for c in 0..3 {
+        assert!((p_ned[c] - goal[c]).abs() < 0.05, "end {p_ned:?} vs {goal:?}");
+    }
+}
+
+/// The convex method planning inside the flight margin `fm` (`planner solve --flight`).
+fn flight(fm: planner::FlightMargin) -> Options {
+    Options {
+        flight_margin: Some(fm),
+        ..convex()
+    }
+}
+
 /// A vertical climb of h at speed limit v: thrust in [0, 2g] gives ±g, so rest to rest takes
 /// h / v + v / g (tilt is of no use). The analytic optimum checks the whole chain: collocation,
 /// quadrature end point, cones, the scaling of the subproblem and the recovery of t_f from σ.
@@ -79,20 +94,39 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
                 r0.a_ned
             );
             let e = tr.sample(plan.tf_s);
-            for c in 0..3 {
-                assert!(
-                    (e.p_ned[c] - a.goal[c]).abs() < 0.05,
-                    "end {:?} vs {:?}",
-                    e.p_ned,
-                    a.goal
-                );
-            }
+            assert_at_goal(e.p_ned, a.goal);
             for u in &tr.data().controls {
                 assert!(u[0].abs() <= 25f64.to_radians() + 1e-9 && u[1].abs() <= 25f64.to_radians() + 1e-9);
                 assert_eq!(u[2], 0.0);
                 assert!(u[3] >= -19.62 - 1e-6 && u[3] <= 1e-9, "T = {}", u[3]);
             }
         }
+    }
+}
+
+/// The flight plan `tools/run.sh` flies (paper10, `--flight`): its late refinement rounds are
+/// partial too (scp_round: the held airframes keep their rate term, t_f does not fall), and the
+/// merged plan keeps the flight margin's separation on the dense grid, its bounds, and arrives level.
+#[test]
+fn paper10_flight_plan_merges_partial_rounds_safely() {
+    let scn = scenario("paper10.toml");
+    let fm = scn.flight_margin.unwrap_or_default();
+    let sol = solve(&scn, &flight(fm)).unwrap();
+    let s = &sol.summary;
+    assert_eq!(s.status, Status::Converged, "{}", s.text());
+    assert!(s.partial_rounds >= 1, "{}", s.text());
+    assert!(
+        s.dense_min_separation_m >= scn.separation_m + fm.separation_extra_m,
+        "{}",
+        s.text()
+    );
+    assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+    assert!(s.max_node_violation <= 1e-5, "{}", s.text());
+    let plan = sol.plan.unwrap();
+    for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
+        let e = tr.sample(plan.tf_s);
+        assert!(e.a_ned.iter().all(|v| v.abs() < 1e-6), "a(t_f) = {:?}", e.a_ned);
+        assert_at_goal(e.p_ned, a.goal);
     }
 }
 
@@ -104,14 +138,7 @@ fn control_rate_weight_smooths_the_plan() {
     let roughness = |w: f64| {
         let mut fm = scn.flight_margin.unwrap_or_default();
         fm.control_rate_weight = w;
-        let sol = solve(
-            &scn,
-            &Options {
-                flight_margin: Some(fm),
-                ..convex()
-            },
-        )
-        .unwrap();
+        let sol = solve(&scn, &flight(fm)).unwrap();
         assert_eq!(
             sol.summary.status,
             Status::Converged,
@@ -154,14 +181,7 @@ fn unknown_method_names_the_field_and_value() {
 #[test]
 fn flight_margin_keeps_the_extra_separation() {
     let scn = scenario("cross4.toml");
-    let sol = solve(
-        &scn,
-        &Options {
-            flight_margin: Some(planner::FlightMargin::default()),
-            ..convex()
-        },
-    )
-    .unwrap();
+    let sol = solve(&scn, &flight(planner::FlightMargin::default())).unwrap();
     let s = &sol.summary;
     assert_eq!(s.status, Status::Converged, "{}", s.text());
     let extra = planner::FlightMargin::default().separation_extra_m;
