@@ -1,6 +1,6 @@
 //! The Table-4-style benchmark: medians over repeated solves per K and initial guess.
 
-use crate::scenario::{Guess, Method, Scenario};
+use crate::scenario::{Guess, Scenario};
 use crate::solve::{solve, Options, SolveError, Summary};
 
 /// Medians of one (K, guess) cell.
@@ -45,14 +45,15 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Runs `runs` solves of `scn` for each K in `ks` and each guess in `guesses`. Run r uses RRT seed
-/// `scn.rrt.seed + r` so the RRT median covers different trees.
+/// Runs `runs` solves of `scn` for each K in `ks` and each guess in `guesses`, with the other
+/// settings of `base` (method, strict rounds). Run r uses RRT seed `scn.rrt.seed + r` so the RRT
+/// median covers different trees.
 /// `on_row` is called as each row completes (for progress output).
 pub fn run(
     scn: &Scenario,
     ks: &[usize],
     guesses: &[Guess],
-    method: Option<Method>,
+    base: &Options,
     runs: usize,
     mut on_row: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, SolveError> {
@@ -65,8 +66,7 @@ pub fn run(
                     k: Some(k),
                     guess: Some(g),
                     seed: Some(scn.rrt.seed + r as u64),
-                    method,
-                    ..Options::default()
+                    ..base.clone()
                 };
                 sums.push(solve(scn, &opts)?.summary);
             }

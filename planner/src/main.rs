@@ -2,8 +2,10 @@
 //!
 //! * `planner gen --airframes N --seed S [--out FILE]`: a generated crossing scenario.
 //! * `planner solve --scenario FILE [--out plan.json] [--guess rrt|straight] [--k K] [--flight]
-//!   [--json] [--verbose]`: solve and print the summary; the plan is written only on `converged`.
-//! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5]`: Table-4-style medians.
+//!   [--json] [--verbose] [--strict-rounds]`: solve and print the summary; the plan is written only
+//!   on `converged`.
+//! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5] [--strict-rounds]`: Table-4-style
+//!   medians.
 //!
 //! Exit status: 0 converged, 2 solved without a plan (infeasible, iteration limit, numerical
 //! failure, unsafe between nodes), 1 bad input or I/O error.
@@ -98,6 +100,10 @@ enum Cmd {
         /// Print the SQP iteration log on standard error.
         #[arg(long)]
         verbose: bool,
+        /// End every round at convergence, not at its first feasible step (the first round's t_f is
+        /// then the nodes-only optimum, comparable with another GPM solver; slower).
+        #[arg(long)]
+        strict_rounds: bool,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -117,6 +123,9 @@ enum Cmd {
         /// Method (default: the scenario's solver.method).
         #[arg(long, value_enum)]
         method: Option<MethodArg>,
+        /// End every round at convergence (see `solve --strict-rounds`).
+        #[arg(long)]
+        strict_rounds: bool,
     },
 }
 
@@ -169,6 +178,7 @@ fn main() -> ExitCode {
             flight,
             json,
             verbose,
+            strict_rounds,
             publish,
         } => {
             let scn = match Scenario::load(&scenario) {
@@ -189,6 +199,7 @@ fn main() -> ExitCode {
                 seed: None,
                 method: method.map(Method::from),
                 on_iteration: if verbose { Some(log_iteration) } else { None },
+                strict_rounds,
             };
             let sol = match planner::solve(&scn, &opts) {
                 Ok(s) => s,
@@ -232,6 +243,7 @@ fn main() -> ExitCode {
             k,
             runs,
             method,
+            strict_rounds,
         } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
@@ -241,17 +253,26 @@ fn main() -> ExitCode {
                 }
             };
             println!(
-                "scenario {} ({} airframes), method {}, median of {runs} runs, single thread",
+                "scenario {} ({} airframes), method {}, median of {runs} runs, single thread{}",
                 scn.name,
                 scn.airframes.len(),
-                method.map(Method::from).unwrap_or(scn.solver.method).name()
+                method.map(Method::from).unwrap_or(scn.solver.method).name(),
+                if strict_rounds {
+                    ", strict rounds"
+                } else {
+                    " (t_f nodes: the first round's first feasible step; --strict-rounds for the optimum)"
+                }
             );
             println!("{}", planner::bench::HEADER);
             let res = planner::bench::run(
                 &scn,
                 &k,
                 &[Guess::Rrt, Guess::Straight],
-                method.map(Method::from),
+                &Options {
+                    method: method.map(Method::from),
+                    strict_rounds,
+                    ..Options::default()
+                },
                 runs,
                 |r| {
                     println!("{}", planner::bench::row(r));

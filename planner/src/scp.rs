@@ -42,7 +42,9 @@
 //! pair below `s_min` is re-solved with that pair added. Refinement points (E20) enter as the
 //! same rows on the interpolants of eq. 13-14. The iteration ends when a feasible step no longer
 //! lowers σ (relative change below `tol_obj`), or at once when no separation row binds at the step:
-//! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there.
+//! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there. With
+//! [`ScpSettings::provisional`] it ends at the first feasible step instead, and the caller goes on
+//! from there.
 
 use crate::model::{controls_for, ThrustAxis, G};
 use crate::sqp::IterationRecord;
@@ -87,6 +89,11 @@ pub struct ScpSettings {
     pub slack_penalty: f64,
     /// Node pairs closer than `s_min + band` (m) enter the subproblem.
     pub band_m: f64,
+    /// End at the first accepted feasible step even if it does not meet the convergence test (a
+    /// provisional end, [`ScpResult::provisional`]). The planner's rounds do: where the dense check
+    /// then adds points, the subproblem that would have confirmed σ is the next round's first one
+    /// anyway; where it adds none, the planner confirms with a strict round ([`crate::solve()`]).
+    pub provisional: bool,
 }
 
 impl Default for ScpSettings {
@@ -98,6 +105,7 @@ impl Default for ScpSettings {
             tol_step_m: 1e-3,
             slack_penalty: 10.0,
             band_m: 3.0,
+            provisional: false,
         }
     }
 }
@@ -120,6 +128,9 @@ pub struct ScpResult {
     /// Airframes the iteration solved (fewer than all in a partial refinement round,
     /// [`crate::scp_round`]).
     pub airframes_solved: usize,
+    /// The iteration ended at a feasible step that did not meet the convergence test
+    /// ([`ScpSettings::provisional`]).
+    pub provisional: bool,
 }
 
 /// A point an airframe of the program keeps `s_min` from: a held airframe's position at a node
@@ -877,6 +888,7 @@ pub fn solve_with(
     let mut status = Status::IterationLimit;
     let mut conflicts = Vec::new();
     let mut last_slack = f64::INFINITY;
+    let mut provisional = false;
     while iterations < s.max_iterations {
         let t_eval = Instant::now();
         let mut seps = Vec::new();
@@ -999,6 +1011,11 @@ pub fn solve_with(
             status = Status::Converged;
             break;
         }
+        if s.provisional {
+            status = Status::Converged;
+            provisional = true;
+            break;
+        }
     }
     ScpResult {
         x: to_transcription(tr, &zb, &lay),
@@ -1008,6 +1025,7 @@ pub fn solve_with(
         qp_s,
         eval_s,
         airframes_solved: lay.na,
+        provisional,
     }
 }
 
@@ -1194,6 +1212,42 @@ pub(crate) mod tests {
         for w in sig.windows(2) {
             assert!(w[1] <= w[0] * (1.0 + 1e-7), "σ rose from {} to {}", w[0], w[1]);
         }
+    }
+
+    /// A provisional end stops at the first feasible step, before the step that would confirm σ:
+    /// fewer subproblems, a feasible iterate, and a strict run from it ends where the strict run
+    /// from the guess ends (t_f within 1e-6 relative).
+    #[test]
+    fn a_provisional_end_stops_at_the_first_feasible_step() {
+        let tr = crossing();
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let strict = solve(&tr, &x0, &ScpSettings::default(), None);
+        assert_eq!(strict.status, Status::Converged);
+        assert!(
+            !strict.provisional && strict.iterations >= 2,
+            "{} subproblems",
+            strict.iterations
+        );
+        let quick = ScpSettings {
+            provisional: true,
+            ..ScpSettings::default()
+        };
+        let prov = solve(&tr, &x0, &quick, None);
+        assert_eq!(prov.status, Status::Converged);
+        assert!(prov.provisional);
+        assert!(
+            prov.iterations < strict.iterations,
+            "{} against {}",
+            prov.iterations,
+            strict.iterations
+        );
+        let v = max_node_violation(&tr, &prov.x, tr.sep);
+        assert!(v < 1e-6, "provisional iterate: node violation {v}");
+        let confirmed = solve(&tr, &prov.x, &ScpSettings::default(), None);
+        assert_eq!(confirmed.status, Status::Converged);
+        assert!(!confirmed.provisional);
+        let (tc, ts) = (tr.tf(&confirmed.x), tr.tf(&strict.x));
+        assert!((tc - ts).abs() < 1e-6 * ts, "confirmed t_f {tc} against {ts}");
     }
 
     /// The first attempt of [`solve_sub`] skips iterative refinement: on the crossing problem's

@@ -35,6 +35,11 @@ pub struct Options {
     pub method: Option<Method>,
     /// Called after every SQP iteration (the `--verbose` log).
     pub on_iteration: Option<fn(&IterationRecord)>,
+    /// End every round of the convex method at convergence. By default the paper's problem ends
+    /// its rounds at their first feasible step ([`crate::scp::ScpSettings::provisional`]), so the
+    /// first round's `t_f` is that step's, an upper bound of the nodes-only optimum; strict rounds
+    /// give the optimum itself, comparable with another GPM solver.
+    pub strict_rounds: bool,
 }
 
 /// The summary `planner solve` prints.
@@ -45,8 +50,11 @@ pub struct Summary {
     /// Common final time `t_f` (s) of the last iterate.
     pub tf_s: f64,
     /// `t_f` (s) of the first SQP round, before any dense-grid refinement: the plain GPM
-    /// transcription with constraints at the nodes only, comparable with another GPM solver.
+    /// transcription with constraints at the nodes only. Comparable with another GPM solver when
+    /// the round converged (`nodes_provisional` false; [`Options::strict_rounds`]).
     pub tf_nodes_s: f64,
+    /// The first round ended at its first feasible step, not at convergence.
+    pub nodes_provisional: bool,
     /// SQP iterations over all refinement rounds.
     pub iterations: usize,
     /// Seconds building the initial guess (RRT or straight line).
@@ -120,7 +128,7 @@ impl Summary {
     pub fn text(&self) -> String {
         let mut s = format!(
             "status                     {}\n\
-             t_f                        {:.4} s (nodes-only first round {:.4} s in {:.4} s)\n\
+             t_f                        {:.4} s (nodes-only first round {:.4} s{} in {:.4} s)\n\
              K / guess / method         {} / {} / {}\n\
              SQP iterations             {}\n\
              refinements                {} rounds ({} on part of the airframes), {} point constraints\n\
@@ -133,6 +141,11 @@ impl Summary {
             self.status,
             self.tf_s,
             self.tf_nodes_s,
+            if self.nodes_provisional {
+                " at its first feasible step (--strict-rounds: its optimum)"
+            } else {
+                ""
+            },
             self.nodes_s,
             self.k,
             self.guess.name(),
@@ -298,6 +311,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         status: Status::Infeasible,
         tf_s: f64::NAN,
         tf_nodes_s: f64::NAN,
+        nodes_provisional: false,
         iterations: 0,
         rrt_s: 0.0,
         nlp_s: 0.0,
@@ -376,6 +390,12 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     let mut round: Option<Vec<usize>> = None;
     let mut report: Option<DenseReport>;
     let mut trajs;
+    // Rounds of the paper's problem end at their first feasible step (ScpSettings::provisional); one
+    // that the dense check finds clean is confirmed by a strict round from there before the plan
+    // leaves. Flight plans keep strict rounds: with provisional ones, 2 of the sweep's 60 slid from
+    // point to point until the refinement limit (docs/planner.md).
+    let mut confirm = false;
+    let mut provisional;
     loop {
         let remaining = SqpSettings {
             max_iterations: settings.max_iterations.saturating_sub(summary.iterations).max(1),
@@ -385,6 +405,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         // Both methods report the same outcome; the bookkeeping is shared.
         let (x_new, status, conflicts, iterations, qp_s, eval_s) = match method {
             Method::Nlp => {
+                provisional = false;
                 let r = sqp::solve(&mut tr, &x, &remaining, log);
                 (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
@@ -392,6 +413,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 let st = ScpSettings {
                     max_iterations: remaining.max_iterations,
                     tol_feas: scn.solver.tol_feas.min(1e-4),
+                    provisional: !confirm && rate == 0.0 && !opts.strict_rounds,
                     ..ScpSettings::default()
                 };
                 let r = match &round {
@@ -401,6 +423,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 if r.airframes_solved < tr.airframes() {
                     summary.partial_rounds += 1;
                 }
+                provisional = r.provisional;
                 (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
         };
@@ -411,6 +434,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         summary.tf_s = tr.tf(&x);
         if refinements == 0 {
             summary.tf_nodes_s = summary.tf_s;
+            summary.nodes_provisional = provisional;
             summary.nodes_s = t_nlp.elapsed().as_secs_f64();
         }
         summary.status = status;
@@ -430,6 +454,10 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         summary.dense_max_bound_violation = rep.max_bound_violation;
         let clean = rep.points.is_empty() && rep.max_bound_violation <= BOUND_TOL && rep.min_separation_m >= sep_plan;
         report = Some(rep);
+        confirm = summary.status == Status::Converged && clean && provisional;
+        if confirm {
+            continue;
+        }
         if summary.status != Status::Converged || clean {
             break;
         }

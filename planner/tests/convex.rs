@@ -104,6 +104,48 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
     }
 }
 
+/// Rounds of the paper's problem end at their first feasible step (`ScpSettings::provisional`),
+/// with a strict round where the dense check adds nothing: fewer subproblems than strict rounds,
+/// the same plan to 1e-5 relative in t_f, and a first-round t_f that bounds the strict nodes-only
+/// optimum from above.
+#[test]
+fn provisional_rounds_match_strict_rounds_in_fewer_subproblems() {
+    let scn = scenario("paper10.toml");
+    let quick = solve(&scn, &convex()).unwrap().summary;
+    let strict = solve(
+        &scn,
+        &Options {
+            strict_rounds: true,
+            ..convex()
+        },
+    )
+    .unwrap()
+    .summary;
+    for s in [&quick, &strict] {
+        assert_eq!(s.status, Status::Converged, "{}", s.text());
+        assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
+    }
+    assert!(quick.nodes_provisional && !strict.nodes_provisional);
+    assert!(
+        quick.iterations < strict.iterations,
+        "{} against {} subproblems",
+        quick.iterations,
+        strict.iterations
+    );
+    assert!(
+        (quick.tf_s - strict.tf_s).abs() < 1e-5 * strict.tf_s,
+        "t_f {} against {}",
+        quick.tf_s,
+        strict.tf_s
+    );
+    assert!(
+        quick.tf_nodes_s >= strict.tf_nodes_s - 1e-9,
+        "first round {} below the optimum {}",
+        quick.tf_nodes_s,
+        strict.tf_nodes_s
+    );
+}
+
 /// The flight plan `tools/run.sh` flies (paper10, `--flight`): its late refinement rounds are
 /// partial too (scp_round: the held airframes keep their rate term, t_f does not fall), and the
 /// merged plan keeps the flight margin's separation on the dense grid, its bounds, and arrives level.
