@@ -237,6 +237,13 @@ impl Layout {
     }
 }
 
+/// The control of the convex program at node `k` of airframe `i` of `x`: `F̂ = R(Θ) e3 T̂`.
+pub(crate) fn f_hat(tr: &Transcription, x: &[f64], i: usize, k: usize) -> [f64; 3] {
+    let th = [x[tr.ix(i, k, 6)], x[tr.ix(i, k, 7)], x[tr.ix(i, k, 8)]];
+    let t_hat = x[tr.ix(i, k, 9)];
+    ThrustAxis::new(th).r.map(|rc| rc * t_hat)
+}
+
 /// `z` from transcription variables: `F̂ = R(Θ) e3 T̂`.
 fn from_transcription(tr: &Transcription, x: &[f64], lay: &Layout) -> Vec<f64> {
     let mut z = vec![0.0; lay.n()];
@@ -245,11 +252,9 @@ fn from_transcription(tr: &Transcription, x: &[f64], lay: &Layout) -> Vec<f64> {
             for c in 0..6 {
                 z[lay.iz(i, k, c)] = x[tr.ix(i, k, c)];
             }
-            let th = [x[tr.ix(i, k, 6)], x[tr.ix(i, k, 7)], x[tr.ix(i, k, 8)]];
-            let r = ThrustAxis::new(th).r;
-            let t_hat = x[tr.ix(i, k, 9)];
+            let f = f_hat(tr, x, i, k);
             for c in 0..3 {
-                z[lay.iz(i, k, 6 + c)] = r[c] * t_hat;
+                z[lay.iz(i, k, 6 + c)] = f[c];
             }
         }
     }

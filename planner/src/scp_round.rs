@@ -322,11 +322,8 @@ mod tests {
             tr.tf(&part.x),
             tr.tf(&x)
         );
-        // F̂ = R(Θ) e3 T̂, the control the rate term weighs (scp's layout).
-        let thrust = |x: &[f64], i: usize, k: usize| {
-            let r = crate::model::ThrustAxis::new([x[tr.ix(i, k, 6)], x[tr.ix(i, k, 7)], x[tr.ix(i, k, 8)]]).r;
-            r.map(|rc| rc * x[tr.ix(i, k, 9)])
-        };
+        // F̂, the control the rate term weighs.
+        let thrust = |x: &[f64], i: usize, k: usize| scp::f_hat(&tr, x, i, k);
         for i in 0..3 {
             for k in 0..tr.lg.k {
                 for c in 0..6 {
