@@ -20,6 +20,14 @@ use std::time::Instant;
 /// plan meets the scenario's separation after the SQP's feasibility tolerance.
 pub const SEPARATION_MARGIN_M: f64 = 1e-3;
 
+/// Refinement rounds of a flight plan that may end at their first feasible step, like every round
+/// of the paper's problem; later ones run to convergence. With provisional rounds throughout, the
+/// rate term keeps positions sliding by about a metre per step, each provisional iterate shows the
+/// dense check a new near-miss, and 2 of the sweep's 60 flight plans ran into `max_refinements`;
+/// strict rounds from the sixth on settle them (docs/planner.md, "Rounds that end at their first
+/// feasible step").
+pub const PROVISIONAL_FLIGHT_ROUNDS: usize = 5;
+
 /// Overrides of the scenario's settings for one solve.
 #[derive(Debug, Clone, Default)]
 pub struct Options {
@@ -35,10 +43,11 @@ pub struct Options {
     pub method: Option<Method>,
     /// Called after every SQP iteration (the `--verbose` log).
     pub on_iteration: Option<fn(&IterationRecord)>,
-    /// End every round of the convex method at convergence. By default the paper's problem ends
-    /// its rounds at their first feasible step ([`crate::scp::ScpSettings::provisional`]), so the
-    /// first round's `t_f` is that step's, an upper bound of the nodes-only optimum; strict rounds
-    /// give the optimum itself, comparable with another GPM solver.
+    /// End every round of the convex method at convergence. By default every round of the paper's
+    /// problem, and the first [`PROVISIONAL_FLIGHT_ROUNDS`] of a flight plan, end at their first
+    /// feasible step ([`crate::scp::ScpSettings::provisional`]), so the first round's `t_f` is that
+    /// step's, an upper bound of the nodes-only optimum; strict rounds give the optimum itself,
+    /// comparable with another GPM solver.
     pub strict_rounds: bool,
 }
 
@@ -392,8 +401,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     let mut trajs;
     // Rounds of the paper's problem end at their first feasible step (ScpSettings::provisional); one
     // that the dense check finds clean is confirmed by a strict round from there before the plan
-    // leaves. Flight plans keep strict rounds: with provisional ones, 2 of the sweep's 60 slid from
-    // point to point until the refinement limit (docs/planner.md).
+    // leaves. A flight plan's first PROVISIONAL_FLIGHT_ROUNDS rounds do the same, later ones are strict.
     let mut confirm = false;
     let mut provisional;
     loop {
@@ -413,7 +421,9 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 let st = ScpSettings {
                     max_iterations: remaining.max_iterations,
                     tol_feas: scn.solver.tol_feas.min(1e-4),
-                    provisional: !confirm && rate == 0.0 && !opts.strict_rounds,
+                    provisional: !confirm
+                        && (rate == 0.0 || refinements < PROVISIONAL_FLIGHT_ROUNDS)
+                        && !opts.strict_rounds,
                     ..ScpSettings::default()
                 };
                 let r = match &round {

@@ -104,6 +104,24 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
     }
 }
 
+/// Provisional rounds (`quick`) against strict ones on the same problem: fewer subproblems, `t_f`
+/// within `rel` relative.
+fn assert_quicker_and_close(quick: &planner::Summary, strict: &planner::Summary, rel: f64) {
+    assert!(quick.nodes_provisional && !strict.nodes_provisional);
+    assert!(
+        quick.iterations < strict.iterations,
+        "{} against {} subproblems",
+        quick.iterations,
+        strict.iterations
+    );
+    assert!(
+        (quick.tf_s - strict.tf_s).abs() < rel * strict.tf_s,
+        "t_f {} against {}",
+        quick.tf_s,
+        strict.tf_s
+    );
+}
+
 /// Rounds of the paper's problem end at their first feasible step (`ScpSettings::provisional`),
 /// with a strict round where the dense check adds nothing: fewer subproblems than strict rounds,
 /// the same plan to 1e-5 relative in t_f, and a first-round t_f that bounds the strict nodes-only
@@ -125,19 +143,7 @@ fn provisional_rounds_match_strict_rounds_in_fewer_subproblems() {
         assert_eq!(s.status, Status::Converged, "{}", s.text());
         assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
     }
-    assert!(quick.nodes_provisional && !strict.nodes_provisional);
-    assert!(
-        quick.iterations < strict.iterations,
-        "{} against {} subproblems",
-        quick.iterations,
-        strict.iterations
-    );
-    assert!(
-        (quick.tf_s - strict.tf_s).abs() < 1e-5 * strict.tf_s,
-        "t_f {} against {}",
-        quick.tf_s,
-        strict.tf_s
-    );
+    assert_quicker_and_close(&quick, &strict, 1e-5);
     assert!(
         quick.tf_nodes_s >= strict.tf_nodes_s - 1e-9,
         "first round {} below the optimum {}",
@@ -169,6 +175,44 @@ fn paper10_flight_plan_merges_partial_rounds_safely() {
         let e = tr.sample(plan.tf_s);
         assert!(e.a_ned.iter().all(|v| v.abs() < 1e-6), "a(t_f) = {:?}", e.a_ned);
         assert_at_goal(e.p_ned, a.goal);
+    }
+}
+
+/// A flight plan's first rounds end at their first feasible step, later ones are strict
+/// (`PROVISIONAL_FLIGHT_ROUNDS`). Generated 5 airframes, seed 5, RRT guess is the sweep case whose
+/// positions slid by about a metre per provisional step, so that every round showed the dense check
+/// a new near-miss until `max_refinements` (min separation 5.9996 m against 6 m): it must converge
+/// to a plan that keeps the margin's separation, and end in fewer subproblems than strict rounds.
+#[test]
+fn provisional_flight_rounds_settle_a_sliding_contact() {
+    let scn = Scenario::generated(5, 5, 20);
+    let fm = planner::FlightMargin::default();
+    let opts = Options {
+        guess: Some(Guess::Rrt),
+        ..flight(fm)
+    };
+    let quick = solve(&scn, &opts).unwrap();
+    let strict = solve(
+        &scn,
+        &Options {
+            strict_rounds: true,
+            ..opts.clone()
+        },
+    )
+    .unwrap()
+    .summary;
+    let s = &quick.summary;
+    assert_eq!(s.status, Status::Converged, "{}", s.text());
+    assert!(
+        s.dense_min_separation_m >= scn.separation_m + fm.separation_extra_m,
+        "{}",
+        s.text()
+    );
+    assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+    assert_quicker_and_close(s, &strict, 1e-3);
+    let plan = quick.plan.unwrap();
+    for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
+        assert_at_goal(tr.sample(plan.tf_s).p_ned, a.goal);
     }
 }
 
