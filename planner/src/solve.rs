@@ -20,8 +20,9 @@ use std::time::Instant;
 /// plan meets the scenario's separation after the SQP's feasibility tolerance.
 pub const SEPARATION_MARGIN_M: f64 = 1e-3;
 
-/// Refinement rounds of a flight plan that may end at their first feasible step, like every round
-/// of the paper's problem; later ones run to convergence. With provisional rounds throughout, the
+/// Rounds of a flight plan (the round on the nodes, then the first refinement rounds) that may end
+/// at their first feasible step, like every round of the paper's problem; later ones run to
+/// convergence. With provisional rounds throughout, the
 /// rate term keeps positions sliding by about a metre per step, each provisional iterate shows the
 /// dense check a new near-miss, and 2 of the sweep's 60 flight plans ran into `max_refinements`;
 /// strict rounds from the sixth on settle them (docs/planner.md, "Rounds that end at their first
