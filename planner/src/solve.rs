@@ -22,11 +22,10 @@ pub const SEPARATION_MARGIN_M: f64 = 1e-3;
 
 /// Rounds of a flight plan (the round on the nodes, then the first refinement rounds) that may end
 /// at their first feasible step, like every round of the paper's problem; later ones run to
-/// convergence. With provisional rounds throughout, the
-/// rate term keeps positions sliding by about a metre per step, each provisional iterate shows the
-/// dense check a new near-miss, and 2 of the sweep's 60 flight plans ran into `max_refinements`;
-/// strict rounds from the sixth on settle them (docs/planner.md, "Rounds that end at their first
-/// feasible step").
+/// convergence. With provisional rounds throughout, the rate term keeps positions sliding by about
+/// a metre per step, each provisional iterate shows the dense check a new near-miss, and 2 of the
+/// sweep's 60 flight plans ran into `max_refinements`; strict rounds from the sixth on settle them
+/// (docs/planner.md, "Rounds that end at their first feasible step").
 pub const PROVISIONAL_FLIGHT_ROUNDS: usize = 5;
 
 /// Overrides of the scenario's settings for one solve.
@@ -400,9 +399,14 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     let mut round: Option<Vec<usize>> = None;
     let mut report: Option<DenseReport>;
     let mut trajs;
-    // Rounds of the paper's problem end at their first feasible step (ScpSettings::provisional); one
-    // that the dense check finds clean is confirmed by a strict round from there before the plan
-    // leaves. A flight plan's first PROVISIONAL_FLIGHT_ROUNDS rounds do the same, later ones are strict.
+    // How many rounds may end at their first feasible step (ScpSettings::provisional): every round of
+    // the paper's problem, a flight plan's first PROVISIONAL_FLIGHT_ROUNDS, none with --strict-rounds.
+    // One that the dense check finds clean is confirmed by a strict round before the plan leaves.
+    let provisional_rounds = match (opts.strict_rounds, rate == 0.0) {
+        (true, _) => 0,
+        (false, true) => usize::MAX,
+        (false, false) => PROVISIONAL_FLIGHT_ROUNDS,
+    };
     let mut confirm = false;
     let mut provisional;
     loop {
@@ -422,9 +426,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 let st = ScpSettings {
                     max_iterations: remaining.max_iterations,
                     tol_feas: scn.solver.tol_feas.min(1e-4),
-                    provisional: !confirm
-                        && (rate == 0.0 || refinements < PROVISIONAL_FLIGHT_ROUNDS)
-                        && !opts.strict_rounds,
+                    provisional: !confirm && refinements < provisional_rounds,
                     ..ScpSettings::default()
                 };
                 let r = match &round {
