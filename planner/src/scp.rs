@@ -1256,9 +1256,12 @@ pub(crate) mod tests {
     }
 
     /// The first attempt of [`solve_sub`] skips iterative refinement: on the crossing problem's
-    /// first subproblem (every node pair in the set) it ends `Solved` and agrees with clarabel's
-    /// refined run to 1e-7 relative in `σ` and, in every position, within the iteration's own step
-    /// tolerance of 1 mm (the proximal term is weak, so positions are determined to about 0.1 mm).
+    /// first subproblem (every node pair in the set) it ends `Solved`, agrees with clarabel's
+    /// refined run to 1e-7 relative in `σ`, and meets every linearised separation row to 1e-6 m.
+    /// Positions are not compared: the three airframes of this symmetric crossing all set `t_f`,
+    /// the proximal term that picks one of their many optimal paths is weak (1e-5), and the two
+    /// runs' positions differed by 0.25-10 mm over six starting points (1.0 mm from the default
+    /// guess) while `σ` agreed to 2e-9.
     #[test]
     fn the_unrefined_subproblem_agrees_with_the_refined_one() {
         let tr = crossing();
@@ -1282,10 +1285,16 @@ pub(crate) mod tests {
         let isig = lay.isig();
         let rel = (fast.z[isig] - refined.z[isig]).abs() / refined.z[isig];
         assert!(rel < 1e-7, "σ {} against {}", fast.z[isig], refined.z[isig]);
-        let dpos = (0..isig)
-            .filter(|j| j % NZ < 3)
-            .fold(0.0_f64, |a, j| a.max((fast.z[j] - refined.z[j]).abs()));
-        assert!(dpos < ScpSettings::default().tol_step_m, "positions differ by {dpos} m");
+        for r in &seps {
+            let (dv, _) = r.gap(&tr, &fast.z, &lay);
+            let margin = r.n[0] * dv[0] + r.n[1] * dv[1] + r.n[2] * dv[2] - tr.sep;
+            assert!(
+                margin > -1e-6,
+                "separation row of {} and {:?} violated by {margin} m",
+                r.i,
+                r.j
+            );
+        }
     }
 
     #[test]

@@ -152,17 +152,11 @@ fn provisional_rounds_match_strict_rounds_in_fewer_subproblems() {
     );
 }
 
-/// The flight plan `tools/run.sh` flies (paper10, `--flight`): its late refinement rounds are
-/// partial too (scp_round: the held airframes keep their rate term, t_f does not fall), and the
-/// merged plan keeps the flight margin's separation on the dense grid, its bounds, and arrives level.
-#[test]
-fn paper10_flight_plan_merges_partial_rounds_safely() {
-    let scn = scenario("paper10.toml");
-    let fm = scn.flight_margin.unwrap_or_default();
-    let sol = solve(&scn, &flight(fm)).unwrap();
+/// A flight plan keeps the flight margin's separation on the dense grid and its bounds, and every
+/// airframe arrives at its goal, level (zero reference acceleration at t_f).
+fn assert_flight_plan_safe(scn: &Scenario, fm: planner::FlightMargin, sol: planner::Solution) {
     let s = &sol.summary;
     assert_eq!(s.status, Status::Converged, "{}", s.text());
-    assert!(s.partial_rounds >= 1, "{}", s.text());
     assert!(
         s.dense_min_separation_m >= scn.separation_m + fm.separation_extra_m,
         "{}",
@@ -178,14 +172,37 @@ fn paper10_flight_plan_merges_partial_rounds_safely() {
     }
 }
 
+/// The flight plan `tools/run.sh` flies (paper10, `--flight`).
+#[test]
+fn paper10_flight_plan_is_safe_and_arrives_level() {
+    let scn = scenario("paper10.toml");
+    let fm = scn.flight_margin.unwrap_or_default();
+    let sol = solve(&scn, &flight(fm)).unwrap();
+    assert_flight_plan_safe(&scn, fm, sol);
+}
+
+/// A flight plan's late refinement rounds are partial too (scp_round: the held airframes keep
+/// their rate term, t_f does not fall), and the merged plan is as safe as a whole one. Generated
+/// 3 airframes, seed 2: two of its six refinement rounds are partial.
+#[test]
+fn flight_plan_merges_partial_rounds_safely() {
+    let scn = Scenario::generated(3, 2, 20);
+    let fm = planner::FlightMargin::default();
+    let sol = solve(&scn, &flight(fm)).unwrap();
+    assert!(sol.summary.partial_rounds >= 1, "{}", sol.summary.text());
+    assert_flight_plan_safe(&scn, fm, sol);
+}
+
 /// A flight plan's first rounds end at their first feasible step, later ones are strict
-/// (`PROVISIONAL_FLIGHT_ROUNDS`). Generated 5 airframes, seed 5, RRT guess is the sweep case whose
-/// positions slid by about a metre per provisional step, so that every round showed the dense check
-/// a new near-miss until `max_refinements` (min separation 5.9996 m against 6 m): it must converge
-/// to a plan that keeps the margin's separation, and end in fewer subproblems than strict rounds.
+/// (`PROVISIONAL_FLIGHT_ROUNDS`). Generated 12 airframes, seed 2 (the RRT falls back to straight
+/// lines) is the sweep case whose positions slide with provisional rounds throughout, so that every
+/// round shows the dense check a new near-miss: it then ends `unsafe_between_nodes` after 44
+/// subproblems (dense min separation 5.9745 m against 6 m). With the cap it must converge to a plan
+/// that keeps the margin's separation, and end in fewer subproblems than strict rounds (64 against
+/// 75 when this was written).
 #[test]
 fn provisional_flight_rounds_settle_a_sliding_contact() {
-    let scn = Scenario::generated(5, 5, 20);
+    let scn = Scenario::generated(12, 2, 20);
     let fm = planner::FlightMargin::default();
     let opts = Options {
         guess: Some(Guess::Rrt),
@@ -292,15 +309,24 @@ fn flight_margin_keeps_the_extra_separation() {
 
 /// Two airframes that keep contact make the iteration converge only linearly (each step slides
 /// the pair a little along its linearised row, σ falls by a few 1e-7). The generated 3-airframe
-/// scenario of seed 1 is such a case: the default `tol_obj` ends each round once the steps stop
-/// paying (66 subproblems; 123 with a tolerance of 1e-7), and the plan is still safe.
+/// scenario of seed 1 is such a case: the default `tol_obj` ends each strict round once the steps
+/// stop paying (33 subproblems; 72 with a tolerance of 1e-7), and the plan is still safe. The test
+/// runs strict rounds: rounds that end at their first feasible step (the default) take 15
+/// subproblems at either tolerance, so they would not show a crawl.
 #[test]
 fn a_sliding_contact_ends_without_crawling() {
     let scn = Scenario::generated(3, 1, 20);
-    let sol = solve(&scn, &convex()).unwrap();
+    let sol = solve(
+        &scn,
+        &Options {
+            strict_rounds: true,
+            ..convex()
+        },
+    )
+    .unwrap();
     let s = &sol.summary;
     assert_eq!(s.status, Status::Converged, "{}", s.text());
-    assert!(s.iterations <= 90, "{} subproblems: {}", s.iterations, s.text());
+    assert!(s.iterations <= 50, "{} subproblems: {}", s.iterations, s.text());
     assert!(s.dense_min_separation_m >= scn.separation_m, "{}", s.text());
     assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
 }
