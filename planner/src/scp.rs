@@ -198,6 +198,12 @@ impl<'a> SepRow<'a> {
         row
     }
 
+    /// The row's margin at `z`: `n̂ᵀ(P_i − P_j) − s_min` (m), negative where it is violated.
+    fn margin(&self, tr: &Transcription, z: &[f64], lay: &Layout) -> f64 {
+        let (dv, _) = self.gap(tr, z, lay);
+        self.n[0] * dv[0] + self.n[1] * dv[1] + self.n[2] * dv[2] - tr.sep
+    }
+
     /// `P_i − P_j` (or `P_i − p`) at the row's point in `z`, and its norm.
     fn gap(&self, tr: &Transcription, z: &[f64], lay: &Layout) -> ([f64; 3], f64) {
         match self.j {
@@ -957,10 +963,7 @@ pub fn solve_with(
         // Smallest margin of a linearised separation row at the step (m).
         let sep_margin = seps
             .iter()
-            .map(|r| {
-                let (dv, _) = r.gap(tr, &out.z, &lay);
-                r.n[0] * dv[0] + r.n[1] * dv[1] + r.n[2] * dv[2] - tr.sep
-            })
+            .map(|r| r.margin(tr, &out.z, &lay))
             .fold(f64::INFINITY, f64::min);
         let dsig = (out.z[isig] - zb[isig]).abs() / zb[isig].max(1e-9);
         let dpos = (0..lay.na * lay.k)
@@ -1286,8 +1289,7 @@ pub(crate) mod tests {
         let rel = (fast.z[isig] - refined.z[isig]).abs() / refined.z[isig];
         assert!(rel < 1e-7, "σ {} against {}", fast.z[isig], refined.z[isig]);
         for r in &seps {
-            let (dv, _) = r.gap(&tr, &fast.z, &lay);
-            let margin = r.n[0] * dv[0] + r.n[1] * dv[1] + r.n[2] * dv[2] - tr.sep;
+            let margin = r.margin(&tr, &fast.z, &lay);
             assert!(
                 margin > -1e-6,
                 "separation row of {} and {:?} violated by {margin} m",

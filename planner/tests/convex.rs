@@ -197,9 +197,9 @@ fn flight_plan_merges_partial_rounds_safely() {
 /// (`PROVISIONAL_FLIGHT_ROUNDS`). Generated 12 airframes, seed 2 (the RRT falls back to straight
 /// lines) is the sweep case whose positions slide with provisional rounds throughout, so that every
 /// round shows the dense check a new near-miss: it then ends `unsafe_between_nodes` after 44
-/// subproblems (dense min separation 5.9745 m against 6 m). With the cap it must converge to a plan
-/// that keeps the margin's separation, and end in fewer subproblems than strict rounds (64 against
-/// 75 when this was written).
+/// subproblems (dense min separation 5.9745 m against 6 m). With the cap it must converge to a safe
+/// flight plan, and end in fewer subproblems than strict rounds (64 against 75 when this was
+/// written).
 #[test]
 fn provisional_flight_rounds_settle_a_sliding_contact() {
     let scn = Scenario::generated(12, 2, 20);
@@ -218,19 +218,8 @@ fn provisional_flight_rounds_settle_a_sliding_contact() {
     )
     .unwrap()
     .summary;
-    let s = &quick.summary;
-    assert_eq!(s.status, Status::Converged, "{}", s.text());
-    assert!(
-        s.dense_min_separation_m >= scn.separation_m + fm.separation_extra_m,
-        "{}",
-        s.text()
-    );
-    assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
-    assert_quicker_and_close(s, &strict, 1e-3);
-    let plan = quick.plan.unwrap();
-    for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
-        assert_at_goal(tr.sample(plan.tf_s).p_ned, a.goal);
-    }
+    assert_quicker_and_close(&quick.summary, &strict, 1e-3);
+    assert_flight_plan_safe(&scn, fm, quick);
 }
 
 /// A control-rate weight (the flight margin) smooths the thrust vector between nodes at a small
