@@ -23,6 +23,7 @@
 //! ```
 
 pub mod bench;
+pub mod csc;
 pub mod guess;
 pub mod lg;
 pub mod model;

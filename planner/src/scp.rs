@@ -679,9 +679,9 @@ fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], pena
         }
     }
     Subproblem {
-        p: CscMatrix::new_from_triplets(nt, nt, pr, pcol, pv),
+        p: crate::csc::from_triplets(nt, nt, pr, pcol, pv),
         q,
-        a: CscMatrix::new_from_triplets(rw.m(), nt, rw.r, rw.c, rw.v),
+        a: crate::csc::from_triplets(rw.m(), nt, rw.r, rw.c, rw.v),
         b: rw.b,
         cones: rw.cones,
     }

@@ -8,7 +8,6 @@
 //! declared infeasible.
 
 use crate::status::Status;
-use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use std::time::Instant;
 
@@ -295,7 +294,7 @@ fn solve_qp(
         pc.push(c);
         pv.push(v);
     }
-    let p = CscMatrix::new_from_triplets(nt, nt, pr, pc, pv);
+    let p = crate::csc::from_triplets(nt, nt, pr, pc, pv);
     let mut q = g.to_vec();
     if let Some(rho) = elastic {
         q.extend(std::iter::repeat_n(rho, ne));
@@ -358,7 +357,7 @@ fn solve_qp(
         b.push(0.0);
         row += 1;
     }
-    let a = CscMatrix::new_from_triplets(row, nt, ar, ac, av);
+    let a = crate::csc::from_triplets(row, nt, ar, ac, av);
     let cones = [
         SupportedConeT::ZeroConeT(me),
         SupportedConeT::NonnegativeConeT(row - me),
