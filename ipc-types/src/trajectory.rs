@@ -165,6 +165,22 @@ impl Trajectory {
         (r, u)
     }
 
+    /// Position and velocity at `t_s` alone, as [`Reference::sample`] gives them (held at the ends):
+    /// the planner's local searches between grid samples need only these.
+    pub fn position_velocity(&self, t_s: f64) -> ([f64; 3], [f64; 3]) {
+        let x = self.tau(t_s);
+        if !(x > -1.0) {
+            return (self.p_start, [0.0; 3]);
+        }
+        if x >= 1.0 {
+            return (self.p_end, [0.0; 3]);
+        }
+        (
+            self.state.eval(x, &self.data.p_ned_m),
+            self.state.eval(x, &self.data.v_ned_m_s),
+        )
+    }
+
     fn tau(&self, t_s: f64) -> f64 {
         let (t0, tf) = (self.data.t0_s, self.data.tf_s);
         (2.0 * t_s - (tf + t0)) / (tf - t0)
@@ -192,8 +208,7 @@ impl Reference for Trajectory {
                 ..RefPoint::default()
             };
         }
-        let p = self.state.eval(x, &self.data.p_ned_m);
-        let v = self.state.eval(x, &self.data.v_ned_m_s);
+        let (p, v) = self.position_velocity(t_s);
         let a = self.control.eval(x, &self.data.a_ned_m_s2);
         // The final attitude is free (eq. 8), so nothing constrains the control polynomial beyond the
         // last LG node: extrapolated to τ = 1 a bang-bang solution's yaw reached 1.1 rad (the bound

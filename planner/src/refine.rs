@@ -146,8 +146,12 @@ pub fn dense_check(
         }
         let tt = |tau: f64| t0 + 0.5 * (tau + 1.0) * (tf - t0);
         let state_of = |tau: f64, q: usize| {
-            let (r, _) = trj.sample_full(tt(tau));
-            [r.p_ned[0], r.p_ned[1], r.p_ned[2], r.v_ned[0], r.v_ned[1], r.v_ned[2]][q]
+            let (p, v) = trj.position_velocity(tt(tau));
+            if q < 3 {
+                p[q]
+            } else {
+                v[q - 3]
+            }
         };
         for q in 0..6 {
             for iv in 0..nint {
@@ -211,7 +215,7 @@ pub fn dense_check(
                 // Local search between the neighbouring samples for the closest approach.
                 let f = |x: f64| {
                     let t = t0 + 0.5 * (x + 1.0) * (tf - t0);
-                    let (a, b) = (trajs[i].sample_full(t).0.p_ned, trajs[j].sample_full(t).0.p_ned);
+                    let (a, b) = (trajs[i].position_velocity(t).0, trajs[j].position_velocity(t).0);
                     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
                 };
                 let (tau, d) = golden_min((tau0 - h).max(-1.0), (tau0 + h).min(1.0), f);
