@@ -2,7 +2,7 @@
 //!
 //! * `planner gen --airframes N --seed S [--out FILE]`: a generated crossing scenario.
 //! * `planner solve --scenario FILE [--out plan.json] [--guess rrt|straight] [--k K] [--flight]
-//!   [--json] [--verbose] [--strict-rounds]`: solve and print the summary; the plan is written only
+//!   [--json] [--verbose] [--strict-rounds] [--no-repair]`: solve and print the summary; the plan is written only
 //!   on `converged`.
 //! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5] [--strict-rounds]`: Table-4-style
 //!   medians.
@@ -104,6 +104,11 @@ enum Cmd {
         /// then the nodes-only optimum, comparable with another GPM solver; slower).
         #[arg(long)]
         strict_rounds: bool,
+        /// Re-solve the whole subproblem after every step that brings node pairs from outside the
+        /// working set below the separation, instead of repairing a step that concerns few
+        /// airframes over those (for comparison; slower on crowded scenarios).
+        #[arg(long)]
+        no_repair: bool,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -179,6 +184,7 @@ fn main() -> ExitCode {
             json,
             verbose,
             strict_rounds,
+            no_repair,
             publish,
         } => {
             let scn = match Scenario::load(&scenario) {
@@ -200,6 +206,7 @@ fn main() -> ExitCode {
                 method: method.map(Method::from),
                 on_iteration: if verbose { Some(log_iteration) } else { None },
                 strict_rounds,
+                no_repair,
             };
             let sol = match planner::solve(&scn, &opts) {
                 Ok(s) => s,

@@ -39,7 +39,10 @@
 //! slacks with a growing penalty until they vanish.
 //!
 //! Separation rows enter for the node pairs closer than `s_min + band`; a step that brings an outside
-//! pair below `s_min` is re-solved with that pair added. Refinement points (E20) enter as the
+//! pair below `s_min` is re-solved with that pair added, or, where those pairs concern few
+//! airframes, repaired by a partial round over them with the others held at the step
+//! ([`ScpSettings::repair_max_fraction`]; σ may then end above the previous iterate's, the one
+//! exception to its monotone decrease). Refinement points (E20) enter as the
 //! same rows on the interpolants of eq. 13-14. The iteration ends when a feasible step no longer
 //! lowers σ (relative change below `tol_obj`), or at once when no separation row binds at the step:
 //! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there. With
@@ -94,6 +97,16 @@ pub struct ScpSettings {
     /// then adds points, the subproblem that would have confirmed σ is the next round's first one
     /// anyway; where it adds none, the planner confirms with a strict round ([`crate::solve()`]).
     pub provisional: bool,
+    /// A step whose outside-pair violations (see `band_m`) involve at most this fraction of the
+    /// airframes is repaired by a partial round over those airframes, the others held at the step
+    /// ([`crate::scp_round`]), instead of re-solving the whole subproblem; 0 always re-solves.
+    ///
+    /// Why: one pair brought below `s_min` cost a whole coupled re-solve, as dear as the first
+    /// subproblem (0.7-1.2 s at N = 40; generated N = 40 seed 3 re-solved three times for 5, 1
+    /// and 1 pairs). The repair over the few airframes concerned takes about a tenth of that.
+    /// Where many airframes are involved the whole re-solve is kept: a repair over most of them at
+    /// the step's crowded positions cost more than the re-solve (docs/planner.md).
+    pub repair_max_fraction: f64,
 }
 
 impl Default for ScpSettings {
@@ -106,6 +119,7 @@ impl Default for ScpSettings {
             slack_penalty: 10.0,
             band_m: 3.0,
             provisional: false,
+            repair_max_fraction: 0.5,
         }
     }
 }
@@ -131,6 +145,8 @@ pub struct ScpResult {
     /// The iteration ended at a feasible step that did not meet the convergence test
     /// ([`ScpSettings::provisional`]).
     pub provisional: bool,
+    /// Steps repaired by a partial round instead of a re-solve ([`ScpSettings::repair_max_fraction`]).
+    pub repairs: usize,
 }
 
 /// A point an airframe of the program keeps `s_min` from: a held airframe's position at a node
@@ -871,7 +887,7 @@ pub fn solve(
     s: &ScpSettings,
     log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> ScpResult {
-    solve_with(tr, x0, s, &[], log)
+    iterate(tr, x0, s, &[], log, true)
 }
 
 /// [`solve`] with separation rows to fixed points besides those between the airframes.
@@ -880,7 +896,20 @@ pub fn solve_with(
     x0: &[f64],
     s: &ScpSettings,
     keepouts: &[Keepout],
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ScpResult {
+    iterate(tr, x0, s, keepouts, log, false)
+}
+
+/// The iteration; `repair` allows repairs by partial rounds ([`ScpSettings::repair_max_fraction`]),
+/// which the partial rounds themselves do not make.
+fn iterate(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ScpSettings,
+    keepouts: &[Keepout],
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
 ) -> ScpResult {
     let start = Instant::now();
     let lay = Layout {
@@ -900,6 +929,7 @@ pub fn solve_with(
     let mut conflicts = Vec::new();
     let mut last_slack = f64::INFINITY;
     let mut provisional = false;
+    let mut repairs = 0;
     while iterations < s.max_iterations {
         let t_eval = Instant::now();
         let mut seps = Vec::new();
@@ -942,6 +972,7 @@ pub fn solve_with(
         };
         // A step that takes an outside pair below s_min is re-solved with that pair in the set.
         let mut added = 0;
+        let mut involved = vec![false; lay.na];
         let mut p = 0;
         for i in 0..lay.na {
             for j in i + 1..lay.na {
@@ -953,6 +984,8 @@ pub fn solve_with(
                         if dn < tr.sep - s.tol_feas && db >= tr.sep + s.band_m {
                             *f = true;
                             added += 1;
+                            involved[i] = true;
+                            involved[j] = true;
                         }
                     }
                 }
@@ -985,6 +1018,41 @@ pub fn solve_with(
                 elapsed_s: start.elapsed().as_secs_f64(),
                 convex: true,
             });
+        }
+        // A feasible step (but for its outside pairs) that concerns few airframes is repaired over
+        // those: the held ones keep the step, which meets every row among them, and stay feasible
+        // at the repaired σ, which the partial round keeps at or above the step's.
+        let ids: Vec<usize> = (0..lay.na).filter(|&i| involved[i]).collect();
+        if added > 0
+            && repair
+            && slack <= s.tol_feas
+            && ids.len() < lay.na
+            && ids.len() as f64 <= s.repair_max_fraction * lay.na as f64
+        {
+            let r = crate::scp_round::solve_round(
+                tr,
+                &to_transcription(tr, &out.z, &lay),
+                &ids,
+                s,
+                log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            );
+            iterations += r.iterations;
+            qp_s += r.qp_s;
+            eval_s += r.eval_s;
+            if r.status == Status::Converged {
+                // (A partial round that could not merge falls back to a whole solve from the step.)
+                repairs += usize::from(r.airframes_solved < lay.na);
+                zb = from_transcription(tr, &r.x, &lay);
+                last_slack = 0.0;
+                // The repaired iterate is feasible; the next subproblem (or, for a provisional
+                // end, the next round) judges convergence from it.
+                if s.provisional {
+                    status = Status::Converged;
+                    provisional = true;
+                    break;
+                }
+                continue;
+            }
         }
         if added > 0 {
             continue;
@@ -1034,6 +1102,7 @@ pub fn solve_with(
         eval_s,
         airframes_solved: lay.na,
         provisional,
+        repairs,
     }
 }
 
@@ -1203,7 +1272,7 @@ pub(crate) mod tests {
     }
 
     /// Every accepted iterate is feasible, so t_f never increases (the convex-concave argument of
-    /// the module doc), logged iteration by iteration.
+    /// the module doc), logged iteration by iteration; without repairs, the one exception.
     #[test]
     fn t_f_never_rises_once_the_iterates_are_feasible() {
         let tr = crossing();
@@ -1214,7 +1283,11 @@ pub(crate) mod tests {
                 sig.push(r.objective)
             }
         };
-        let res = solve(&tr, &x0, &ScpSettings::default(), Some(&mut log));
+        let st = ScpSettings {
+            repair_max_fraction: 0.0,
+            ..ScpSettings::default()
+        };
+        let res = solve(&tr, &x0, &st, Some(&mut log));
         assert_eq!(res.status, Status::Converged);
         assert!(sig.len() >= 2, "{} feasible iterates", sig.len());
         for w in sig.windows(2) {

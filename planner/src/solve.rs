@@ -49,6 +49,9 @@ pub struct Options {
     /// step's, an upper bound of the nodes-only optimum; strict rounds give the optimum itself,
     /// comparable with another GPM solver.
     pub strict_rounds: bool,
+    /// Re-solve the whole subproblem after every step that brings outside pairs below the
+    /// separation: no repairs by partial rounds ([`crate::scp::ScpSettings::repair_max_fraction`]).
+    pub no_repair: bool,
 }
 
 /// The summary `planner solve` prints.
@@ -96,6 +99,9 @@ pub struct Summary {
     pub refinement_points: usize,
     /// Refinement rounds that solved only the airframes they concern ([`crate::scp_round`]).
     pub partial_rounds: usize,
+    /// Steps whose few outside-pair violations a partial round repaired instead of a re-solve
+    /// ([`crate::scp::ScpSettings::repair_max_fraction`]).
+    pub repairs: usize,
     /// Seconds inside clarabel.
     pub qp_s: f64,
     /// Seconds in NLP function/derivative evaluations.
@@ -139,7 +145,7 @@ impl Summary {
             "status                     {}\n\
              t_f                        {:.4} s (nodes-only first round {:.4} s{} in {:.4} s)\n\
              K / guess / method         {} / {} / {}\n\
-             SQP iterations             {}\n\
+             SQP iterations             {}{}\n\
              refinements                {} rounds ({} on part of the airframes), {} point constraints\n\
              RRT (guess) time           {:.4} s\n\
              NLP time                   {:.4} s (QP {:.4} s, evaluations {:.4} s, dense check {:.4} s)\n\
@@ -160,6 +166,11 @@ impl Summary {
             self.guess.name(),
             self.method.name(),
             self.iterations,
+            match self.repairs {
+                0 => String::new(),
+                1 => " (1 step repaired over the airframes it concerns)".to_string(),
+                r => format!(" ({r} steps repaired over the airframes they concern)"),
+            },
             self.refinements,
             self.partial_rounds,
             self.refinement_points,
@@ -336,6 +347,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         refinements: 0,
         refinement_points: 0,
         partial_rounds: 0,
+        repairs: 0,
         qp_s: 0.0,
         eval_s: 0.0,
         dense_s: 0.0,
@@ -427,6 +439,11 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     max_iterations: remaining.max_iterations,
                     tol_feas: scn.solver.tol_feas.min(1e-4),
                     provisional: !confirm && refinements < provisional_rounds,
+                    repair_max_fraction: if opts.no_repair {
+                        0.0
+                    } else {
+                        ScpSettings::default().repair_max_fraction
+                    },
                     ..ScpSettings::default()
                 };
                 let r = match &round {
@@ -437,6 +454,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     summary.partial_rounds += 1;
                 }
                 provisional = r.provisional;
+                summary.repairs += r.repairs;
                 (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
         };

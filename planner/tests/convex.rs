@@ -194,15 +194,16 @@ fn flight_plan_merges_partial_rounds_safely() {
 }
 
 /// A flight plan's first rounds end at their first feasible step, later ones are strict
-/// (`PROVISIONAL_FLIGHT_ROUNDS`). Generated 12 airframes, seed 2 (the RRT falls back to straight
-/// lines) is the sweep case whose positions slide with provisional rounds throughout, so that every
-/// round shows the dense check a new near-miss: it then ends `unsafe_between_nodes` after 44
-/// subproblems (dense min separation 5.9745 m against 6 m). With the cap it must converge to a safe
-/// flight plan, and end in fewer subproblems than strict rounds (64 against 75 when this was
-/// written).
+/// (`PROVISIONAL_FLIGHT_ROUNDS`). Generated 6 airframes, seed 3 is a case whose iterates slide
+/// with provisional rounds throughout, so that every round shows the dense check a new excess: it
+/// then ends `unsafe_between_nodes` after 30 refinement rounds (35 subproblems; an altitude excess
+/// of 1.2 cm remains at the last). With the cap it must converge to a safe flight plan, and end in
+/// fewer subproblems than strict rounds (46 against 73 when this was written). (The case was
+/// generated 12 airframes seed 2 until steps that crowd few airframes were repaired over them,
+/// after which that one settled either way.)
 #[test]
 fn provisional_flight_rounds_settle_a_sliding_contact() {
-    let scn = Scenario::generated(12, 2, 20);
+    let scn = Scenario::generated(6, 3, 20);
     let fm = planner::FlightMargin::default();
     let opts = Options {
         guess: Some(Guess::Rrt),
@@ -318,4 +319,42 @@ fn a_sliding_contact_ends_without_crawling() {
     assert!(s.iterations <= 50, "{} subproblems: {}", s.iterations, s.text());
     assert!(s.dense_min_separation_m >= scn.separation_m, "{}", s.text());
     assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+}
+
+/// A step that brings node pairs from outside the working set below the separation, and concerns
+/// few airframes, is repaired by a partial round over those airframes instead of a whole re-solve
+/// (`ScpSettings::repair_max_fraction`): generated 20 airframes seed 3 repairs its first round's
+/// step, and the plan is as safe, and as fast to 1e-5 relative in t_f, as with whole re-solves.
+#[test]
+fn a_step_that_crowds_few_airframes_is_repaired_over_them() {
+    let scn = Scenario::generated(20, 3, 20);
+    let repaired = solve(&scn, &convex()).unwrap();
+    let whole = solve(
+        &scn,
+        &Options {
+            no_repair: true,
+            ..convex()
+        },
+    )
+    .unwrap();
+    assert!(repaired.summary.repairs >= 1, "{}", repaired.summary.text());
+    assert_eq!(whole.summary.repairs, 0, "{}", whole.summary.text());
+    for sol in [&repaired, &whole] {
+        let s = &sol.summary;
+        assert_eq!(s.status, Status::Converged, "{}", s.text());
+        assert!(s.max_node_violation <= 1e-6, "{}", s.text());
+        assert!(s.dense_min_separation_m >= scn.separation_m, "{}", s.text());
+        assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+        let plan = sol.plan.as_ref().expect("a converged solve has a plan");
+        for (t, a) in plan.trajectories.iter().zip(&scn.airframes) {
+            assert_at_goal(t.sample(plan.tf_s).p_ned, a.goal);
+        }
+    }
+    let (r, w) = (&repaired.summary, &whole.summary);
+    assert!(
+        (r.tf_s - w.tf_s).abs() < 1e-5 * w.tf_s,
+        "t_f {} against {}",
+        r.tf_s,
+        w.tf_s
+    );
 }
