@@ -1025,15 +1025,20 @@ fn iterate(
         let ids: Vec<usize> = (0..lay.na).filter(|&i| involved[i]).collect();
         if added > 0
             && repair
+            && iterations < s.max_iterations
             && slack <= s.tol_feas
             && ids.len() < lay.na
             && ids.len() as f64 <= s.repair_max_fraction * lay.na as f64
         {
+            let within = ScpSettings {
+                max_iterations: s.max_iterations - iterations,
+                ..*s
+            };
             let r = crate::scp_round::solve_round(
                 tr,
                 &to_transcription(tr, &out.z, &lay),
                 &ids,
-                s,
+                &within,
                 log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             );
             iterations += r.iterations;
