@@ -1034,20 +1034,22 @@ fn iterate(
                 max_iterations: s.max_iterations - iterations,
                 ..*s
             };
-            let r = crate::scp_round::solve_round(
+            let r = crate::scp_round::partial(
                 tr,
                 &to_transcription(tr, &out.z, &lay),
                 &ids,
                 &within,
                 log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             );
-            iterations += r.iterations;
-            qp_s += r.qp_s;
-            eval_s += r.eval_s;
-            if r.status == Status::Converged {
-                // (A partial round that could not merge falls back to a whole solve from the step.)
-                repairs += usize::from(r.airframes_solved < lay.na);
-                zb = from_transcription(tr, &r.x, &lay);
+            let spent = match &r {
+                Ok(m) | Err(m) => m,
+            };
+            iterations += spent.iterations;
+            qp_s += spent.qp_s;
+            eval_s += spent.eval_s;
+            if let Ok(merged) = r {
+                repairs += 1;
+                zb = from_transcription(tr, &merged.x, &lay);
                 last_slack = 0.0;
                 // The repaired iterate is feasible; the next subproblem (or, for a provisional
                 // end, the next round) judges convergence from it.
@@ -1058,6 +1060,7 @@ fn iterate(
                 }
                 continue;
             }
+            // A repair that did not converge or merge: the whole re-solve below, as without one.
         }
         if added > 0 {
             continue;
@@ -1079,8 +1082,9 @@ fn iterate(
             continue;
         }
         last_slack = slack;
-        // Every accepted iterate is feasible and σ decreases monotonically (without a rate weight),
-        // so a step that no longer moves σ ends the iteration. Judging the whole objective instead
+        // Every accepted iterate is feasible and σ decreases monotonically (without a rate weight,
+        // and but for a repair, which may end above the previous σ), so a step that no longer
+        // moves σ ends the iteration. Judging the whole objective instead
         // (σ/σ̄ plus the rate term) ended the 20-airframe flight plan later, after 45 subproblems
         // against 34 (both at tol_obj 1e-7), because the rate term keeps moving while σ has
         // settled. Positions of airframes that do not set t_f may still move (the minimiser is not

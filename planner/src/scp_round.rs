@@ -125,15 +125,68 @@ pub fn solve_round(
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> ScpResult {
     let na = tr.airframes();
+    if touched.is_empty() || (0..na).all(|i| touched.contains(&i)) {
+        return scp::solve(tr, x0, s, log);
+    }
+    let part = match partial(
+        tr,
+        x0,
+        touched,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+    ) {
+        Ok(merged) => return merged,
+        Err(part) => part,
+    };
+    // The whole round, within the iterations the partial one left.
+    let left = s.max_iterations.saturating_sub(part.iterations);
+    if left == 0 {
+        // Out of iterations: the round ends where it began (`part.x` is the partial program's).
+        return ScpResult {
+            x: x0.to_vec(),
+            status: Status::IterationLimit,
+            conflicts: Vec::new(),
+            ..part
+        };
+    }
+    let mut full = scp::solve(
+        tr,
+        x0,
+        &ScpSettings {
+            max_iterations: left,
+            ..*s
+        },
+        log,
+    );
+    full.iterations += part.iterations;
+    full.qp_s += part.qp_s;
+    full.eval_s += part.eval_s;
+    full
+}
+
+/// The partial round of [`solve_round`] alone: the airframes in `touched` (some, not all) solved,
+/// the others held at `x0`. `Ok` with the merged iterate when the partial round converged and the
+/// merge meets every node constraint of `tr`; `Err` with the partial round's own result (for its
+/// iteration count and times) otherwise. Its iteration never repairs a step itself
+/// ([`ScpSettings::repair_max_fraction`]), so a repair by a partial round does not nest.
+pub fn partial(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ScpSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> Result<ScpResult, ScpResult> {
+    let na = tr.airframes();
     let kk = tr.lg.k;
     let mut solve = vec![false; na];
     for &i in touched {
         solve[i] = true;
     }
     let ids: Vec<usize> = (0..na).filter(|&i| solve[i]).collect();
-    if ids.len() == na || ids.is_empty() {
-        return scp::solve(tr, x0, s, log);
-    }
+    debug_assert!(
+        !ids.is_empty() && ids.len() < na,
+        "a partial round solves some airframes, not all"
+    );
     let mut map = vec![None; na];
     for (a, &i) in ids.iter().enumerate() {
         map[i] = Some(a);
@@ -172,15 +225,8 @@ pub fn solve_round(
         };
         scp::solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
     };
-    let full_round = move |part: ScpResult| {
-        let mut full = scp::solve(tr, x0, s, log);
-        full.iterations += part.iterations;
-        full.qp_s += part.qp_s;
-        full.eval_s += part.eval_s;
-        full
-    };
     if r.status != Status::Converged {
-        return full_round(r);
+        return Err(r);
     }
     let mut x = scp::hold_at_sigma(tr, x0, r.x[sub.isig()]);
     for (a, &i) in ids.iter().enumerate() {
@@ -190,13 +236,13 @@ pub fn solve_round(
     // the solved airframes from the held ones beyond the keep-outs' band, and the linearised lower
     // thrust bound of a scenario with `thrust_max < 0`, which the argument does not.
     if scp::max_node_violation(tr, &x, tr.sep) > HELD_TOL {
-        return full_round(r);
+        return Err(r);
     }
-    ScpResult {
+    Ok(ScpResult {
         x,
         airframes_solved: ids.len(),
         ..r
-    }
+    })
 }
 
 #[cfg(test)]

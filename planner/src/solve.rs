@@ -486,10 +486,17 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         let clean = rep.points.is_empty() && rep.max_bound_violation <= BOUND_TOL && rep.min_separation_m >= sep_plan;
         report = Some(rep);
         confirm = summary.status == Status::Converged && clean && provisional;
-        if confirm {
+        // solver.max_iterations bounds the subproblems over all rounds: a round that would start
+        // with none left ends the solve without a plan.
+        let spent = summary.iterations >= settings.max_iterations;
+        if confirm && !spent {
             continue;
         }
-        if summary.status != Status::Converged || clean {
+        if summary.status != Status::Converged || (clean && !confirm) {
+            break;
+        }
+        if spent {
+            summary.status = Status::IterationLimit;
             break;
         }
         if refinements >= scn.solver.max_refinements {

@@ -358,3 +358,33 @@ fn a_step_that_crowds_few_airframes_is_repaired_over_them() {
         w.tf_s
     );
 }
+
+/// `solver.max_iterations` bounds the subproblems over all rounds, repairs included: a repair
+/// spends the iterations the step left, no more, a repair that runs out gives way to the whole
+/// re-solve (not to a nested solve), and a round that would start with none left ends the solve.
+/// With a budget of 1-6 subproblems (7 converge), generated 20 airframes seed 3 never exceeds it,
+/// with strict or provisional rounds, and ends `iteration_limit` with no plan. (Before this was
+/// checked, a budget of 2 gave 3 subproblems with strict rounds, and 7 and a plan with
+/// provisional ones: every round had at least one.)
+#[test]
+fn the_iteration_budget_holds_over_rounds_and_repairs() {
+    for strict_rounds in [true, false] {
+        for budget in 1..=6 {
+            let mut scn = Scenario::generated(20, 3, 20);
+            scn.solver.max_iterations = budget;
+            let sol = solve(
+                &scn,
+                &Options {
+                    strict_rounds,
+                    ..convex()
+                },
+            )
+            .unwrap();
+            let s = &sol.summary;
+            let case = format!("budget {budget}, strict rounds {strict_rounds}");
+            assert!(s.iterations <= budget, "{case}: {}", s.text());
+            assert_eq!(s.status, Status::IterationLimit, "{case}: {}", s.text());
+            assert!(sol.plan.is_none(), "{case}");
+        }
+    }
+}
