@@ -1034,13 +1034,45 @@ fn iterate(
                 max_iterations: s.max_iterations - iterations,
                 ..*s
             };
-            let r = crate::scp_round::partial(
+            let x_step = to_transcription(tr, &out.z, &lay);
+            let tried = crate::scp_round::partial(
                 tr,
-                &to_transcription(tr, &out.z, &lay),
+                &x_step,
                 &ids,
                 &within,
                 log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             );
+            let r = match tried {
+                Ok(merged) => Ok(merged),
+                // A partial round that does not converge or merge: the whole program from the
+                // step, within what is left and without repairs of its own (so they do not nest).
+                Err(part) => {
+                    let left = within.max_iterations.saturating_sub(part.iterations);
+                    if left == 0 {
+                        Err(part)
+                    } else {
+                        let mut whole = iterate(
+                            tr,
+                            &x_step,
+                            &ScpSettings {
+                                max_iterations: left,
+                                ..within
+                            },
+                            &[],
+                            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+                            false,
+                        );
+                        whole.iterations += part.iterations;
+                        whole.qp_s += part.qp_s;
+                        whole.eval_s += part.eval_s;
+                        if whole.status == Status::Converged {
+                            Ok(whole)
+                        } else {
+                            Err(whole)
+                        }
+                    }
+                }
+            };
             let spent = match &r {
                 Ok(m) | Err(m) => m,
             };
@@ -1048,7 +1080,7 @@ fn iterate(
             qp_s += spent.qp_s;
             eval_s += spent.eval_s;
             if let Ok(merged) = r {
-                repairs += 1;
+                repairs += usize::from(merged.airframes_solved < lay.na);
                 zb = from_transcription(tr, &merged.x, &lay);
                 last_slack = 0.0;
                 // The repaired iterate is feasible; the next subproblem (or, for a provisional
@@ -1060,7 +1092,8 @@ fn iterate(
                 }
                 continue;
             }
-            // A repair that did not converge or merge: the whole re-solve below, as without one.
+            // Out of iterations or no converged repair: the whole re-solve below (the loop ends
+            // at the budget).
         }
         if added > 0 {
             continue;
