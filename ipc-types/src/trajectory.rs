@@ -175,6 +175,11 @@ impl Trajectory {
         if x >= 1.0 {
             return (self.p_end, [0.0; 3]);
         }
+        self.state_at(x)
+    }
+
+    /// Position and velocity of the state polynomial at `x ∈ (−1, 1)`.
+    fn state_at(&self, x: f64) -> ([f64; 3], [f64; 3]) {
         (
             self.state.eval(x, &self.data.p_ned_m),
             self.state.eval(x, &self.data.v_ned_m_s),
@@ -208,7 +213,7 @@ impl Reference for Trajectory {
                 ..RefPoint::default()
             };
         }
-        let (p, v) = self.position_velocity(t_s);
+        let (p, v) = self.state_at(x);
         let a = self.control.eval(x, &self.data.a_ned_m_s2);
         // The final attitude is free (eq. 8), so nothing constrains the control polynomial beyond the
         // last LG node: extrapolated to τ = 1 a bang-bang solution's yaw reached 1.1 rad (the bound

@@ -134,8 +134,7 @@ pub fn straight(tr: &Transcription, speed: f64, tf_min: f64) -> Vec<f64> {
         .zip(&tr.goals)
         .map(|(s, g)| (0..3).map(|c| (g[c] - s[c]).abs()).fold(0.0, f64::max))
         .fold(0.0, f64::max);
-    let (tf, scaling) = Scaling::fastest(dmax, speed, accel_bound(tr));
-    from_paths(tr, &paths, 1.0, tf.max(1.0).max(tf_min), scaling)
+    on_fastest(tr, &paths, 1.0, dmax, speed, tf_min)
 }
 
 /// RRT guess: the common clock as a path of `step` per iteration (an RRT step moves at most `step`
@@ -149,8 +148,21 @@ pub fn rrt(tr: &Transcription, paths: &[Vec<[f64; 3]>], step: f64, speed: f64, t
         .unwrap_or(1)
         .saturating_sub(1)
         .max(1) as f64;
-    let (tf, scaling) = Scaling::fastest(len * step, speed, accel_bound(tr));
-    from_paths(tr, paths, len, tf.max(1.0).max(tf_min), scaling)
+    on_fastest(tr, paths, len, len * step, speed, tf_min)
+}
+
+/// [`from_paths`] on the fastest scaling ([`Scaling::fastest`]) of `distance_m` at `speed` and
+/// `g tan α`, in its duration but at least 1 s and `tf_min`.
+fn on_fastest(
+    tr: &Transcription,
+    paths: &[Vec<[f64; 3]>],
+    clock_len: f64,
+    distance_m: f64,
+    speed: f64,
+    tf_min: f64,
+) -> Vec<f64> {
+    let (tf, scaling) = Scaling::fastest(distance_m, speed, accel_bound(tr));
+    from_paths(tr, paths, clock_len, tf.max(1.0).max(tf_min), scaling)
 }
 
 #[cfg(test)]

@@ -902,8 +902,8 @@ pub fn solve_with(
 }
 
 /// The iteration; `repair` allows repairs by partial rounds ([`ScpSettings::repair_max_fraction`]),
-/// which the partial rounds themselves do not make.
-fn iterate(
+/// which the partial rounds themselves, and a repair's fallback, do not make.
+pub(crate) fn iterate(
     tr: &Transcription,
     x0: &[f64],
     s: &ScpSettings,
@@ -1022,7 +1022,11 @@ fn iterate(
         // A feasible step (but for its outside pairs) that concerns few airframes is repaired over
         // those: the held ones keep the step, which meets every row among them, and stay feasible
         // at the repaired σ, which the partial round keeps at or above the step's.
-        let ids: Vec<usize> = (0..lay.na).filter(|&i| involved[i]).collect();
+        let ids: Vec<usize> = if added > 0 {
+            (0..lay.na).filter(|&i| involved[i]).collect()
+        } else {
+            Vec::new()
+        };
         if added > 0
             && repair
             && iterations < s.max_iterations
@@ -1030,58 +1034,25 @@ fn iterate(
             && ids.len() < lay.na
             && ids.len() as f64 <= s.repair_max_fraction * lay.na as f64
         {
-            let within = ScpSettings {
-                max_iterations: s.max_iterations - iterations,
-                ..*s
-            };
-            let x_step = to_transcription(tr, &out.z, &lay);
-            let tried = crate::scp_round::partial(
+            // A partial round from the step, falling back to the whole program from the step
+            // (within the iterations left, without repairs of its own, so they do not nest).
+            let r = crate::scp_round::round(
                 tr,
-                &x_step,
+                &to_transcription(tr, &out.z, &lay),
                 &ids,
-                &within,
+                &ScpSettings {
+                    max_iterations: s.max_iterations - iterations,
+                    ..*s
+                },
                 log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+                false,
             );
-            let r = match tried {
-                Ok(merged) => Ok(merged),
-                // A partial round that does not converge or merge: the whole program from the
-                // step, within what is left and without repairs of its own (so they do not nest).
-                Err(part) => {
-                    let left = within.max_iterations.saturating_sub(part.iterations);
-                    if left == 0 {
-                        Err(part)
-                    } else {
-                        let mut whole = iterate(
-                            tr,
-                            &x_step,
-                            &ScpSettings {
-                                max_iterations: left,
-                                ..within
-                            },
-                            &[],
-                            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
-                            false,
-                        );
-                        whole.iterations += part.iterations;
-                        whole.qp_s += part.qp_s;
-                        whole.eval_s += part.eval_s;
-                        if whole.status == Status::Converged {
-                            Ok(whole)
-                        } else {
-                            Err(whole)
-                        }
-                    }
-                }
-            };
-            let spent = match &r {
-                Ok(m) | Err(m) => m,
-            };
-            iterations += spent.iterations;
-            qp_s += spent.qp_s;
-            eval_s += spent.eval_s;
-            if let Ok(merged) = r {
-                repairs += usize::from(merged.airframes_solved < lay.na);
-                zb = from_transcription(tr, &merged.x, &lay);
+            iterations += r.iterations;
+            qp_s += r.qp_s;
+            eval_s += r.eval_s;
+            if r.status == Status::Converged {
+                repairs += usize::from(r.airframes_solved < lay.na);
+                zb = from_transcription(tr, &r.x, &lay);
                 last_slack = 0.0;
                 // The repaired iterate is feasible; the next subproblem (or, for a provisional
                 // end, the next round) judges convergence from it.

@@ -122,11 +122,25 @@ pub fn solve_round(
     x0: &[f64],
     touched: &[usize],
     s: &ScpSettings,
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ScpResult {
+    round(tr, x0, touched, s, log, true)
+}
+
+/// [`solve_round`], whose whole-program fallback may or may not repair steps itself
+/// ([`ScpSettings::repair_max_fraction`]): the SCP's own repair of a step is such a round, and
+/// its fallback does not repair, so repairs do not nest.
+pub(crate) fn round(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ScpSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
 ) -> ScpResult {
     let na = tr.airframes();
     if touched.is_empty() || (0..na).all(|i| touched.contains(&i)) {
-        return scp::solve(tr, x0, s, log);
+        return scp::iterate(tr, x0, s, &[], log, repair);
     }
     let part = match partial(
         tr,
@@ -149,14 +163,16 @@ pub fn solve_round(
             ..part
         };
     }
-    let mut full = scp::solve(
+    let mut full = scp::iterate(
         tr,
         x0,
         &ScpSettings {
             max_iterations: left,
             ..*s
         },
+        &[],
         log,
+        repair,
     );
     full.iterations += part.iterations;
     full.qp_s += part.qp_s;
@@ -167,9 +183,8 @@ pub fn solve_round(
 /// The partial round of [`solve_round`] alone: the airframes in `touched` (some, not all) solved,
 /// the others held at `x0`. `Ok` with the merged iterate when the partial round converged and the
 /// merge meets every node constraint of `tr`; `Err` with the partial round's own result (for its
-/// iteration count and times) otherwise. Its iteration never repairs a step itself
-/// ([`ScpSettings::repair_max_fraction`]), so a repair by a partial round does not nest.
-pub fn partial(
+/// iteration count and times) otherwise. Its iteration never repairs a step itself.
+fn partial(
     tr: &Transcription,
     x0: &[f64],
     touched: &[usize],

@@ -423,7 +423,8 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     let mut provisional;
     loop {
         let remaining = SqpSettings {
-            max_iterations: settings.max_iterations.saturating_sub(summary.iterations).max(1),
+            // At least one: a round starts only with iterations left (below).
+            max_iterations: settings.max_iterations.saturating_sub(summary.iterations),
             ..settings
         };
         let log: Option<&mut dyn FnMut(&IterationRecord)> = cb.as_mut().map(|c| c as &mut dyn FnMut(&IterationRecord));
