@@ -16,6 +16,10 @@ if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 
     || echo "tools/test.sh: could not install ${need[*]}; continuing without" >&2
 fi
 
+# Style and lints first: a formatting slip or a clippy warning fails CI like a failing test.
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --release -- -D warnings
+
 # The end-to-end tests (tests/) start the stack's real binaries from the same target folder.
 cargo build --workspace --release --bins
 

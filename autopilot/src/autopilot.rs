@@ -97,7 +97,7 @@ impl Autopilot {
 
     /// True if the next [`Autopilot::step_inner`] is the first of an outer period.
     pub fn outer_due(&self) -> bool {
-        self.tick % self.ratio as u64 == 0
+        self.tick.is_multiple_of(self.ratio as u64)
     }
 
     /// The outer step alone (call before [`Autopilot::step_inner`] when [`Autopilot::outer_due`]).

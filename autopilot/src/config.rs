@@ -184,7 +184,7 @@ impl Rates {
         if self.inner_hz == 0 || self.inner_hz > 100_000 {
             return Err(("rates.inner_hz".into(), self.inner_hz as f64, "must be in 1..=100000"));
         }
-        if self.outer_hz == 0 || self.outer_hz > self.inner_hz || self.inner_hz % self.outer_hz != 0 {
+        if self.outer_hz == 0 || self.outer_hz > self.inner_hz || !self.inner_hz.is_multiple_of(self.outer_hz) {
             return Err((
                 "rates.outer_hz".into(),
                 self.outer_hz as f64,

@@ -672,7 +672,8 @@ impl Scenario {
     /// distance).
     fn first_pair_closer_than(&self, limit_m: f64) -> Option<(&'static str, usize, usize, f64)> {
         let n = self.airframes.len();
-        let ends: [(&'static str, fn(&Airframe) -> [f64; 3]); 2] = [("start", |a| a.start), ("goal", |a| a.goal)];
+        type End = (&'static str, fn(&Airframe) -> [f64; 3]);
+        let ends: [End; 2] = [("start", |a| a.start), ("goal", |a| a.goal)];
         ends.into_iter().find_map(|(name, at)| {
             (0..n)
                 .flat_map(|i| (i + 1..n).map(move |j| (i, j)))

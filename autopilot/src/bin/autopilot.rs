@@ -526,7 +526,7 @@ impl Loop {
         let _ = self.cmd_ready.notify();
         self.cmd_seq += 1;
         self.steps += 1;
-        if self.steps % 20 == 0 {
+        if self.steps.is_multiple_of(20) {
             let _ = self.flight.try_send(FlightRec {
                 t_s: s.sim_time_s,
                 r: r.p_ned,
@@ -536,7 +536,7 @@ impl Loop {
                 flags,
             });
         }
-        if self.steps % HEARTBEAT_EVERY_STEPS == 0 {
+        if self.steps.is_multiple_of(HEARTBEAT_EVERY_STEPS) {
             let mode = if degraded {
                 StatusMode::Degraded
             } else {

@@ -578,7 +578,7 @@ fn after_step(fleet: &Fleet, st: &mut LoopState, log: &Sender<LogMsg>) -> bool {
     if d < st.min_sep.0 {
         st.min_sep = (d, i, j, fleet.t_s);
     }
-    if fleet.step_index % st.log_every == 0 {
+    if fleet.step_index.is_multiple_of(st.log_every) {
         for (i, a) in fleet.airframes.iter().enumerate() {
             let s = &a.state;
             let flags = if st.dead[i] { STATE_FLAG_AUTOPILOT_DEAD } else { 0 };
@@ -671,7 +671,7 @@ fn run_lockstep(
                 let _ = r.notify();
             }
         }
-        if fleet.step_index % HEARTBEAT_EVERY_STEPS == 0 {
+        if fleet.step_index.is_multiple_of(HEARTBEAT_EVERY_STEPS) {
             send_status(status, st, fleet.step_index, StatusMode::Running);
         }
         let k = fleet.step_index;
@@ -853,7 +853,7 @@ fn run_realtime(
                 let _ = r.notify();
             }
         }
-        if fleet.step_index % HEARTBEAT_EVERY_STEPS == 0 {
+        if fleet.step_index.is_multiple_of(HEARTBEAT_EVERY_STEPS) {
             send_status(status, st, fleet.step_index, StatusMode::Running);
         }
         if let Some(r) = rec {
