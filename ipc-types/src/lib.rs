@@ -6,14 +6,17 @@
 //!   and controls of the Gauss pseudospectral solution), evaluated anywhere by barycentric Lagrange
 //!   interpolation (eq. 13-14 of the paper).
 //! * [`Plan`]: the trajectories of a whole formation, the JSON file the planner writes.
+//! * [`record::FlightRecord`]: the one schema of every flight file (CSV and ULog).
 
 pub mod clock;
 pub mod latency;
+pub mod record;
 pub mod rt;
 pub mod samples;
 pub mod services;
 pub mod shutdown;
 pub mod supervision;
+pub mod writer;
 
 mod barycentric;
 mod plan;

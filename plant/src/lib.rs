@@ -7,6 +7,8 @@
 //! * [`dynamics`]: the 6-DOF rigid-body equations (eq. 1) in NED (E2).
 //! * [`disturbance`]: the wind and moment disturbances of section IV read as forces/torques (E5).
 //! * [`integrator`]: fixed-step RK4 with sub-steps, and [`Fleet`]: N airframes stepped together.
+//! * [`source`]: [`StateSource`], what the plant side of the autopilot interface drives; the emulator
+//!   ([`Fleet`]) is one, a MAVLink bridge another.
 //!
 //! Frames and units: positions and velocities are NED (z down) in m and m/s, Euler angles
 //! `Θ = [φ, θ, ψ]` (ZYX) in rad, body rates `Ω = [p, q, r]` in rad/s. The collective `δcol` is the
@@ -17,8 +19,10 @@ pub mod dynamics;
 pub mod integrator;
 pub mod kinematics;
 pub mod params;
+pub mod source;
 
 pub use disturbance::Disturbance;
 pub use dynamics::{Command, State};
 pub use integrator::{Airframe, Fleet};
 pub use params::{ActuatorLimits, HeliParams, PlantConfig, PlantConfigError, Uncertainty};
+pub use source::{Readiness, SourceState, StateSource};
