@@ -10,10 +10,11 @@
 //!   (one period of lag) and resolves attitude and feed-forward at the inner rate.
 //! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.
 //! * [`phase`]: when a timer-woken autopilot wakes after the plant's tick.
+//! * `runtime` (feature `runtime`): the loop that runs the controller in a process
+//!   (`runtime::AutopilotLoop`), over iceoryx2 or a scripted plant.
 //!
-//! Everything here is pure: controllers are structs whose `step` methods take the measurement and the
-//! reference and return the command, with no allocation, I/O, clock reads or locks. The processes in
-//! `src/bin/` wire them to iceoryx2 and the clock.
+//! Everything but `runtime` is pure: controllers are structs whose `step` methods take the measurement
+//! and the reference and return the command, with no allocation, I/O, clock reads or locks.
 //!
 //! ```
 //! use autopilot::{Autopilot, AutopilotConfig, Quintic};
@@ -50,6 +51,9 @@ pub mod phase;
 pub mod potential;
 pub mod reference;
 pub mod sig;
+
+#[cfg(feature = "runtime")]
+pub mod runtime;
 
 pub use crate::autopilot::{Autopilot, InvalidConfig};
 pub use config::{AutopilotConfig, ConfigError, Gains, Law, Rates};

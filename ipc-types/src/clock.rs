@@ -86,6 +86,62 @@ pub fn wait_readable_until_ns(fd: std::os::fd::RawFd, deadline_ns: u64) -> std::
     }
 }
 
+/// Where a runtime reads the time: CLOCK_MONOTONIC in the processes ([`MonotonicClock`]), a
+/// simulated clock in the runtimes' unit tests, so their policies are tested without waiting.
+pub trait Clock {
+    /// The current time (ns).
+    fn now_ns(&self) -> u64;
+}
+
+/// CLOCK_MONOTONIC.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MonotonicClock;
+
+impl Clock for MonotonicClock {
+    fn now_ns(&self) -> u64 {
+        monotonic_ns()
+    }
+}
+
+/// A clock that moves only when told to: the simulated time of the runtimes' unit tests (clones
+/// share it, so a scripted peer and the runtime under test see the same time).
+#[derive(Debug, Clone, Default)]
+pub struct ManualClock(std::rc::Rc<std::cell::Cell<u64>>);
+
+impl ManualClock {
+    /// Moves the time forward to `t_ns` (never back).
+    pub fn advance_to(&self, t_ns: u64) {
+        if t_ns > self.0.get() {
+            self.0.set(t_ns);
+        }
+    }
+}
+
+impl Clock for ManualClock {
+    fn now_ns(&self) -> u64 {
+        self.0.get()
+    }
+}
+
+/// What paces a real-time loop: one [`Tick`] per period on absolute deadlines. [`Periodic`] is the
+/// real one; the runtimes' tests script ticks (late ones, missed ones) on a simulated clock.
+pub trait Pacer {
+    /// Waits for the next deadline.
+    fn wait(&mut self) -> Tick;
+    /// The deadline after the one last returned (ns).
+    fn next_deadline_ns(&self) -> u64;
+}
+
+impl Pacer for Periodic {
+    fn wait(&mut self) -> Tick {
+        Periodic::wait(self)
+    }
+
+    fn next_deadline_ns(&self) -> u64 {
+        Periodic::next_deadline_ns(self)
+    }
+}
+
 /// One wake-up of a [`Periodic`] timer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Tick {

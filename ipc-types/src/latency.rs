@@ -1,21 +1,20 @@
 //! Real-time-safe latency recording into HdrHistogram interval logs.
 //!
 //! A control loop must not allocate, lock, block or write files, yet its timing is what we want
-//! to record. So the real-time side holds a [`Recorder`], which only does a non-blocking
-//! `try_send` of a 16-byte [`Record`] into a preallocated crossbeam channel and counts what it
-//! had to drop. A [`LatencyLogger`] thread (SCHED_OTHER) drains the channel, keeps one
+//! to record. So the real-time side holds a [`Recorder`], which only does a wait-free push of a
+//! 16-byte [`Record`] into a preallocated single-producer single-consumer ring (`rtrb`) and counts
+//! what it had to drop. A [`LatencyLogger`] thread (SCHED_OTHER) drains the channel, keeps one
 //! `Histogram<u64>` per [`MetricId`], and every interval (1 s by default) appends them to an
 //! HdrHistogram **interval log**, one line per metric tagged with the metric's name, so the
 //! standard HdrHistogram log processors (Java `HistogramLogProcessor`, Python `hdrh`) read it too.
 //!
-//! The logger polls the channel (every 5 ms by default) instead of blocking on it: a blocked
-//! receiver would make every `try_send` of the control loop a futex wake-up system call.
+//! The logger polls the ring (every 5 ms by default) instead of blocking on it, so a push never has
+//! a thread to wake: no lock and no system call on the real-time side.
 //!
 //! Values are nanoseconds. Histograms are encoded with the V2 *compressed* (deflate) encoding,
 //! which is the one the Java and Python readers decode.
 
 use crate::clock::monotonic_ns;
-use crossbeam::channel::{self, Receiver, Sender, TryRecvError, TrySendError};
 use hdrhistogram::serialization::interval_log::{
     IntervalLogIterator, IntervalLogWriterBuilder, LogEntry, LogIteratorError, Tag,
 };
@@ -111,18 +110,18 @@ pub struct Record {
     pub count: u32,
 }
 
-/// The real-time side of latency recording. Cloneable (one per real-time thread); never blocks,
-/// never allocates.
-#[derive(Debug, Clone)]
+/// The real-time side of latency recording (one per real-time thread); never blocks, never
+/// allocates, takes no lock.
+#[derive(Debug)]
 pub struct Recorder {
-    tx: Sender<Record>,
+    tx: rtrb::Producer<Record>,
     dropped: Arc<AtomicU64>,
 }
 
 impl Recorder {
-    /// A recorder and the receiving end of its channel of `capacity` records (preallocated).
-    pub fn channel(capacity: usize) -> (Recorder, Receiver<Record>) {
-        let (tx, rx) = channel::bounded(capacity.max(1));
+    /// A recorder and the consuming end of its ring of `capacity` records (preallocated).
+    pub fn channel(capacity: usize) -> (Recorder, rtrb::Consumer<Record>) {
+        let (tx, rx) = rtrb::RingBuffer::new(capacity.max(1));
         (
             Recorder {
                 tx,
@@ -132,30 +131,30 @@ impl Recorder {
         )
     }
 
-    /// Records one value. Returns false (and counts a drop) when the channel is full or the logger
-    /// is gone: the loop's timing matters more than one sample.
+    /// Records one value. Returns false (and counts a drop) when the ring is full: the loop's timing
+    /// matters more than one sample.
     #[inline]
-    pub fn record(&self, metric: MetricId, value_ns: u64) -> bool {
+    pub fn record(&mut self, metric: MetricId, value_ns: u64) -> bool {
         self.record_n(metric, value_ns, 1)
     }
 
     /// Records `count` occurrences of one value (e.g. several missed deadlines at once).
     #[inline]
-    pub fn record_n(&self, metric: MetricId, value_ns: u64, count: u32) -> bool {
-        match self.tx.try_send(Record {
+    pub fn record_n(&mut self, metric: MetricId, value_ns: u64, count: u32) -> bool {
+        match self.tx.push(Record {
             metric,
             value_ns,
             count,
         }) {
             Ok(()) => true,
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+            Err(_) => {
                 self.dropped.fetch_add(1, Ordering::Relaxed);
                 false
             }
         }
     }
 
-    /// Records dropped so far (by this recorder and its clones).
+    /// Records dropped so far.
     pub fn dropped(&self) -> u64 {
         self.dropped.load(Ordering::Relaxed)
     }
@@ -240,6 +239,17 @@ impl LatencyLogger {
     /// logger thread. Start it before the real-time set-up, or it inherits SCHED_FIFO (it demotes
     /// itself to SCHED_OTHER anyway).
     pub fn start(path: impl AsRef<Path>, config: LoggerConfig) -> Result<(LatencyLogger, Recorder), LatencyLogError> {
+        let (l, mut r) = Self::start_many(path, config, 1)?;
+        Ok((l, r.remove(0)))
+    }
+
+    /// [`start`](Self::start) with `producers` recorders (one per real-time thread: each ring has a
+    /// single producer) feeding the same histograms, sharing one drop counter.
+    pub fn start_many(
+        path: impl AsRef<Path>,
+        config: LoggerConfig,
+        producers: usize,
+    ) -> Result<(LatencyLogger, Vec<Recorder>), LatencyLogError> {
         let path = path.as_ref().to_path_buf();
         let io = |source| LatencyLogError::Io {
             path: path.clone(),
@@ -266,14 +276,21 @@ impl LatencyLogger {
         file.write_all(b"\"StartTimestamp\",\"Interval_Length\",\"Interval_Max\",\"Interval_Compressed_Histogram\"\n")
             .map_err(io)?;
 
-        let (recorder, rx) = Recorder::channel(config.capacity);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let (recorders, rx): (Vec<Recorder>, Vec<_>) = (0..producers.max(1))
+            .map(|_| {
+                let (mut r, c) = Recorder::channel(config.capacity);
+                r.dropped = dropped.clone();
+                (r, c)
+            })
+            .unzip();
         let stop = Arc::new(AtomicBool::new(false));
         let worker = Worker {
             path: path.clone(),
             file,
             rx,
             stop: stop.clone(),
-            dropped: recorder.dropped.clone(),
+            dropped,
             config,
             start_mono_ns,
         };
@@ -290,7 +307,7 @@ impl LatencyLogger {
                 stop,
                 thread: Some(thread),
             },
-            recorder,
+            recorders,
         ))
     }
 
@@ -331,7 +348,7 @@ impl Drop for LatencyLogger {
 struct Worker {
     path: PathBuf,
     file: File,
-    rx: Receiver<Record>,
+    rx: Vec<rtrb::Consumer<Record>>,
     stop: Arc<AtomicBool>,
     dropped: Arc<AtomicU64>,
     config: LoggerConfig,
@@ -346,7 +363,7 @@ impl Worker {
         let Worker {
             path,
             mut file,
-            rx,
+            mut rx,
             stop,
             dropped,
             config,
@@ -378,19 +395,13 @@ impl Worker {
                 .map_err(io)?;
             loop {
                 let stopping = stop.load(Ordering::Acquire);
-                let mut disconnected = false;
-                loop {
-                    match rx.try_recv() {
-                        Ok(r) => {
-                            let h = hists[r.metric.index()].get_or_insert_with(new_histogram);
-                            h.saturating_record_n(r.value_ns.min(MAX_VALUE_NS), u64::from(r.count));
-                            summary.records += 1;
-                        }
-                        Err(TryRecvError::Empty) => break,
-                        Err(TryRecvError::Disconnected) => {
-                            disconnected = true;
-                            break;
-                        }
+                // Every recorder dropped (their threads ended): drain what they left, then stop.
+                let disconnected = rx.iter().all(|c| c.is_abandoned());
+                for c in rx.iter_mut() {
+                    while let Ok(r) = c.pop() {
+                        let h = hists[r.metric.index()].get_or_insert_with(new_histogram);
+                        h.saturating_record_n(r.value_ns.min(MAX_VALUE_NS), u64::from(r.count));
+                        summary.records += 1;
                     }
                 }
                 let now_ns = monotonic_ns();
@@ -577,22 +588,24 @@ mod tests {
 
     #[test]
     fn recorder_never_blocks_when_full_and_counts_drops() {
-        let (rec, rx) = Recorder::channel(3);
+        let (mut rec, mut rx) = Recorder::channel(3);
         let sent: Vec<bool> = (0..10).map(|v| rec.record(MetricId::InnerCompute, v)).collect();
         assert_eq!(
             sent,
             [true, true, true, false, false, false, false, false, false, false]
         );
         assert_eq!(rec.dropped(), 7);
-        let clone = rec.clone();
-        assert!(!clone.record_n(MetricId::DeadlineMiss, 5, 2));
-        assert_eq!(rec.dropped(), 8, "clones share the drop counter");
-        let got: Vec<u64> = rx.try_iter().map(|r| r.value_ns).collect();
+        assert!(!rec.record_n(MetricId::DeadlineMiss, 5, 2));
+        assert_eq!(rec.dropped(), 8);
+        let got: Vec<u64> = std::iter::from_fn(|| rx.pop().ok()).map(|r| r.value_ns).collect();
         assert_eq!(got, [0, 1, 2]);
         drop(rx);
+        assert!(rec.record(MetricId::InnerCompute, 1), "room again");
+        assert!(rec.record(MetricId::InnerCompute, 1));
+        assert!(rec.record(MetricId::InnerCompute, 1));
         assert!(
             !rec.record(MetricId::InnerCompute, 1),
-            "a gone logger is a drop, not a panic"
+            "a gone logger is a drop when full, not a panic"
         );
         assert_eq!(rec.dropped(), 9);
     }
@@ -619,7 +632,7 @@ mod tests {
             comment: "test".into(),
             ..Default::default()
         };
-        let (logger, rec) = LatencyLogger::start(&path, config).unwrap();
+        let (logger, mut rec) = LatencyLogger::start(&path, config).unwrap();
         let mut reference_wake = new_histogram();
         let mut reference_s2a = new_histogram();
         for round in 0..4u64 {
@@ -664,7 +677,7 @@ mod tests {
     #[test]
     fn a_torn_last_line_is_ignored_and_garbage_names_its_line() {
         let path = temp_path("torn.hlog");
-        let (logger, rec) = LatencyLogger::start(&path, LoggerConfig::default()).unwrap();
+        let (logger, mut rec) = LatencyLogger::start(&path, LoggerConfig::default()).unwrap();
         rec.record(MetricId::PlantStep, 12_345);
         logger.stop().unwrap();
         let mut text = std::fs::read_to_string(&path).unwrap();

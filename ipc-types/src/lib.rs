@@ -9,14 +9,26 @@
 //! * [`record::FlightRecord`]: the one schema of every flight file (CSV and ULog).
 
 pub mod clock;
-pub mod latency;
+pub mod mode;
 pub mod record;
 pub mod rt;
-pub mod samples;
-pub mod services;
 pub mod shutdown;
+pub mod summary;
 pub mod supervision;
 pub mod writer;
+
+#[cfg(feature = "ipc")]
+pub mod latency;
+#[cfg(feature = "ipc")]
+pub mod outputs;
+#[cfg(feature = "ipc")]
+pub mod peer_watch;
+#[cfg(feature = "ipc")]
+pub mod process;
+#[cfg(feature = "ipc")]
+pub mod samples;
+#[cfg(feature = "ipc")]
+pub mod services;
 
 mod barycentric;
 mod plan;

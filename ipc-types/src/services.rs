@@ -33,6 +33,7 @@
 
 use crate::samples::{plan_from_rows, plan_row_count, plan_to_rows, PlanSampleError};
 use crate::samples::{ActuatorCommandSample, AirframeStateSample, PlanHeader, PlanRow, StatusSample};
+pub use crate::supervision::NodeLiveness;
 use crate::Plan;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -53,6 +54,54 @@ pub type PubSub<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
 pub type PlanService = publish_subscribe::PortFactory<ipc::Service, [PlanRow], PlanHeader>;
 /// Event port factory of a stack service.
 pub type Event = event::PortFactory<ipc::Service>;
+
+/// Publisher of an airframe's state (the plant, or a bridge in its place).
+pub type StatePub = iceoryx2::port::publisher::Publisher<ipc::Service, AirframeStateSample, ()>;
+/// Subscriber of an airframe's state (its autopilot, the neighbours, monitors).
+pub type StateSub = iceoryx2::port::subscriber::Subscriber<ipc::Service, AirframeStateSample, ()>;
+/// Publisher of an airframe's commands (its autopilot).
+pub type CmdPub = iceoryx2::port::publisher::Publisher<ipc::Service, ActuatorCommandSample, ()>;
+/// Subscriber of an airframe's commands (the plant side).
+pub type CmdSub = iceoryx2::port::subscriber::Subscriber<ipc::Service, ActuatorCommandSample, ()>;
+/// Publisher of heartbeats.
+pub type StatusPub = iceoryx2::port::publisher::Publisher<ipc::Service, StatusSample, ()>;
+/// Notifier of an event service.
+pub type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
+/// Listener of an event service.
+pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+
+/// Why a process's set of ports could not be opened: a service or port, or the thread that watches
+/// the peers' nodes.
+#[derive(Debug)]
+pub enum PortsError {
+    Service(ServiceError),
+    Watch(std::io::Error),
+}
+
+impl std::fmt::Display for PortsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Service(e) => write!(f, "{e}"),
+            Self::Watch(e) => write!(f, "peer watch thread: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for PortsError {}
+
+impl From<ServiceError> for PortsError {
+    fn from(e: ServiceError) -> Self {
+        Self::Service(e)
+    }
+}
+
+/// Creates a port of `service` or names the service and the reason.
+pub fn port<T, E: std::fmt::Debug>(service: String, r: Result<T, E>) -> Result<T, ServiceError> {
+    r.map_err(|e| ServiceError::Port {
+        service,
+        reason: format!("{e:?}"),
+    })
+}
 
 /// Why a stack service, node or port could not be set up.
 #[derive(Debug, Clone, PartialEq)]
@@ -143,17 +192,6 @@ pub fn create_node(name: &str) -> Result<Node<ipc::Service>, ServiceError> {
         })?;
     node.try_cleanup_dead_nodes();
     Ok(node)
-}
-
-/// Liveness of a node, as iceoryx2's node monitor reports it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum NodeLiveness {
-    /// The node's process holds its monitor lock.
-    Alive,
-    /// The node's process is gone (its monitor lock is free) and its resources are not cleaned up yet.
-    Dead,
-    /// No node of that name is registered (never started, exited cleanly, or cleaned up after death).
-    Absent,
 }
 
 /// Liveness of every node whose name is in `names` (same order). Not real-time safe (it lists the node
@@ -456,6 +494,27 @@ impl PlanPublisher {
     pub fn serve_once(&self) {
         let _ = self.publisher.update_connections();
     }
+}
+
+/// Publishes `plan` on the run's plan service with history and serves it to late subscribers until
+/// `stop` says so (SIGINT/SIGTERM in the processes). iceoryx2 hands the history sample to a subscriber
+/// that connects later only while the publisher lives and updates its connections, so whoever
+/// publishes a plan stays up: `planner solve --publish` after a solve, `plan-serve` for a plan file.
+/// `who` names the process in its one message.
+pub fn serve_plan(prefix: &str, plan: &Plan, who: &str, stop: &dyn Fn() -> bool) -> Result<(), PlanServiceError> {
+    let svc = StackServices::new(prefix, plan.trajectories.len())?;
+    let node = create_node(&planner_node_name(prefix))?;
+    let mut publisher = PlanPublisher::new(&node, &svc)?;
+    publisher.publish(plan)?;
+    eprintln!(
+        "{who}: plan published on {}; serving it until SIGINT/SIGTERM",
+        svc.name("plan")
+    );
+    while !stop() {
+        publisher.serve_once();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(())
 }
 
 /// Waits up to `timeout` for the plan of `services` (checking `stop` between polls every 5 ms) and

@@ -1,7 +1,8 @@
 //! Safe-state policies and peer supervision shared by the plant and autopilot processes.
 //!
-//! Everything here but [`PeerWatch`]'s thread is pure and real-time safe (no allocation, lock or I/O),
-//! so the control loops call it every cycle and the unit tests below pin the documented times.
+//! Everything here is pure and real-time safe (no allocation, lock or I/O), so the control loops call
+//! it every cycle and the unit tests below pin the documented times. The thread that lists the
+//! iceoryx2 nodes (`PeerWatch`) is in `peer_watch` (feature `ipc`).
 //!
 //! # Documented times
 //!
@@ -12,7 +13,7 @@
 //!   the plan's speeds moves < 2 m on a stale command, and long enough to ride through the 30-100 ms host
 //!   stalls measured on these VMs without dropping to trim. In lock-step mode the same times count in
 //!   simulation time.
-//! * **Dead autopilot (plant)**: [`PeerWatch`] lists iceoryx2's nodes when poked and otherwise every
+//! * **Dead autopilot (plant)**: `PeerWatch` lists iceoryx2's nodes when poked and otherwise every
 //!   [`PEER_POLL_MS`] = 500 ms (a listing parses every node's details file, ≈ 0.3 ms per node: polling
 //!   it at 100 Hz from 11 processes cost half a core). The plant pokes it as soon as an autopilot's
 //!   command is late by the stale time (5 ms), and listings are at most [`PEER_POKE_MIN_MS`] = 10 ms
@@ -28,14 +29,9 @@
 //!   state it has is older than [`STATE_STALE_NS`] = 20 ms (20 plant periods): a plant that stopped
 //!   publishing, or a host stall.
 
-use crate::services::{node_liveness, NodeLiveness};
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
-use std::sync::Arc;
-use std::time::Duration;
-
-/// Routine poll period of [`PeerWatch`] (ms).
+/// Routine poll period of `PeerWatch` (ms).
 pub const PEER_POLL_MS: u64 = 500;
-/// Shortest time between two listings of [`PeerWatch`], however often it is poked (ms).
+/// Shortest time between two listings of `PeerWatch`, however often it is poked (ms).
 pub const PEER_POKE_MIN_MS: u64 = 10;
 /// Lock-step: wall-clock time the plant waits for one autopilot's command before declaring it dead (ms).
 pub const LOCKSTEP_CMD_TIMEOUT_MS: u64 = 2_000;
@@ -61,7 +57,8 @@ impl Default for HoldPolicy {
 }
 
 /// What the plant applies to an airframe this step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Applied {
     /// No command ever arrived: zero deviation (trim), the airframe's state at start.
     None,
@@ -183,6 +180,17 @@ pub fn min_separation(p: &[[f64; 3]]) -> (f64, usize, usize) {
     best
 }
 
+/// Liveness of a node, as iceoryx2's node monitor reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NodeLiveness {
+    /// The node's process holds its monitor lock.
+    Alive,
+    /// The node's process is gone (its monitor lock is free) and its resources are not cleaned up yet.
+    Dead,
+    /// No node of that name is registered (never started, exited cleanly, or cleaned up after death).
+    Absent,
+}
+
 /// What the supervisor knows about a peer process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
@@ -204,118 +212,6 @@ pub fn next_peer_state(prev: PeerState, now: NodeLiveness) -> PeerState {
         (PeerState::Alive, NodeLiveness::Dead | NodeLiveness::Absent) => PeerState::Dead,
         (PeerState::Unseen, NodeLiveness::Dead) => PeerState::Dead,
         (PeerState::Unseen, NodeLiveness::Absent) => PeerState::Unseen,
-    }
-}
-
-/// A supervisor thread that lists the iceoryx2 node states of the named peers (every `period`, or at
-/// once when [`PeerWatch::poke`]d, at most every [`PEER_POKE_MIN_MS`]) and publishes them through
-/// atomics, so a real-time loop reads them without a system call.
-pub struct PeerWatch {
-    states: Arc<Vec<AtomicU8>>,
-    dead_at_ns: Arc<Vec<AtomicU64>>,
-    stop: Arc<AtomicBool>,
-    poked: Arc<AtomicBool>,
-    handle: Option<std::thread::JoinHandle<()>>,
-}
-
-impl PeerWatch {
-    /// Starts watching the nodes named `names`, listing them every [`PEER_POLL_MS`] and when poked,
-    /// at most every [`PEER_POKE_MIN_MS`].
-    pub fn spawn(names: Vec<String>) -> std::io::Result<Self> {
-        Self::spawn_with(
-            names,
-            Duration::from_millis(PEER_POLL_MS),
-            Duration::from_millis(PEER_POKE_MIN_MS),
-        )
-    }
-
-    /// Starts watching the nodes named `names`, listing them every `period`, and when poked at most
-    /// every `poke_min`. A listing costs ≈ 0.3 ms per node of the whole system, so a watcher that needs
-    /// no quick answer (an autopilot watching its plant) should not list at 100 Hz when the load
-    /// makes its input stale: that only adds to the load.
-    pub fn spawn_with(names: Vec<String>, period: Duration, poke_min: Duration) -> std::io::Result<Self> {
-        let states: Arc<Vec<AtomicU8>> = Arc::new(names.iter().map(|_| AtomicU8::new(0)).collect());
-        let dead_at_ns: Arc<Vec<AtomicU64>> = Arc::new(names.iter().map(|_| AtomicU64::new(0)).collect());
-        let stop = Arc::new(AtomicBool::new(false));
-        let poked = Arc::new(AtomicBool::new(true));
-        let (s, d, st, pk) = (states.clone(), dead_at_ns.clone(), stop.clone(), poked.clone());
-        let handle = std::thread::Builder::new()
-            .name("peer-watch".into())
-            .stack_size(256 * 1024)
-            .spawn(move || {
-                let _ = crate::rt::run_as_normal_thread();
-                let mut last = std::time::Instant::now() - period;
-                let nap = poke_min.min(period);
-                // Poked listings keep to a quarter of one CPU however many nodes there are.
-                let mut gap = poke_min;
-                while !st.load(Ordering::Relaxed) {
-                    let due = last.elapsed() >= period;
-                    if due || (last.elapsed() >= gap && pk.swap(false, Ordering::AcqRel)) {
-                        last = std::time::Instant::now();
-                        let live = node_liveness(&names);
-                        gap = poke_min.max(3 * last.elapsed());
-                        for (i, l) in live.into_iter().enumerate() {
-                            let prev = Self::decode(s[i].load(Ordering::Relaxed));
-                            let next = next_peer_state(prev, l);
-                            if next == PeerState::Dead && prev != PeerState::Dead {
-                                d[i].store(crate::clock::monotonic_ns(), Ordering::Relaxed);
-                            }
-                            s[i].store(next as u8, Ordering::Relaxed);
-                        }
-                    }
-                    std::thread::park_timeout(nap);
-                }
-            })?;
-        Ok(Self {
-            states,
-            dead_at_ns,
-            stop,
-            poked,
-            handle: Some(handle),
-        })
-    }
-
-    /// Asks for a listing soon (within the watcher's `poke_min`). Real-time safe: one atomic store.
-    pub fn poke(&self) {
-        self.poked.store(true, Ordering::Release);
-    }
-
-    fn decode(v: u8) -> PeerState {
-        match v {
-            1 => PeerState::Alive,
-            2 => PeerState::Dead,
-            _ => PeerState::Unseen,
-        }
-    }
-
-    /// The state of peer `i` at the last poll. Real-time safe.
-    pub fn state(&self, i: usize) -> PeerState {
-        Self::decode(self.states[i].load(Ordering::Relaxed))
-    }
-
-    /// CLOCK_MONOTONIC time of the poll that found peer `i` dead (0 if it is not dead).
-    pub fn dead_at_ns(&self, i: usize) -> u64 {
-        self.dead_at_ns[i].load(Ordering::Relaxed)
-    }
-
-    /// Number of peers watched.
-    pub fn len(&self) -> usize {
-        self.states.len()
-    }
-
-    /// True when no peer is watched.
-    pub fn is_empty(&self) -> bool {
-        self.states.is_empty()
-    }
-}
-
-impl Drop for PeerWatch {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(h) = self.handle.take() {
-            h.thread().unpark();
-            let _ = h.join();
-        }
     }
 }
 
@@ -371,28 +267,5 @@ mod tests {
         assert_eq!(next_peer_state(PeerState::Alive, Absent), PeerState::Dead);
         assert_eq!(next_peer_state(PeerState::Alive, Dead), PeerState::Dead);
         assert_eq!(next_peer_state(PeerState::Dead, Alive), PeerState::Dead);
-    }
-
-    /// A real node in this process is seen alive, then dead once dropped (gone).
-    #[test]
-    fn peer_watch_follows_a_real_node() {
-        let name = format!("t{}-watch.ap0", std::process::id());
-        let node = crate::services::create_node(&name).unwrap();
-        let w = PeerWatch::spawn_with(
-            vec![name],
-            Duration::from_secs(3600),
-            Duration::from_millis(PEER_POKE_MIN_MS),
-        )
-        .unwrap();
-        while w.state(0) != PeerState::Alive {
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        drop(node);
-        // Only a poke can make it list again within the hour.
-        while w.state(0) != PeerState::Dead {
-            w.poke();
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        assert!(w.dead_at_ns(0) > 0);
     }
 }

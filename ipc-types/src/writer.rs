@@ -208,6 +208,69 @@ fn drain_loop(
     }
 }
 
+/// A thread that polls a lock-free ring of `T` (events, for example) every `poll` and hands each item
+/// to `f`, so a real-time loop can report things without printing or locking.
+pub struct Drain {
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl Drain {
+    /// Starts the thread; the loop pushes into the returned producer (wait-free).
+    pub fn spawn<T: Send + 'static>(
+        name: &str,
+        capacity: usize,
+        poll: Duration,
+        mut f: impl FnMut(T) + Send + 'static,
+    ) -> Result<(rtrb::Producer<T>, Drain), WriterError> {
+        let (tx, mut rx) = rtrb::RingBuffer::new(capacity.max(1));
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let handle = std::thread::Builder::new()
+            .name(name.into())
+            .stack_size(256 * 1024)
+            .spawn(move || {
+                let _ = crate::rt::run_as_normal_thread();
+                loop {
+                    let stopping = s.load(Ordering::Acquire);
+                    while let Ok(x) = rx.pop() {
+                        f(x);
+                    }
+                    if stopping {
+                        return;
+                    }
+                    std::thread::sleep(poll);
+                }
+            })
+            .map_err(WriterError::Spawn)?;
+        Ok((
+            tx,
+            Drain {
+                stop,
+                handle: Some(handle),
+            },
+        ))
+    }
+
+    /// Stops the thread after it has handled everything pushed so far.
+    pub fn finish(mut self) -> Result<(), WriterError> {
+        self.stop.store(true, Ordering::Release);
+        match self.handle.take() {
+            Some(h) => h.join().map_err(|_| WriterError::Panicked),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for Drain {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
 /// A CSV file of [`FlightRecord`]s ([`CSV_HEADER`] columns), keeping every `every`-th record.
 pub struct CsvSink {
     out: std::io::BufWriter<std::fs::File>,

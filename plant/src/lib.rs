@@ -21,6 +21,9 @@ pub mod kinematics;
 pub mod params;
 pub mod source;
 
+#[cfg(feature = "runtime")]
+pub mod runtime;
+
 pub use disturbance::Disturbance;
 pub use dynamics::{Command, State};
 pub use integrator::{Airframe, Fleet};

@@ -63,7 +63,7 @@ fn main() -> ExitCode {
         comment: "baseline-periodic: plain periodic loop".into(),
         ..Default::default()
     };
-    let (logger, recorder) = match LatencyLogger::start(&args.out, config) {
+    let (logger, mut recorder) = match LatencyLogger::start(&args.out, config) {
         Ok(x) => x,
         Err(e) => {
             eprintln!("baseline-periodic: {e}");
@@ -170,7 +170,7 @@ fn write_log(
         capacity: buckets.len() * 2 + 1,
         ..Default::default()
     };
-    let (logger, recorder) = LatencyLogger::start(path, config)?;
+    let (logger, mut recorder) = LatencyLogger::start(path, config)?;
     for (value, mut count) in buckets {
         while count > 0 {
             let n = count.min(u32::MAX as u64);

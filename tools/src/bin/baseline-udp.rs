@@ -109,7 +109,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
         comment: "baseline-udp: sense-to-actuate over UDP loopback".into(),
         ..Default::default()
     };
-    let (logger, recorder) = LatencyLogger::start(&args.out, config)?;
+    let (logger, mut recorder) = LatencyLogger::start(&args.out, config)?;
     let stop = Arc::new(AtomicBool::new(false));
 
     let ap_opts = args.rt.options(args.core.or(args.autopilot_core));
@@ -128,7 +128,14 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
     let plant = std::thread::Builder::new().name("udp-plant".into()).spawn(move || {
         let report = rt::apply(&plant_opts);
         eprintln!("baseline-udp plant: {report}");
-        plant_loop(&plant_sock, &recorder, apply_at, period_ns, duration_ns, state_bytes)
+        plant_loop(
+            &plant_sock,
+            &mut recorder,
+            apply_at,
+            period_ns,
+            duration_ns,
+            state_bytes,
+        )
     })?;
 
     let plant_result = plant.join().map_err(|_| "plant thread panicked")?;
@@ -149,7 +156,7 @@ fn run(args: &Args) -> Result<(), Box<dyn std::error::Error>> {
 /// before the next deadline. Returns (sent, received).
 fn plant_loop(
     sock: &UdpSocket,
-    recorder: &Recorder,
+    recorder: &mut Recorder,
     apply_at: ApplyAt,
     period_ns: u64,
     duration_ns: u64,

@@ -152,7 +152,8 @@ fn run_case(args: &Args, mode: Mode, placement: Placement) -> Result<String, Box
         comment: format!("wake-bench {case}"),
         ..Default::default()
     };
-    let (logger, recorder) = LatencyLogger::start(&path, config)?;
+    let (logger, mut recorders) = LatencyLogger::start_many(&path, config, 2)?;
+    let (mut recorder, mut ap_rec) = (recorders.remove(0), recorders.remove(0));
     let prefix = format!("wake_bench_{}_{case}", std::process::id());
 
     // The services are created here, once, and opened by the two threads.
@@ -184,14 +185,14 @@ fn run_case(args: &Args, mode: Mode, placement: Placement) -> Result<String, Box
         Placement::Cross => args.autopilot_core,
     };
     let (ap_opts, plant_opts) = (args.rt.options(Some(ap_core)), args.rt.options(Some(args.plant_core)));
-    let (ap_prefix, ap_rec, ap_stop) = (prefix.clone(), recorder.clone(), stop.clone());
+    let (ap_prefix, ap_stop) = (prefix.clone(), stop.clone());
     let (phase_ns, compute_ns) = (args.phase_us * 1000, args.compute_us * 1000);
     let autopilot = std::thread::spawn(move || -> Result<(), BoxError> {
         let report = rt::apply(&ap_opts);
         if !report.all_applied() {
             eprintln!("wake-bench autopilot: {report}");
         }
-        autopilot(&ap_prefix, mode, &ap_rec, &ap_stop, start_ns + phase_ns, compute_ns)
+        autopilot(&ap_prefix, mode, &mut ap_rec, &ap_stop, start_ns + phase_ns, compute_ns)
     });
     let plant_prefix = prefix.clone();
     let plant = std::thread::spawn(move || -> Result<(), BoxError> {
@@ -199,7 +200,7 @@ fn run_case(args: &Args, mode: Mode, placement: Placement) -> Result<String, Box
         if !report.all_applied() {
             eprintln!("wake-bench plant: {report}");
         }
-        plant(&plant_prefix, &recorder, start_ns, end_ns)
+        plant(&plant_prefix, &mut recorder, start_ns, end_ns)
     });
     let plant_result = plant.join().map_err(|_| "plant thread panicked")?;
     stop.store(true, Ordering::Release);
@@ -226,7 +227,7 @@ fn run_case(args: &Args, mode: Mode, placement: Placement) -> Result<String, Box
     ))
 }
 
-fn plant(prefix: &str, rec: &Recorder, start_ns: u64, end_ns: u64) -> Result<(), BoxError> {
+fn plant(prefix: &str, rec: &mut Recorder, start_ns: u64, end_ns: u64) -> Result<(), BoxError> {
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()?;
@@ -284,7 +285,7 @@ fn plant(prefix: &str, rec: &Recorder, start_ns: u64, end_ns: u64) -> Result<(),
 fn autopilot(
     prefix: &str,
     mode: Mode,
-    rec: &Recorder,
+    rec: &mut Recorder,
     stop: &AtomicBool,
     first_deadline_ns: u64,
     compute_ns: u64,

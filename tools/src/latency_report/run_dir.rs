@@ -239,7 +239,7 @@ mod tests {
                 vec![40_000, 50_000, 60_000],
             ),
         ] {
-            let (logger, rec) = LatencyLogger::start(dir.join(&file), LoggerConfig::default()).unwrap();
+            let (logger, mut rec) = LatencyLogger::start(dir.join(&file), LoggerConfig::default()).unwrap();
             for v in values {
                 assert!(rec.record(metric, v));
             }

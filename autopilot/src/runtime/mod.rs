@@ -1,0 +1,17 @@
+//! An autopilot's runtime, as a library (feature `runtime`).
+//!
+//! * [`AutopilotLoop`] (`looper.rs`): catch-up over missed states, neighbour bookkeeping, the
+//!   stale-state level hold, the exits; generic over its ports, clock, pacer and telemetry, so every
+//!   policy is unit-tested with a scripted plant and a simulated clock (`autopilot/tests/autopilot_loop.rs`).
+//! * [`PlantPorts`] (`ports.rs`) and its iceoryx2 implementation [`IoxPlantPorts`] (`iox.rs`).
+//! * [`LoopTelemetry`] (`telemetry.rs`): records and timing leave through lock-free rings.
+
+mod iox;
+mod looper;
+mod ports;
+mod telemetry;
+
+pub use iox::{IoxPlantPorts, PLANT_POKE_MIN_MS, PLANT_POLL_MS};
+pub use looper::{AutopilotLoop, EVENT_WAIT_LOCKSTEP_NS, EVENT_WAIT_REALTIME_NS, NEIGHBOUR_WAIT_NS, PENDING};
+pub use ports::PlantPorts;
+pub use telemetry::{LoopTelemetry, RingTelemetry};

@@ -1,0 +1,275 @@
+//! The summaries the processes write at the end of a run (`plant-summary.json`, `ap<I>-summary.json`):
+//! one `Serialize`/`Deserialize` struct each, so the writers, `flight-summary` and the tests read the
+//! same fields by name and type instead of string keys.
+
+use crate::mode::RunMode;
+use crate::supervision::Applied;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Why the plant side ended a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EndReason {
+    /// Every airframe with a live autopilot stayed within the tolerance of its goal for the hover time.
+    #[serde(rename = "formation reached")]
+    FormationReached,
+    /// The run reached its longest duration (plant time).
+    #[serde(rename = "duration")]
+    Duration,
+    /// SIGINT or SIGTERM.
+    #[serde(rename = "terminated")]
+    Terminated,
+}
+
+/// Why an autopilot stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AutopilotEnd {
+    /// The plant's last state carried `STATE_FLAG_END`.
+    #[serde(rename = "end of run")]
+    EndOfRun,
+    /// The plant's node died or went away.
+    #[serde(rename = "plant gone")]
+    PlantGone,
+    /// SIGINT or SIGTERM.
+    #[serde(rename = "terminated")]
+    Terminated,
+}
+
+/// How the plant found an autopilot dead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DeadHow {
+    /// iceoryx2 reported its node dead or gone.
+    NodeState,
+    /// Lock-step: its command for a step did not come within the lock-step timeout.
+    LockstepTimeout,
+}
+
+/// An autopilot the plant declared dead.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DeadAutopilot {
+    pub airframe: usize,
+    /// Plant time of the detection (s).
+    pub t_s: f64,
+    /// Plant step of the detection.
+    pub step: u64,
+    /// Wall-clock time its command had been missing when it was declared dead (ms).
+    pub detected_after_ms: f64,
+    pub how: DeadHow,
+}
+
+/// A change of what the plant applies to an airframe (fresh command, held command, trim).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SourceChange {
+    pub airframe: usize,
+    /// Plant time of the first step applied the new way (s).
+    pub t_s: f64,
+    pub from: Applied,
+    pub to: Applied,
+    /// Age of the last command at that step, on the hold policy's clock (ms; plant time in lock-step).
+    pub cmd_age_ms: f64,
+}
+
+/// Tracking of one airframe over the whole flight: the position error `‖P_d − P‖`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct TrackingSummary {
+    /// Largest position error (m).
+    pub max_pos_err_m: f64,
+    /// Plant time of the largest error (s).
+    pub max_pos_err_t_s: f64,
+    /// RMS position error (m).
+    pub rms_pos_err_m: f64,
+    /// Control steps the figures cover.
+    pub samples: u64,
+}
+
+/// `plant-summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantSummary {
+    pub mode: RunMode,
+    /// What the real-time set-up applied (or why not).
+    pub rt: String,
+    pub prefix: String,
+    pub airframes: usize,
+    pub rate_hz: u32,
+    pub planned_tf_s: f64,
+    pub end_reason: EndReason,
+    pub steps: u64,
+    pub plant_time_s: f64,
+    pub wall_time_s: f64,
+    pub formation_reached_at_s: Option<f64>,
+    /// Distance of each airframe to its goal at the end (m).
+    pub final_pos_err_m: Vec<f64>,
+    pub final_p_ned_m: Vec<[f64; 3]>,
+    /// Each airframe's final state (P, V, Θ, Ω) as the hex bits of the 12 `f64`s: equal strings mean
+    /// bit-identical runs.
+    pub final_state_bits: Vec<String>,
+    pub min_separation_m: f64,
+    pub min_separation_pair: [usize; 2],
+    pub min_separation_t_s: f64,
+    pub deadline_misses: u64,
+    /// Lock-step: commands for another step than the one waited for (skipped).
+    pub stale_commands_ignored: u64,
+    /// Times an airframe's command went from fresh to held.
+    pub held_command_episodes: u64,
+    pub cmd_seq_missing: Vec<u64>,
+    pub cmd_seq_out_of_order: Vec<u64>,
+    pub cmds_received: Vec<u64>,
+    /// Steps at which the state source had no fresh state for an airframe (a silent link).
+    pub states_not_fresh: Vec<u64>,
+    pub dead_autopilots: Vec<DeadAutopilot>,
+    /// Every change between fresh, held and trim commands, in order (at most
+    /// [`PlantSummary::MAX_SOURCE_CHANGES`]; `source_changes_dropped` counts the rest).
+    pub source_changes: Vec<SourceChange>,
+    pub source_changes_dropped: u64,
+    pub flight_log_rows: u64,
+    pub flight_log_dropped: u64,
+    pub latency_log: Option<PathBuf>,
+    pub latency_records_dropped: Option<u64>,
+    /// The hold policy: `[stale after, trim after]` (ms).
+    pub hold_policy_ms: [f64; 2],
+}
+
+impl PlantSummary {
+    /// Most command-source changes a summary keeps.
+    pub const MAX_SOURCE_CHANGES: usize = 4096;
+}
+
+/// `ap<I>-summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AutopilotSummary {
+    pub airframe: usize,
+    pub mode: RunMode,
+    /// `timer` or `event`.
+    pub wake: String,
+    pub end_reason: AutopilotEnd,
+    /// Control steps taken (tracking and level hold).
+    pub steps: u64,
+    /// Steps that held attitude level because the state was stale.
+    pub degraded_steps: u64,
+    /// Times the autopilot went from tracking to level hold.
+    pub degraded_episodes: u64,
+    /// Plant time of the first level-hold step, if any (s).
+    pub first_degraded_t_s: Option<f64>,
+    /// Timer ticks that found no new state (not yet stale).
+    pub ticks_without_new_state: u64,
+    pub deadline_misses: u64,
+    pub state_seq_missing: u64,
+    pub state_seq_out_of_order: u64,
+    pub states_received: u64,
+    pub commands_sent: u64,
+    /// Lock-step: outer steps that went ahead without every neighbour's state of the step (the wait
+    /// is bounded).
+    pub neighbour_wait_timeouts: u64,
+    /// Distance to the goal at the last state (m).
+    pub final_pos_err_m: Option<f64>,
+    pub tracking: TrackingSummary,
+    pub wall_time_s: f64,
+    pub latency_records_dropped: Option<u64>,
+    pub flight_log_dropped: u64,
+}
+
+/// Why a summary file could not be read or written.
+#[derive(Debug)]
+pub enum SummaryFileError {
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// Not the summary the reader expected (the message names the field).
+    Format {
+        path: PathBuf,
+        message: String,
+    },
+}
+
+impl std::fmt::Display for SummaryFileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Format { path, message } => write!(f, "{}: {message}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for SummaryFileError {}
+
+/// Reads a summary file.
+pub fn read<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, SummaryFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SummaryFileError::Io {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| SummaryFileError::Format {
+        path: path.into(),
+        message: e.to_string(),
+    })
+}
+
+/// Writes a summary file (pretty JSON), through a temporary file renamed into place so a reader never
+/// sees half a summary.
+pub fn write<T: Serialize>(path: &Path, value: &T) -> Result<(), SummaryFileError> {
+    let io = |source| SummaryFileError::Io {
+        path: path.into(),
+        source,
+    };
+    let text = serde_json::to_string_pretty(value).map_err(|e| SummaryFileError::Format {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn end_reasons_keep_their_spelling() {
+        assert_eq!(
+            serde_json::to_string(&EndReason::FormationReached).unwrap(),
+            "\"formation reached\""
+        );
+        assert_eq!(
+            serde_json::to_string(&AutopilotEnd::PlantGone).unwrap(),
+            "\"plant gone\""
+        );
+        assert_eq!(serde_json::to_string(&RunMode::Lockstep).unwrap(), "\"lockstep\"");
+    }
+
+    #[test]
+    fn a_summary_round_trips_and_a_foreign_file_names_the_field() {
+        let dir = std::env::temp_dir().join(format!("ipc-summary-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("ap0-summary.json");
+        let s = AutopilotSummary {
+            airframe: 0,
+            mode: RunMode::Realtime,
+            wake: "timer".into(),
+            end_reason: AutopilotEnd::EndOfRun,
+            steps: 10,
+            degraded_steps: 1,
+            degraded_episodes: 1,
+            first_degraded_t_s: Some(0.25),
+            ticks_without_new_state: 0,
+            deadline_misses: 0,
+            state_seq_missing: 0,
+            state_seq_out_of_order: 0,
+            states_received: 10,
+            commands_sent: 10,
+            neighbour_wait_timeouts: 0,
+            final_pos_err_m: Some(1e-5),
+            tracking: TrackingSummary::default(),
+            wall_time_s: 0.1,
+            latency_records_dropped: Some(0),
+            flight_log_dropped: 0,
+        };
+        write(&p, &s).unwrap();
+        assert_eq!(read::<AutopilotSummary>(&p).unwrap(), s);
+        std::fs::write(&p, r#"{"airframe": 0}"#).unwrap();
+        let e = read::<AutopilotSummary>(&p).unwrap_err().to_string();
+        assert!(e.contains("ap0-summary.json") && e.contains("mode"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
