@@ -7,6 +7,7 @@
 //!   interpolation (eq. 13-14 of the paper).
 //! * [`Plan`]: the trajectories of a whole formation, the JSON file the planner writes.
 //! * [`record::FlightRecord`]: the one schema of every flight file (CSV and ULog).
+//! * [`ulog`]: flight logs in PX4's ULog format (the record writer's `ULogSink`, and a reader).
 
 pub mod clock;
 pub mod latency;
@@ -16,6 +17,7 @@ pub mod samples;
 pub mod services;
 pub mod shutdown;
 pub mod supervision;
+pub mod ulog;
 pub mod writer;
 
 mod barycentric;
