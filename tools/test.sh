@@ -16,6 +16,16 @@ if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 
     || echo "tools/test.sh: could not install ${need[*]}; continuing without" >&2
 fi
 
+# pyulog (PX4's ULog reader, PyPI) reads the flight logs in the ULog tests: install it if missing,
+# and stop here if that fails (the tests would fail on it anyway, later and less clearly).
+if ! python3 -c "import pyulog" >/dev/null 2>&1; then
+  echo "tools/test.sh: installing pyulog (pip)" >&2
+  python3 -m pip install -q "pyulog>=1.2" >/dev/null 2>&1 || {
+    echo "tools/test.sh: could not install pyulog with pip (python3 -m pip install pyulog); the ULog tests need it" >&2
+    exit 1
+  }
+fi
+
 # Style and lints first: a formatting slip or a clippy warning fails CI like a failing test.
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings

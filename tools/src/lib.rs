@@ -3,6 +3,8 @@
 //!
 //! * [`lockstep`]: the deterministic lock-step simulation behind the `sim` binary (plant and
 //!   autopilots in one process, faster than real time), with its metrics and CSV logs.
+//! * [`flight_record`]: a flight record of one control step from the autopilot's accessors.
+//! * [`ulog_flight`]: a lock-step flight logged straight to ULog files (`ap<I>.ulg`).
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
@@ -10,7 +12,9 @@
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
 
 pub mod flight_plot;
+pub mod flight_record;
 pub mod flight_summary;
 pub mod health;
 pub mod latency_report;
 pub mod lockstep;
+pub mod ulog_flight;
