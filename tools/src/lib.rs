@@ -5,6 +5,8 @@
 //!   autopilots in one process, faster than real time), with its metrics and CSV logs.
 //! * [`flight_record`]: a flight record of one control step from the autopilot's accessors.
 //! * [`ulog_flight`]: a lock-step flight logged straight to ULog files (`ap<I>.ulg`).
+//! * [`flight_report`]: the paper's figures and the accuracy tables of a run from its ULog files
+//!   (`flight-report`).
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
@@ -13,6 +15,7 @@
 
 pub mod flight_plot;
 pub mod flight_record;
+pub mod flight_report;
 pub mod flight_summary;
 pub mod health;
 pub mod latency_report;

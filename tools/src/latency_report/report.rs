@@ -5,11 +5,11 @@ use super::run_dir::{RunData, Source};
 use super::summary::{us, Summary};
 use super::verdict::{verdict, Status, Verdict, VerdictInput};
 use ipc_types::latency::MetricId;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 
 /// One table row; times in µs.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     /// `autopilot-3`, `plant`, `baseline-udp`, ..., or `all autopilots` for the merged rows.
     pub source: String,
