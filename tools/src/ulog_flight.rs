@@ -97,6 +97,17 @@ pub fn fly(
     dir: &Path,
     wrap: impl Fn(Box<dyn RecordSink>) -> Box<dyn RecordSink>,
 ) -> Result<Vec<FlownAirframe>, LoggedFlightError> {
+    fly_until(spec, dir, wrap, || false)
+}
+
+/// [`fly`], ending the flight early (logs closed as at the end) once `stop()` is true, checked
+/// every step (a termination request, for `ulog-flight`).
+pub fn fly_until(
+    spec: &LoggedFlight,
+    dir: &Path,
+    wrap: impl Fn(Box<dyn RecordSink>) -> Box<dyn RecordSink>,
+    stop: impl Fn() -> bool,
+) -> Result<Vec<FlownAirframe>, LoggedFlightError> {
     let n = spec.references.len();
     if n == 0 || spec.initial_offsets_m.len() != n {
         return Err(LoggedFlightError::Spec(format!(
@@ -146,6 +157,9 @@ pub fn fly(
     let mut cmds = vec![Command::default(); n];
     let mut neighbors: Vec<Vector3<f64>> = Vec::with_capacity(n);
     for k in 0..=steps {
+        if stop() {
+            break;
+        }
         let t = fleet.t_s;
         for i in 0..n {
             let a = &fleet.airframes[i];

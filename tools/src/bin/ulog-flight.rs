@@ -1,7 +1,8 @@
 //! `ulog-flight --out DIR [--plan plan.json | --case a|b --airframes N]`: a lock-step flight (plant
 //! emulator and autopilots in one process, as `sim`) logged straight to `DIR/ap<I>.ulg` through
 //! record writers and ULog sinks, as the running stack's autopilots log; then `flight-report DIR`
-//! draws it. Exit code: 0 flown, 1 failed, 2 bad options or files.
+//! draws it. SIGINT or SIGTERM ends the flight early with every log closed. Exit code: 0 flown,
+//! 1 failed, 2 bad options or files.
 
 use autopilot::AutopilotConfig;
 use clap::Parser;
@@ -10,7 +11,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use tools::lockstep::{cases, load_plan, References};
-use tools::ulog_flight::{fly, LoggedFlight};
+use tools::ulog_flight::{fly_until, LoggedFlight};
 
 #[derive(Parser, Debug)]
 #[command(name = "ulog-flight", about = "Lock-step flight logged to ULog files ap<I>.ulg")]
@@ -115,7 +116,12 @@ fn main() -> ExitCode {
         ring_capacity: steps,
         poll: Duration::from_millis(5),
     };
-    match fly(&spec, &a.out, |s| s) {
+    // SIGINT / SIGTERM end the flight early with every log closed (as the autopilots do).
+    if let Err(e) = ipc_types::shutdown::install() {
+        eprintln!("ulog-flight: {e}");
+        return ExitCode::from(1);
+    }
+    match fly_until(&spec, &a.out, |s| s, ipc_types::shutdown::requested) {
         Ok(flown) => {
             for f in &flown {
                 println!(
