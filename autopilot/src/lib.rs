@@ -8,6 +8,7 @@
 //! * [`Autopilot`]: the loop pair at an integer rate ratio. The paper's law holds the outer output
 //!   (zero-order hold); the extended law ramps its feedback acceleration over the outer period
 //!   (one period of lag) and resolves attitude and feed-forward at the inner rate.
+//! * [`record`]: the flight record of a control step, from the accessors.
 //! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.
 //! * [`phase`]: when a timer-woken autopilot wakes after the plant's tick.
 //! * `runtime` (feature `runtime`): the loop that runs the controller in a process
@@ -49,6 +50,7 @@ pub mod observer;
 pub mod outer;
 pub mod phase;
 pub mod potential;
+pub mod record;
 pub mod reference;
 pub mod sig;
 

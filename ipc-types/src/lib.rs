@@ -7,6 +7,7 @@
 //!   interpolation (eq. 13-14 of the paper).
 //! * [`Plan`]: the trajectories of a whole formation, the JSON file the planner writes.
 //! * [`record::FlightRecord`]: the one schema of every flight file (CSV and ULog).
+//! * [`ulog`]: flight logs in PX4's ULog format (the record writer's `ULogSink`, and a reader).
 
 pub mod clock;
 pub mod mode;
@@ -15,6 +16,7 @@ pub mod rt;
 pub mod shutdown;
 pub mod summary;
 pub mod supervision;
+pub mod ulog;
 pub mod writer;
 
 #[cfg(feature = "ipc")]

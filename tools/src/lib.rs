@@ -3,6 +3,9 @@
 //!
 //! * [`lockstep`]: the deterministic lock-step simulation behind the `sim` binary (plant and
 //!   autopilots in one process, faster than real time), with its metrics and CSV logs.
+//! * [`ulog_flight`]: a lock-step flight logged straight to ULog files (`ap<I>.ulg`).
+//! * [`flight_report`]: the paper's figures and the accuracy tables of a run from its ULog files
+//!   (`flight-report`).
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
@@ -10,7 +13,9 @@
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
 
 pub mod flight_plot;
+pub mod flight_report;
 pub mod flight_summary;
 pub mod health;
 pub mod latency_report;
 pub mod lockstep;
+pub mod ulog_flight;

@@ -20,6 +20,7 @@
 use super::ports::PlantPorts;
 use super::telemetry::LoopTelemetry;
 use crate::autopilot::Autopilot;
+use crate::record::control_step;
 use ipc_types::clock::{Clock, Pacer};
 use ipc_types::latency::MetricId;
 use ipc_types::record::FlightRecord;
@@ -341,12 +342,7 @@ impl<R: Reference> AutopilotLoop<R> {
         degraded: bool,
     ) {
         let Some(s) = self.last else { return };
-        let x = State {
-            p_ned: Vector3::from(s.p_ned_m),
-            v_ned: Vector3::from(s.v_ned_m_s),
-            theta_rad: Vector3::from(s.theta_rad),
-            omega_rad_s: Vector3::from(s.omega_rad_s),
-        };
+        let x = state_of(&s);
         // Neighbours enter only the outer loop: read them at its rate (reading 19 subscribers at 1 kHz
         // was 15 % of the stack's CPU at 20 airframes).
         let outer = !degraded && self.ap.outer_due();
@@ -403,7 +399,7 @@ impl<R: Reference> AutopilotLoop<R> {
         }
         self.err_sq_sum += err * err;
         self.err_samples += 1;
-        tel.record(&self.flight_record(&s, &r, u, flags, compute_ns, clock.now_ns()));
+        tel.record(&self.flight_record(&s, &r, flags, compute_ns, clock.now_ns()));
         self.cmd_seq += 1;
         self.steps += 1;
         if mode_changed || self.steps.is_multiple_of(HEARTBEAT_EVERY_STEPS) {
@@ -420,43 +416,22 @@ impl<R: Reference> AutopilotLoop<R> {
         &self,
         s: &AirframeStateSample,
         r: &RefPoint,
-        u: Command,
         cmd_flags: u32,
         compute_ns: u64,
         now_ns: u64,
     ) -> FlightRecord {
-        let o = self.ap.outer_output();
-        let i = self.ap.inner_output();
-        let arr = |v: &Vector3<f64>| [v.x, v.y, v.z];
+        let x = state_of(s);
+        let applied = Command::from_array(s.cmd_applied_rad);
         FlightRecord {
-            t_s: s.sim_time_s,
             t_mono_ns: now_ns,
-            airframe: self.me as u32,
             state_flags: s.flags,
             cmd_flags,
-            step_index: s.step_index,
             state_seq: s.seq,
             cmd_seq: self.cmd_seq,
-            p_ned_m: s.p_ned_m,
-            v_ned_m_s: s.v_ned_m_s,
-            theta_rad: s.theta_rad,
-            omega_rad_s: s.omega_rad_s,
-            ref_p_ned_m: r.p_ned,
-            ref_v_ned_m_s: r.v_ned,
-            ref_a_ned_m_s2: r.a_ned,
-            ref_yaw_rad: r.yaw_rad,
-            theta_d_rad: arr(&o.theta_d_rad),
-            v_d_m_s: arr(&o.v_d_m_s),
-            e_v_m_s: arr(&o.e_v_m_s),
-            s_theta: arr(&i.s),
-            e_theta_rad: arr(&i.e_theta_rad),
-            d_hat_m_s2: arr(&self.ap.disturbance_estimate()),
-            u_demand_rad: [o.col_rad, i.u2_rad.x, i.u2_rad.y, i.u2_rad.z],
-            u_cmd_rad: u.as_array(),
-            u_applied_rad: s.cmd_applied_rad,
             wake_lateness_ns: self.wake_lateness_ns,
             compute_ns,
             state_age_ns: self.state_age_ns,
+            ..control_step(self.me as u32, s.step_index, s.sim_time_s, &x, r, &self.ap, &applied)
         }
     }
 
@@ -473,5 +448,15 @@ impl<R: Reference> AutopilotLoop<R> {
             mode: mode as u32,
             reserved: 0,
         });
+    }
+}
+
+/// The rigid-body state a sample carries.
+fn state_of(s: &AirframeStateSample) -> State {
+    State {
+        p_ned: Vector3::from(s.p_ned_m),
+        v_ned: Vector3::from(s.v_ned_m_s),
+        theta_rad: Vector3::from(s.theta_rad),
+        omega_rad_s: Vector3::from(s.omega_rad_s),
     }
 }
