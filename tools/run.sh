@@ -21,7 +21,11 @@
 #   3. Real time only: the same-run latency baselines (`baseline-periodic`, `baseline-udp`, on the
 #      stack's cores; the plain loop also beside the flight, on the second core at the autopilots'
 #      priority), then `latency-report` on the run folder.
-#   4. `flight-summary` prints the summary and writes summary.json in the run folder.
+#   4. `flight-report` draws the paper's figures from the flight logs (ap<I>.ulg) into report/, and
+#      `flight-summary` prints the summary and writes summary.json in the run folder.
+# During the flight one line shows the progress (plant time against t_f, airframes arrived, the worst
+# tracking error so far, missed deadlines): updated in place on a terminal, a plain line every 5 s
+# otherwise.
 #
 # Placement on two cores (change with CORES=a,b): the plant's real-time thread on the first core,
 # autopilot I on core (I+1) mod 2, so airframes alternate and the plant's core carries one autopilot
@@ -30,7 +34,13 @@
 #
 # --out DIR must be new or empty (default out/run-<UTC time>): a folder with an earlier run's files is
 # refused before anything starts, so nothing recorded is overwritten or mistaken for this run's.
-# Ctrl-C (SIGINT) or SIGTERM stops every process this script started, by PID, and only those.
+# Ctrl-C (SIGINT) or SIGTERM stops every process this script started, by PID, and only those; each
+# ends its loop and closes its files, and the summary (marked interrupted) and the report are still
+# made from what was recorded.
+#
+# Exit status: 0 the run ended as planned; 1 a process failed (the plant died or exited non-zero, the
+# planner found no plan, a file could not be written); 2 bad usage or input (an option, the scenario,
+# the plan file), nothing started; 130 interrupted by SIGINT/SIGTERM (after the summary is written).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
@@ -53,7 +63,7 @@ DMA_ZERO=1
 # compared with them (the plant runs at its own default, 80).
 AP_PRIORITY=70
 
-usage() { sed -n '2,32p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,44p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run.sh: $*" >&2; exit 2; }
 need_arg() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value"; }
 
@@ -117,24 +127,42 @@ if [ -z "$BIN_DIR" ]; then
   echo "run.sh: building (release) ..." >&2
   (cd "$ROOT" && cargo build --release --quiet -p planner -p plant -p autopilot -p tools --bin planner --bin plant \
     --bin autopilot --bin plan-serve --bin flight-summary --bin latency-report --bin baseline-periodic --bin baseline-udp \
-    --bin status-monitor) \
+    --bin status-monitor --bin flight-report --bin stack-services) \
     || { echo "run.sh: build failed" >&2; exit 1; }
 fi
-for b in planner plant autopilot flight-summary; do
+for b in planner plant autopilot flight-summary plan-serve stack-services; do
   [ -x "$BIN/$b" ] || { echo "run.sh: $BIN/$b missing (build with cargo build --release --bins)" >&2; exit 1; }
 done
+# A plan given to fly is read and checked (and its airframe count against --airframes) before
+# anything starts: a bad one ends the run here with plan-serve's message and status 2.
+if [ -n "$PLAN_FILE" ]; then
+  [ "$SCENARIO_SET" = 0 ] || die "--scenario and --plan exclude each other (the plan is what flies)"
+  PLAN_CHECK=("$BIN/plan-serve" --plan "$PLAN_FILE" --check)
+  [ -n "$AIRFRAMES" ] && PLAN_CHECK+=(--airframes "$AIRFRAMES")
+  if ! "${PLAN_CHECK[@]}" >/dev/null; then
+    echo "run.sh: --plan '$PLAN_FILE' cannot be flown; nothing was started" >&2
+    exit 2
+  fi
+fi
 
 PIDS=()      # every process we started, by PID
 NAMES=()
 CORESOF=()
-declare -A PEAK=() LAST=()
+declare -A PEAK=() LAST=() EXIT=() STOPPED=()
 STOPPING=0
+INTERRUPTED=0
+FINISHED=0
+PLANT_PID=""
+N=0
 
 stop_all() {
-  # SIGTERM to our processes only, then SIGKILL to any that did not stop within 5 s.
+  # SIGTERM to our processes that still run (marked as stopped by us), then SIGKILL to any that did not
+  # stop within 5 s.
   local pid
   [ ${#PIDS[@]} -gt 0 ] || return 0
-  for pid in "${PIDS[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for pid in "${PIDS[@]}"; do
+    if kill -0 "$pid" 2>/dev/null; then STOPPED[$pid]=1; kill -TERM "$pid" 2>/dev/null || true; fi
+  done
   for _ in $(seq 50); do
     local alive=0
     for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
@@ -143,17 +171,6 @@ stop_all() {
   done
   for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
 }
-on_signal() {
-  [ "$STOPPING" = 1 ] && return
-  STOPPING=1
-  echo "run.sh: interrupted; stopping the ${#PIDS[@]} processes started by this run" >&2
-  stop_all
-  wait 2>/dev/null || true
-  exit 130
-}
-trap on_signal INT TERM
-# Whatever ends this script (an error under set -e included) stops what it started.
-trap 'stop_all' EXIT
 
 sample_rss() {
   local i pid hwm rss
@@ -174,36 +191,104 @@ start() { # name core cmd...
   PIDS+=("$!"); NAMES+=("$name"); CORESOF+=("$core")
 }
 
+# How a process ended, from the shell's status: `exit N` or `killed by signal S (NAME)`.
+how() {
+  local st="$1"
+  if [ "$st" -gt 128 ] && [ "$st" -lt 193 ]; then
+    echo "killed by signal $((st - 128)) (SIG$(kill -l $((st - 128)) 2>/dev/null || echo '?'))"
+  else
+    echo "exit $st"
+  fi
+}
+
+# Reaps every process, writes processes.tsv and left-behind.tsv, makes the report and the summary.
+# Called once: at the end of the run, or from the signal handler.
+finish_run() {
+  [ "$FINISHED" = 1 ] && return 0
+  FINISHED=1
+  local pid i
+  sample_rss
+  stop_all
+  for pid in "${PIDS[@]}"; do
+    [ -n "${EXIT[$pid]:-}" ] && continue
+    wait "$pid" 2>/dev/null && EXIT[$pid]=0 || EXIT[$pid]=$?
+  done
+  : >"$OUT/processes.tsv"
+  for i in "${!PIDS[@]}"; do
+    pid="${PIDS[$i]}"
+    printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "${NAMES[$i]}" "$pid" "${CORESOF[$i]}" "${PEAK[$pid]:-0}" "${LAST[$pid]:-0}" \
+      "${EXIT[$pid]}" "${STOPPED[$pid]:-0}" >>"$OUT/processes.tsv"
+    # A process that ended on its own with a failure, or was killed by someone else, is named.
+    if [ "${EXIT[$pid]}" != 0 ] && [ "${STOPPED[$pid]:-0}" = 0 ]; then
+      echo "run.sh: ${NAMES[$i]} (pid $pid) died: $(how "${EXIT[$pid]}")" >&2
+    fi
+  done
+  local left=0
+  for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && left=$((left + 1)); done
+  # iceoryx2 services and nodes of this run still registered (found through iceoryx2's configuration).
+  { printf 'processes\t%s\n' "$left"; "$BIN/stack-services" --prefix "$PREFIX"; } >"$OUT/left-behind.tsv" 2>/dev/null || true
+  echo "run.sh: left behind: $left processes; $(grep services "$OUT/left-behind.tsv" | cut -f2) iceoryx2 services, $(grep nodes "$OUT/left-behind.tsv" | cut -f2) nodes of prefix $PREFIX" >&2
+  if [ "$N" -ge 1 ] && [ -x "$BIN/flight-report" ]; then
+    REPORT_ARGS=("$OUT" --airframes "$N")
+    [ "$INTERRUPTED" = 1 ] || [ "${EXIT[${PLANT_PID:-x}]:-0}" != 0 ] && REPORT_ARGS+=(--allow-incomplete)
+    "$BIN/flight-report" "${REPORT_ARGS[@]}" >"$OUT/flight-report.log" 2>&1 \
+      || echo "run.sh: flight-report failed: $(tail -1 "$OUT/flight-report.log")" >&2
+  fi
+  SUMMARY_ARGS=(--run "$OUT")
+  [ "$INTERRUPTED" = 1 ] && SUMMARY_ARGS+=(--interrupted)
+  "$BIN/flight-summary" "${SUMMARY_ARGS[@]}" || echo "run.sh: flight-summary failed" >&2
+}
+
+on_signal() {
+  [ "$STOPPING" = 1 ] && return
+  STOPPING=1
+  INTERRUPTED=1
+  echo "" >&2
+  echo "run.sh: interrupted; stopping the ${#PIDS[@]} processes started by this run, then the summary" >&2
+  finish_run
+  exit 130
+}
+trap on_signal INT TERM
+# Whatever ends this script (an error under set -e included) stops what it started.
+trap 'stop_all' EXIT
+
 # 0. Scenario.
-if [ -n "$AIRFRAMES" ]; then
+if [ -n "$AIRFRAMES" ] && [ -z "$PLAN_FILE" ]; then
   SCENARIO="$OUT/scenario.toml"
   "$BIN/planner" gen --airframes "$AIRFRAMES" --seed 1 --out "$SCENARIO" || { echo "run.sh: planner gen failed" >&2; exit 1; }
 fi
-[ -f "$SCENARIO" ] || { echo "run.sh: scenario '$SCENARIO': no such file" >&2; exit 1; }
-cp "$SCENARIO" "$OUT/scenario.toml" 2>/dev/null || true
+if [ -z "$PLAN_FILE" ]; then
+  [ -f "$SCENARIO" ] || { echo "run.sh: scenario '$SCENARIO': no such file" >&2; exit 2; }
+  cp "$SCENARIO" "$OUT/scenario.toml" 2>/dev/null || true
+fi
 
 # 1. Planner: solve, write plan.json, publish and serve (or serve a given plan).
 if [ -n "$PLAN_FILE" ]; then
-  [ -f "$PLAN_FILE" ] || { echo "run.sh: plan '$PLAN_FILE': no such file" >&2; exit 1; }
   cp "$PLAN_FILE" "$OUT/plan.json.tmp" && mv "$OUT/plan.json.tmp" "$OUT/plan.json"
   start planner "$CORE_A" taskset -c "$CORE_A" "$BIN/plan-serve" --plan "$OUT/plan.json" --prefix "$PREFIX"
+  SCENARIO_NAME="$(basename "$PLAN_FILE")"
 else
   echo "run.sh: solving $SCENARIO (run folder $OUT, service prefix $PREFIX)" >&2
   start planner "$CORE_A" taskset -c "$CORE_A" "$BIN/planner" solve --scenario "$SCENARIO" --flight \
     --out "$OUT/plan.json" --json --publish "$PREFIX"
+  SCENARIO_NAME="$(basename "$SCENARIO")"
 fi
 PLANNER_PID="${PIDS[0]}"
 while [ ! -s "$OUT/plan.json" ]; do
   if ! kill -0 "$PLANNER_PID" 2>/dev/null; then
     wait "$PLANNER_PID" && rc=0 || rc=$?
     cat "$OUT/planner.log" >&2
-    echo "run.sh: no plan for $SCENARIO (planner exit status $rc: 1 bad input, 2 solved without a plan); nothing else was started" >&2
+    # The planner's table: 2 bad input (the scenario), 1 solved without a plan or failed.
+    echo "run.sh: no plan for $SCENARIO (planner exit status $rc); nothing else was started" >&2
+    [ "$rc" = 2 ] && exit 2
     exit 1
   fi
   sleep 0.05
 done
 N="$(grep -o '"airframe": *[0-9]*' "$OUT/plan.json" | wc -l)"
-[ "$N" -ge 1 ] || { stop_all; echo "run.sh: $OUT/plan.json holds no trajectory" >&2; exit 1; }
+[ "$N" -ge 1 ] || { stop_all; echo "run.sh: $OUT/plan.json holds no trajectory" >&2; exit 2; }
+TF="$(grep -o '"tf_s": *[0-9.eE+-]*' "$OUT/plan.json" | head -1 | sed 's/.*: *//')"
+VER_SW="$(git -C "$ROOT" describe --always --dirty 2>/dev/null || echo unknown)"
 
 # 2. Plant and autopilots.
 MODE=realtime; [ "$LOCKSTEP" = 1 ] && MODE=lockstep
@@ -213,9 +298,12 @@ PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" 
 [ "$WAKE" = event ] && PLANT_ARGS+=(--notify)
 RT_ARGS=()
 [ "$DMA_ZERO" = 1 ] && [ "$MODE" = realtime ] && RT_ARGS+=(--cpu-dma-latency-zero)
-# The health monitor (heartbeats of every process; health.json at the end), not real time.
+# The health monitor (heartbeats of every process; health.json at the end), not real time. It also
+# shows the progress line on this script's standard error (fd 3).
 if [ -x "$BIN/status-monitor" ]; then
-  start monitor "$CORE_A" "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT"
+  "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT" --progress /dev/fd/3 --tf-s "${TF:-0}" \
+    3>&2 >"$OUT/monitor.log" 2>&1 &
+  PIDS+=("$!"); NAMES+=(monitor); CORESOF+=("$CORE_A")
 fi
 start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 PLANT_PID="${PIDS[-1]}"
@@ -224,13 +312,12 @@ for ((i = 0; i < N; i++)); do
   if [ "$NCORES" = 2 ] && [ $(((i + 1) % 2)) = 1 ]; then c="$CORE_B"; else c="$CORE_A"; fi
   start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
     --wake "$WAKE" --cores "$NCORES" --core "$c" --fifo-priority "$AP_PRIORITY" --out "$OUT" \
-    ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+    --ver-sw "$VER_SW" --scenario "$SCENARIO_NAME" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 done
 # Real time: the plain-loop baseline also runs beside the flight, on the second core at the autopilots'
 # priority, so one wake-up baseline shares the flight's window of host noise (the one after the flight
 # does not). It ends on its own a second before the planned t_f (or --duration).
 if [ "$MODE" = realtime ] && [ "$BASELINES" = 1 ] && [ -x "$BIN/baseline-periodic" ]; then
-  TF="$(grep -o '"tf_s": *[0-9.eE+-]*' "$OUT/plan.json" | head -1 | sed 's/.*: *//')"
   IN_FLIGHT_S="$(awk -v t="${TF:-0}" -v d="${DURATION:-0}" \
     'BEGIN { x = t - 1; if (d > 0 && d - 1 < x) x = d - 1; if (x < 1) x = 1; printf "%d", x }')"
   start baseline-flight "$CORE_B" "$BIN/baseline-periodic" --duration "$IN_FLIGHT_S" --core "$CORE_B" \
@@ -240,36 +327,24 @@ echo "run.sh: flying $N airframes ($MODE, wake $WAKE); plant pid $PLANT_PID; log
 
 # Wait for the plant to end the run, sampling memory once a second.
 while kill -0 "$PLANT_PID" 2>/dev/null; do sample_rss; sleep 1 & wait $! 2>/dev/null || true; done
-declare -A EXIT=()
 wait "$PLANT_PID" && EXIT[$PLANT_PID]=0 || EXIT[$PLANT_PID]=$?
-# Autopilots stop on the plant's last state; give them 5 s, then stop what is left (and the planner).
+# Autopilots stop on the plant's last state (or find it gone); give them 5 s, then stop what is left.
 for _ in $(seq 50); do
   alive=0
-  for ((i = FIRST_AP; i < ${#PIDS[@]}; i++)); do kill -0 "${PIDS[$i]}" 2>/dev/null && alive=1; done
+  for ((i = FIRST_AP; i < ${#PIDS[@]}; i++)); do
+    [ "${NAMES[$i]}" = baseline-flight ] && continue
+    kill -0 "${PIDS[$i]}" 2>/dev/null && alive=1
+  done
   [ "$alive" = 0 ] && break
   sleep 0.1
 done
-sample_rss
-stop_all
-for pid in "${PIDS[@]}"; do
-  [ -n "${EXIT[$pid]:-}" ] && continue
-  wait "$pid" && EXIT[$pid]=0 || EXIT[$pid]=$?
-done
-: >"$OUT/processes.tsv"
-for i in "${!PIDS[@]}"; do
-  pid="${PIDS[$i]}"
-  printf '%s\t%s\t%s\t%s\t%s\t%s\n' "${NAMES[$i]}" "$pid" "${CORESOF[$i]}" "${PEAK[$pid]:-0}" "${LAST[$pid]:-0}" \
-    "${EXIT[$pid]}" >>"$OUT/processes.tsv"
-done
-LEFT=0
-for pid in "${PIDS[@]}"; do kill -0 "$pid" 2>/dev/null && LEFT=$((LEFT + 1)); done
-# iceoryx2 services of this run still registered (a clean stop removes them all).
-LEFT_SVC="$(grep -l "heli/$PREFIX/" /tmp/iceoryx2/services/*.service 2>/dev/null | wc -l || true)"
-printf 'processes\t%s\nservices\t%s\n' "$LEFT" "$LEFT_SVC" >"$OUT/left-behind.tsv"
-echo "run.sh: left behind: $LEFT processes, $LEFT_SVC iceoryx2 services of prefix $PREFIX" >&2
 
-# 3. Latency: same-run baselines on the same cores, then the report (real time only).
-if [ "$MODE" = realtime ]; then
+# 3. Latency: same-run baselines on the same cores, then the report (real time only, a whole run).
+if [ "$MODE" = realtime ] && [ "${EXIT[$PLANT_PID]}" = 0 ]; then
+  sample_rss
+  for ((i = FIRST_AP; i < ${#PIDS[@]}; i++)); do
+    [ "${NAMES[$i]}" = baseline-flight ] && { wait "${PIDS[$i]}" 2>/dev/null && EXIT[${PIDS[$i]}]=0 || EXIT[${PIDS[$i]}]=$?; }
+  done
   if [ "$BASELINES" = 1 ]; then
     echo "run.sh: latency baselines (${BASELINE_S} s each) on cores $CORE_A/$CORE_B ..." >&2
     "$BIN/baseline-periodic" --duration "$BASELINE_S" --out "$OUT/baseline-periodic.hlog" --core "$CORE_B" \
@@ -286,10 +361,16 @@ if [ "$MODE" = realtime ]; then
     echo "latency-report failed: $(tail -1 "$OUT/latency-report.txt")" >"$OUT/latency-verdict.txt"
   fi
   cat "$OUT/latency-report.txt"
-else
+elif [ "$MODE" = lockstep ]; then
   echo "not measured (lock-step run: timing is simulated)" >"$OUT/latency-verdict.txt"
+else
+  echo "not measured (the plant did not end its run)" >"$OUT/latency-verdict.txt"
 fi
 
-# 4. Summary.
-"$BIN/flight-summary" --run "$OUT"
-[ "${EXIT[$PLANT_PID]}" = 0 ] || { echo "run.sh: the plant exited with status ${EXIT[$PLANT_PID]}" >&2; exit 1; }
+# 4. Report and summary.
+finish_run
+[ "${EXIT[$PLANT_PID]}" = 0 ] || { echo "run.sh: the plant $(how "${EXIT[$PLANT_PID]}")" >&2; exit 1; }
+for ((i = FIRST_AP; i < ${#PIDS[@]}; i++)); do
+  pid="${PIDS[$i]}"
+  if [ "${EXIT[$pid]}" != 0 ] && [ "${STOPPED[$pid]:-0}" = 0 ]; then exit 1; fi
+done

@@ -161,8 +161,13 @@ pub struct StatusSample {
     pub airframe: u32,
     /// [`StatusMode`] as `u32`.
     pub mode: u32,
-    /// Padding, always 0.
-    pub reserved: u32,
+    /// Plant: airframes within the arrival tolerance of their goal; autopilot: 0.
+    pub count: u32,
+    /// Plant time of the sender's last step (s).
+    pub sim_time_s: f64,
+    /// Autopilot: its largest tracking error so far, ‖P_d − P‖ (m); plant: the smallest separation so
+    /// far (m).
+    pub metric_m: f64,
 }
 
 /// Steps (plant periods) between two heartbeats of a sender: 10 Hz at 1 kHz in real time.

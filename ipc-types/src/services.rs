@@ -217,6 +217,38 @@ pub fn node_liveness(names: &[String]) -> Vec<NodeLiveness> {
     out
 }
 
+/// The services of run `prefix` registered with iceoryx2 (names `heli/<prefix>/...`), and the nodes of
+/// the run still registered (alive or dead: names `<prefix>.<role>`), found through iceoryx2's own
+/// configuration (its service and node directories are wherever that configuration puts them). A clean
+/// stop leaves none of either.
+pub fn registered(prefix: &str) -> (Vec<String>, Vec<String>) {
+    let want = format!("heli/{prefix}/");
+    let mut svcs = Vec::new();
+    let _ = ipc::Service::list(Config::global_config(), |s| {
+        let name = s.static_details.name().to_string();
+        if name.starts_with(&want) {
+            svcs.push(name);
+        }
+        CallbackProgression::Continue
+    });
+    let node_prefix = format!("{prefix}.");
+    let mut nodes = Vec::new();
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |s| {
+        let details = match &s {
+            NodeState::Alive(v) => v.details().as_ref().map(|d| d.name().to_string()),
+            NodeState::Dead(v) => v.details().as_ref().map(|d| d.name().to_string()),
+            _ => None,
+        };
+        if let Some(n) = details.filter(|n| n.starts_with(&node_prefix)) {
+            nodes.push(n);
+        }
+        CallbackProgression::Continue
+    });
+    svcs.sort();
+    nodes.sort();
+    (svcs, nodes)
+}
+
 /// The services of one run: names from the prefix, limits from the airframe count.
 #[derive(Debug, Clone)]
 pub struct StackServices {
@@ -571,6 +603,21 @@ mod tests {
 
     fn unique_prefix(tag: &str) -> String {
         format!("t{}-{tag}", std::process::id())
+    }
+
+    #[test]
+    fn a_live_service_and_node_are_listed_and_gone_after_the_drop() {
+        let p = unique_prefix("reg");
+        assert_eq!(registered(&p), (vec![], vec![]));
+        let svc = StackServices::new(&p, 2).unwrap();
+        let node = create_node(&plant_node_name(&p)).unwrap();
+        let st = svc.status(&node).unwrap();
+        let (s, n) = registered(&p);
+        assert_eq!(s, vec![format!("heli/{p}/status")]);
+        assert_eq!(n, vec![plant_node_name(&p)]);
+        drop(st);
+        drop(node);
+        assert_eq!(registered(&p), (vec![], vec![]));
     }
 
     #[test]

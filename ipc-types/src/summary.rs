@@ -168,6 +168,87 @@ pub struct AutopilotSummary {
     pub flight_log_dropped: u64,
 }
 
+/// One process of a run, as `tools/run.sh` saw it (`processes.tsv`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ProcessRow {
+    pub name: String,
+    pub pid: u32,
+    pub core: String,
+    pub peak_rss_kib: u64,
+    pub last_rss_kib: u64,
+    /// The shell's exit status: the exit code, or 128 + the signal that ended it.
+    pub exit_status: u32,
+    /// How it ended, in words (`exit 0`, `killed by signal 9 (SIGKILL)`).
+    pub how: String,
+    /// It ended on its own or by a signal run.sh did not send (a crash, a kill from outside), not by
+    /// run.sh's stop at the end of the run.
+    pub died: bool,
+}
+
+/// One airframe in the run summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AirframeRow {
+    pub airframe: usize,
+    /// Distance to the goal at the end (m), from the plant (or the autopilot's last state).
+    pub final_pos_err_m: Option<f64>,
+    /// Tracking over the whole flight (from the autopilot).
+    pub tracking: Option<TrackingSummary>,
+    pub autopilot_end: Option<AutopilotEnd>,
+    pub degraded_steps: Option<u64>,
+    pub state_seq_missing: Option<u64>,
+    pub cmds_received: Option<u64>,
+}
+
+/// Processes and services of the run still there after its stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct LeftBehind {
+    pub processes: u64,
+    pub services: u64,
+}
+
+/// `summary.json`: the run as `tools/run.sh` ended it (composed by `flight-summary`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    pub mode: Option<RunMode>,
+    /// Stopped by SIGINT/SIGTERM to run.sh: every figure covers the flight up to then.
+    pub interrupted: bool,
+    /// Why the plant's summary is missing, when it is (the plant died).
+    pub plant_summary_missing: Option<String>,
+    pub planned_tf_s: Option<f64>,
+    pub end_reason: Option<EndReason>,
+    pub plant_time_s: Option<f64>,
+    pub wall_time_s: Option<f64>,
+    pub formation_reached_at_s: Option<f64>,
+    pub airframes: Vec<AirframeRow>,
+    pub max_final_pos_err_m: Option<f64>,
+    /// Largest tracking error of any airframe over the whole flight (m), and which.
+    pub max_tracking_err_m: Option<f64>,
+    pub max_tracking_airframe: Option<usize>,
+    pub all_reached: bool,
+    pub reach_tol_m: f64,
+    pub min_separation_m: Option<f64>,
+    pub min_separation_pair: Option<[usize; 2]>,
+    pub plant_deadline_misses: Option<u64>,
+    pub autopilot_deadline_misses: Vec<Option<u64>>,
+    pub state_seq_missing_total: u64,
+    pub cmd_seq_missing_total: u64,
+    pub dead_autopilots: Vec<DeadAutopilot>,
+    pub processes: Vec<ProcessRow>,
+    /// The processes that died (see [`ProcessRow::died`]).
+    pub died: Vec<String>,
+    pub total_peak_rss_kib: u64,
+    pub left_behind: LeftBehind,
+    pub latency_verdict: String,
+    /// latency-report's checks (its own schema), when the run was timed.
+    pub latency_checks: serde_json::Value,
+    pub rt_plant: Option<String>,
+    pub final_state_bits: Vec<String>,
+    /// The status monitor's `health.json`, when there is one.
+    pub health: serde_json::Value,
+    /// The files a user opens first.
+    pub files: Vec<PathBuf>,
+}
+
 /// Why a summary file could not be read or written.
 #[derive(Debug)]
 pub enum SummaryFileError {

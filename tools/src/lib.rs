@@ -8,6 +8,7 @@
 //!   (`flight-report`).
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
+//! * [`progress`]: the one updating line `tools/run.sh` shows during a flight (`status-monitor --progress`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
 //! * [`latency_report`]: latency tables, plots and verdicts from HdrHistogram interval logs
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
@@ -18,4 +19,5 @@ pub mod flight_summary;
 pub mod health;
 pub mod latency_report;
 pub mod lockstep;
+pub mod progress;
 pub mod ulog_flight;

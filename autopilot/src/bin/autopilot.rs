@@ -12,8 +12,9 @@
 //! event; real time with `--wake timer` (the default) on its own absolute deadlines on the plant's
 //! period grid shifted by a phase (`autopilot::phase`; docs/latency.md says why a timer).
 //!
-//! With `--out DIR`: `ap<I>.csv` (50 Hz, the `ipc_types::record` schema), `autopilot-<I>.hlog`
-//! (latency) and `ap<I>-summary.json` (`ipc_types::summary::AutopilotSummary`). Exit status:
+//! With `--out DIR`: `ap<I>.ulg` (the flight log in PX4's ULog format: `ipc_types::ulog`, docs/ulog.md),
+//! `ap<I>.csv` (50 Hz, the `ipc_types::record` schema), `autopilot-<I>.hlog` (latency) and
+//! `ap<I>-summary.json` (`ipc_types::summary::AutopilotSummary`). Exit status:
 //! `ipc_types::process` (0 done, 1 failure, 2 bad input).
 
 use autopilot::phase::timer_phase_ns;
@@ -26,6 +27,7 @@ use ipc_types::outputs::{OutputSpec, Outputs};
 use ipc_types::process::{self, BadArg, Classified, Exit, PrefixArg, RtArgs};
 use ipc_types::services::{self, StackServices};
 use ipc_types::summary;
+use ipc_types::ulog::{params_of, ULogMeta, ULogSink};
 use ipc_types::writer::{CsvSink, RecordSink};
 use ipc_types::{rt, shutdown, Reference};
 use nalgebra::Vector3;
@@ -80,6 +82,12 @@ struct Args {
     /// How long to wait for the plan (s).
     #[arg(long, default_value_t = 60.0)]
     plan_timeout: f64,
+    /// The software version the flight log names (`ver_sw`; run.sh passes the git revision).
+    #[arg(long, default_value = env!("CARGO_PKG_VERSION"))]
+    ver_sw: String,
+    /// The scenario the flight log names (info `scenario`).
+    #[arg(long, default_value = "")]
+    scenario: String,
     #[command(flatten)]
     rt: RtArgs,
 }
@@ -161,13 +169,7 @@ fn run(a: Args) -> Result<(), ApError> {
     if let Some(d) = &a.out {
         std::fs::create_dir_all(d).map_err(|e| ApError::Output(format!("{}: {e}", d.display())))?;
     }
-    let mut sinks: Vec<Box<dyn RecordSink>> = Vec::new();
-    if let Some(p) = out(format!("ap{me}.csv")) {
-        let every = (cfg.rates.inner_hz / 50).max(1) as u64;
-        sinks.push(Box::new(
-            CsvSink::create(&p, every).map_err(|e| ApError::Output(e.to_string()))?,
-        ));
-    }
+    let sinks = record_sinks(&a, &cfg, me)?;
     let comment = format!("autopilot airframe {me}, mode {}, wake {:?}", a.mode, a.wake);
     let latency = out(format!("autopilot-{me}.hlog")).map(|p| (p, comment));
     let spec = OutputSpec {
@@ -232,4 +234,26 @@ fn run(a: Args) -> Result<(), ApError> {
     drop(ports);
     drop(node);
     Ok(())
+}
+
+/// The flight-record files of `--out`: `ap<I>.csv` (50 Hz) and the ULog flight log `ap<I>.ulg`.
+fn record_sinks(a: &Args, cfg: &AutopilotConfig, me: usize) -> Result<Vec<Box<dyn RecordSink>>, ApError> {
+    let Some(dir) = &a.out else { return Ok(Vec::new()) };
+    let out = |e: &dyn std::fmt::Display| ApError::Output(e.to_string());
+    let every = (cfg.rates.inner_hz / 50).max(1) as u64;
+    let csv = CsvSink::create(&dir.join(format!("ap{me}.csv")), every).map_err(|e| out(&e))?;
+    let path = dir.join(format!("ap{me}.ulg"));
+    let meta = ULogMeta {
+        sys_name: "heli-formation".into(),
+        ver_sw: a.ver_sw.clone(),
+        airframe: me as u32,
+        scenario: a.scenario.clone(),
+        gains_preset: match &a.config {
+            Some(c) => c.display().to_string(),
+            None => format!("{:?} (default)", cfg.law).to_lowercase(),
+        },
+        params: params_of(cfg).map_err(|e| out(&format!("{}: {e}", path.display())))?,
+    };
+    let ulog = ULogSink::create(&path, &meta).map_err(|e| out(&e))?;
+    Ok(vec![Box::new(csv), Box::new(ulog)])
 }

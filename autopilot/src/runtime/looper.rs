@@ -446,7 +446,9 @@ impl<R: Reference> AutopilotLoop<R> {
             source: StatusSource::Autopilot as u32,
             airframe: self.me as u32,
             mode: mode as u32,
-            reserved: 0,
+            count: 0,
+            sim_time_s: self.last.map_or(0.0, |s| s.sim_time_s),
+            metric_m: self.err_max.0,
         });
     }
 }

@@ -700,7 +700,11 @@ impl<S: StateSource> PlantSide<S> {
             source: StatusSource::Plant as u32,
             airframe: u32::MAX,
             mode: mode as u32,
-            reserved: 0,
+            count: (0..self.n)
+                .filter(|&a| self.goal_distance_m(a) <= self.cfg.reach_tol_m)
+                .count() as u32,
+            sim_time_s: self.source.state(0).t_s,
+            metric_m: self.min_sep.0,
         });
     }
 }

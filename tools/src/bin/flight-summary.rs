@@ -1,5 +1,7 @@
-//! `flight-summary --run DIR [--reach-tol-m 0.1]`: composes `DIR/summary.json` from what the processes
-//! of a `tools/run.sh` run wrote, and prints the summary (see `tools::flight_summary`).
+//! `flight-summary --run DIR [--reach-tol-m 0.1] [--interrupted]`: composes `DIR/summary.json`
+//! (`ipc_types::summary::RunSummary`) from what the processes of a `tools/run.sh` run wrote, and prints
+//! the summary (see `tools::flight_summary`). Exit status: 0 written, 1 a file could not be read or
+//! written (named), 2 bad usage.
 
 use clap::Parser;
 use std::path::PathBuf;
@@ -14,23 +16,24 @@ struct Args {
     /// Final position error under which an airframe counts as arrived (m).
     #[arg(long, default_value_t = 0.1)]
     reach_tol_m: f64,
+    /// The run was stopped by SIGINT/SIGTERM (run.sh says so): mark the summary.
+    #[arg(long)]
+    interrupted: bool,
 }
 
 fn main() -> ExitCode {
     let a = Args::parse();
-    let s = match tools::flight_summary::summarize(&a.run, a.reach_tol_m) {
+    let s = match tools::flight_summary::summarize(&a.run, a.reach_tol_m, a.interrupted) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("flight-summary: error: {e}");
             return ExitCode::from(1);
         }
     };
-    let path = a.run.join("summary.json");
-    if let Err(e) = std::fs::write(&path, serde_json::to_string_pretty(&s).unwrap_or_default()) {
-        eprintln!("flight-summary: error: {}: {e}", path.display());
+    if let Err(e) = ipc_types::summary::write(&a.run.join("summary.json"), &s) {
+        eprintln!("flight-summary: error: {e}");
         return ExitCode::from(1);
     }
     print!("{}", tools::flight_summary::text(&s));
-    println!("summary:              {}", path.display());
     ExitCode::SUCCESS
 }

@@ -1,9 +1,16 @@
-//! `plan-serve --plan plan.json --prefix P`: publishes a plan file on `heli/<P>/plan` (history 1) and
-//! serves it to late subscribers until SIGINT/SIGTERM; the same publishing as `planner solve --publish`,
-//! for flying a plan that was solved before (or by another machine).
+//! `plan-serve --plan plan.json --prefix P [--airframes N] [--check]`: publishes a plan file on
+//! `heli/<P>/plan` (history 1) and serves it to late subscribers until SIGINT/SIGTERM
+//! (`ipc_types::services::serve_plan`, the same publishing as `planner solve --publish`), for flying a
+//! plan solved before. `--check` only reads and validates the file (and its airframe count against
+//! `--airframes`), so `tools/run.sh` can refuse a bad plan before it starts anything.
+//!
+//! Exit status (`ipc_types::process`): 0 served until asked to stop (or checked), 1 the service could not
+//! be set up, 2 the plan file is unreadable, malformed or for another airframe count.
 
 use clap::Parser;
-use ipc_types::services::{self, PlanPublisher, StackServices};
+use ipc_types::process::{self, Classified, Exit, PrefixArg};
+use ipc_types::services::PlanServiceError;
+use ipc_types::{Plan, PlanFileError};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -16,36 +23,74 @@ struct Args {
     /// Plan JSON file (as `planner solve --out` writes it).
     #[arg(long)]
     plan: PathBuf,
-    /// Run prefix of the service names.
-    #[arg(long, env = "HELI_PREFIX", default_value = "main")]
-    prefix: String,
+    #[command(flatten)]
+    prefix: PrefixArg,
+    /// The airframe count the run expects (the plan must have as many trajectories).
+    #[arg(long)]
+    airframes: Option<usize>,
+    /// Validate the file and exit.
+    #[arg(long)]
+    check: bool,
 }
 
-fn run(a: Args) -> Result<(), String> {
-    ipc_types::shutdown::install().map_err(|e| e.to_string())?;
-    let plan = ipc_types::Plan::read(&a.plan).map_err(|e| e.to_string())?;
-    let svc = StackServices::new(&a.prefix, plan.trajectories.len()).map_err(|e| e.to_string())?;
-    let node = services::create_node(&services::planner_node_name(&a.prefix)).map_err(|e| e.to_string())?;
-    let mut publisher = PlanPublisher::new(&node, &svc).map_err(|e| e.to_string())?;
-    publisher.publish(&plan).map_err(|e| e.to_string())?;
-    eprintln!(
-        "plan-serve: {} published on {}; serving until SIGINT/SIGTERM",
-        a.plan.display(),
-        svc.name("plan")
-    );
-    while !ipc_types::shutdown::requested() {
-        publisher.serve_once();
-        std::thread::sleep(std::time::Duration::from_millis(10));
+#[derive(Debug)]
+enum ServeError {
+    Plan(PlanFileError),
+    Count { path: PathBuf, plan: usize, run: usize },
+    Serve(PlanServiceError),
+}
+
+impl std::fmt::Display for ServeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Plan(e) => write!(f, "{e}"),
+            Self::Count { path, plan, run } => {
+                write!(
+                    f,
+                    "{}: {plan} trajectories, but the run is for {run} airframes",
+                    path.display()
+                )
+            }
+            Self::Serve(e) => write!(f, "{e}"),
+        }
     }
-    Ok(())
+}
+
+impl Classified for ServeError {
+    fn exit(&self) -> Exit {
+        match self {
+            Self::Plan(_) | Self::Count { .. } => Exit::BadInput,
+            Self::Serve(_) => Exit::Failure,
+        }
+    }
+}
+
+fn run(a: Args) -> Result<(), ServeError> {
+    let plan = Plan::read(&a.plan).map_err(ServeError::Plan)?;
+    if let Some(n) = a.airframes.filter(|n| *n != plan.trajectories.len()) {
+        return Err(ServeError::Count {
+            path: a.plan.clone(),
+            plan: plan.trajectories.len(),
+            run: n,
+        });
+    }
+    if a.check {
+        println!(
+            "{}: {} airframes, t_f = {:.3} s",
+            a.plan.display(),
+            plan.trajectories.len(),
+            plan.tf_s
+        );
+        return Ok(());
+    }
+    ipc_types::shutdown::install().map_err(|e| ServeError::Serve(PlanServiceError::Send { reason: e.to_string() }))?;
+    ipc_types::services::serve_plan(&a.prefix.prefix, &plan, "plan-serve", &ipc_types::shutdown::requested)
+        .map_err(ServeError::Serve)
 }
 
 fn main() -> ExitCode {
     match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("plan-serve: error: {e}");
-            ExitCode::from(1)
-        }
+        Err(e) => process::fail("plan-serve", &e),
     }
 }

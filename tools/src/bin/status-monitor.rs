@@ -1,7 +1,8 @@
 //! `status-monitor --prefix P --airframes N [--out DIR]`: subscribes to `heli/<P>/status`, prints each
 //! change of the stack's health as it happens (a sender joining, changing mode, going silent, the
 //! plant reporting a dead autopilot) and, on SIGINT/SIGTERM, writes `DIR/health.json`
-//! ([`tools::health::HealthTracker::report`]). Not a real-time process: it polls every 20 ms.
+//! ([`tools::health::HealthTracker::report`]). With `--progress PATH` it also shows the run's progress
+//! line there ([`tools::progress::Progress`]). Not a real-time process: it polls every 20 ms.
 
 use clap::Parser;
 use ipc_types::clock::monotonic_ns;
@@ -10,6 +11,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use tools::health::HealthTracker;
+use tools::progress::Progress;
 
 #[derive(Parser)]
 #[command(
@@ -29,6 +31,63 @@ struct Args {
     /// Folder for `health.json`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write the run's progress line here (`tools::progress`): rewritten in place every 200 ms when it
+    /// is a terminal, a plain line every 5 s otherwise (run.sh passes its own standard error).
+    #[arg(long)]
+    progress: Option<PathBuf>,
+    /// The plan's final time, for the progress line (s).
+    #[arg(long, default_value_t = 0.0)]
+    tf_s: f64,
+}
+
+/// Where the progress line goes, and how.
+struct ProgressOut {
+    file: std::fs::File,
+    tty: bool,
+    every_ns: u64,
+    last_ns: u64,
+    shown: bool,
+}
+
+impl ProgressOut {
+    fn open(path: &std::path::Path) -> Result<Self, String> {
+        use std::io::IsTerminal;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| format!("--progress {}: {e}", path.display()))?;
+        let tty = file.is_terminal();
+        let every_ns = if tty { 200_000_000 } else { 5_000_000_000 };
+        Ok(Self {
+            file,
+            tty,
+            every_ns,
+            last_ns: 0,
+            shown: false,
+        })
+    }
+
+    fn show(&mut self, line: &str, now_ns: u64) {
+        use std::io::Write;
+        if now_ns.saturating_sub(self.last_ns) < self.every_ns {
+            return;
+        }
+        self.last_ns = now_ns;
+        self.shown = true;
+        let _ = if self.tty {
+            write!(self.file, "\r\x1b[K{line}")
+        } else {
+            writeln!(self.file, "run.sh: {line}")
+        };
+        let _ = self.file.flush();
+    }
+
+    fn end(&mut self) {
+        use std::io::Write;
+        if self.tty && self.shown {
+            let _ = writeln!(self.file);
+        }
+    }
 }
 
 fn run(a: Args) -> Result<(), String> {
@@ -38,17 +97,26 @@ fn run(a: Args) -> Result<(), String> {
     let status = svc.status(&node).map_err(|e| e.to_string())?;
     let sub = status.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
     let mut t = HealthTracker::new(a.silence_ms * 1_000_000);
+    let mut progress = Progress::new(a.airframes, a.tf_s);
+    let mut out = a.progress.as_deref().map(ProgressOut::open).transpose()?;
     println!("status-monitor: following {}", svc.name("status"));
     while !ipc_types::shutdown::requested() {
         while let Some(s) = sub.receive().map_err(|e| format!("{e:?}"))? {
+            progress.observe(s.payload());
             for e in t.observe(s.payload(), monotonic_ns()) {
                 println!("{e}");
             }
+        }
+        if let Some(o) = out.as_mut() {
+            o.show(&progress.line(), monotonic_ns());
         }
         for e in t.check(monotonic_ns()) {
             println!("{e}");
         }
         std::thread::sleep(Duration::from_millis(20));
+    }
+    if let Some(o) = out.as_mut() {
+        o.end();
     }
     let report = t.report(monotonic_ns());
     if let Some(d) = &a.out {
