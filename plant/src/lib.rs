@@ -9,6 +9,9 @@
 //! * [`integrator`]: fixed-step RK4 with sub-steps, and [`Fleet`]: N airframes stepped together.
 //! * [`source`]: [`StateSource`], what the plant side of the autopilot interface drives; the emulator
 //!   ([`Fleet`]) is one, a MAVLink bridge another.
+//! * [`mavlink`]: PX4's simulator MAVLink interface: geodesy, the actuator mapping, the quantisation of
+//!   the state messages, the sensor model; with the `mavlink` feature, the wire format and the
+//!   emulator's MAVLink mode (the simulator side).
 //!
 //! Frames and units: positions and velocities are NED (z down) in m and m/s, Euler angles
 //! `Θ = [φ, θ, ψ]` (ZYX) in rad, body rates `Ω = [p, q, r]` in rad/s. The collective `δcol` is the
@@ -18,6 +21,7 @@ pub mod disturbance;
 pub mod dynamics;
 pub mod integrator;
 pub mod kinematics;
+pub mod mavlink;
 pub mod params;
 pub mod source;
 

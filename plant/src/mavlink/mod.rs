@@ -1,0 +1,12 @@
+//! PX4's simulator MAVLink interface (issue 16): what the emulator's MAVLink mode and the MAVLink bridge
+//! share.
+//!
+//! Pure (always built): [`geo`] (PX4's `lib/geo` projection, lat/lon/alt ↔ local NED), [`actuators`]
+//! (the four controls on HIL_ACTUATOR_CONTROLS), [`quantise`] (what HIL_STATE_QUATERNION and ODOMETRY
+//! carry, and the quantisation a state undergoes through them), [`sensors`] (the HIL_SENSOR readings
+//! from the model).
+
+pub mod actuators;
+pub mod geo;
+pub mod quantise;
+pub mod sensors;
