@@ -16,6 +16,16 @@ if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 
     || echo "tools/test.sh: could not install ${need[*]}; continuing without" >&2
 fi
 
+# The MAVLink tests' independent peer (issue 16): pymavlink from PyPI. Its tests fail without it, so a
+# failed install stops here with the reason rather than later with a missing module.
+if ! python3 -c "import pymavlink" >/dev/null 2>&1; then
+  echo "tools/test.sh: installing pymavlink (pip)" >&2
+  python3 -m pip install --quiet pymavlink >&2 || {
+    echo "tools/test.sh: cannot install pymavlink from PyPI (needed by the MAVLink peer tests)" >&2
+    exit 1
+  }
+fi
+
 # Style and lints first: a formatting slip or a clippy warning fails CI like a failing test.
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings

@@ -10,3 +10,16 @@ pub mod actuators;
 pub mod geo;
 pub mod quantise;
 pub mod sensors;
+
+#[cfg(feature = "mavlink")]
+pub mod codec;
+#[cfg(feature = "mavlink")]
+pub mod counters;
+#[cfg(feature = "mavlink")]
+pub mod frames;
+#[cfg(feature = "mavlink")]
+pub mod signing;
+#[cfg(feature = "mavlink")]
+pub mod sim;
+#[cfg(feature = "mavlink")]
+pub mod stream;
