@@ -198,9 +198,9 @@ def sim(args):
         t_us = t0 + k * dt_us
         burst = b""
         if scen == "odometry":
-            o = mav.odometry_encode(t_us, 0.0, 0.0, -20.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                    [float("nan")] + [0.0] * 20, [float("nan")] + [0.0] * 20,
-                                    mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, 0,
+            o = mav.odometry_encode(t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, 0.0, 0.0, -20.0,
+                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                    [float("nan")] + [0.0] * 20, [float("nan")] + [0.0] * 20, 0,
                                     mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100)
             burst += o.pack(mav)
         hsq = hsq_msg(mav, t_us, lat, lon, alt)

@@ -6,6 +6,7 @@
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
+//! * [`mavlink`]: the MAVLink bridge's flight-controller links and their `StateSource`.
 //! * [`latency_report`]: latency tables, plots and verdicts from HdrHistogram interval logs
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
 
@@ -14,3 +15,4 @@ pub mod flight_summary;
 pub mod health;
 pub mod latency_report;
 pub mod lockstep;
+pub mod mavlink;

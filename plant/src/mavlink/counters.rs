@@ -59,6 +59,8 @@ pub struct LinkCounters {
     pub stale_answers: u64,
     /// Lock-step: steps taken without this link's answer (it timed out).
     pub lockstep_timeouts: u64,
+    /// Lock-step: steps completed with an older state (no state message of the step's time came).
+    pub steps_with_old_state: u64,
     /// HIL_ACTUATOR_CONTROLS without the lock-step flag.
     pub answers_without_lockstep_flag: u64,
 }

@@ -1,0 +1,187 @@
+//! [`MavlinkSource`]: a [`StateSource`] over N flight-controller links, so the plant side of the
+//! autopilot interface can run against any simulator that speaks PX4's simulator interface.
+//!
+//! * **Lock-step.** Step k is ready when every fresh link delivered step k ([`FcLink::delivered_step`],
+//!   counted in loop periods from the link's first step marker), so an autopilot sees its neighbours
+//!   at step k as with the emulator. A stale link does not hold the others back; it reports its last
+//!   state with `fresh = false`. While no link delivers, or before the first step of every link,
+//!   [`StateSource::poll`] says `Waiting`. [`StateSource::advance`] answers each link's step once.
+//! * **Real time.** `advance` sends each link's command with the newest step's time (the simulator runs
+//!   free; `periods` is ignored), and `poll` reads what arrived and reports the newest state of each
+//!   link at once.
+//! * **Time.** A state's `t_s` is its simulator time from the link's epoch: `k · dt_s` when it lies on
+//!   the loop grid (so lock-step time is bit-identical to the emulator's `k · dt`), else in µs.
+//! * **Waiting.** `poll(wait_ns)` services the links, then `ppoll`s their sockets for what is left of
+//!   `wait_ns` (at most 1 ms at a time, so connection retries and heartbeats keep their pace).
+//!
+//! After [`MavlinkSource::new`], `advance`, `poll` and `state` allocate nothing and take no lock.
+
+use super::link::{FcLink, LinkConfig, LinkError};
+use plant::mavlink::counters::LinkCounters;
+use plant::mavlink::stream::wait_any;
+use plant::{Command, Readiness, SourceState, State, StateSource};
+use std::time::{Duration, Instant};
+
+/// N links as one state source (see the module doc).
+pub struct MavlinkSource {
+    links: Vec<FcLink>,
+    lockstep: bool,
+    dt_s: f64,
+    step: u64,
+    /// Lock-step: the step `poll` waits for.
+    target: u64,
+    /// Lock-step: the first step of every link has been seen.
+    started: bool,
+    states: Vec<SourceState>,
+    pollfds: Vec<libc::pollfd>,
+}
+
+impl MavlinkSource {
+    /// Links for each configuration; `lockstep` selects the mode. The period of every link is the
+    /// step `dt_s` of the source.
+    pub fn new(configs: Vec<LinkConfig>, lockstep: bool) -> Result<Self, LinkError> {
+        let period_us = configs.first().map(|c| c.period_us).unwrap_or(1000);
+        let links = configs.into_iter().map(FcLink::new).collect::<Result<Vec<_>, _>>()?;
+        let n = links.len();
+        Ok(Self {
+            links,
+            lockstep,
+            dt_s: period_us as f64 * 1e-6,
+            step: 0,
+            target: 0,
+            started: false,
+            states: vec![
+                SourceState {
+                    state: State::default(),
+                    applied: Command::default(),
+                    t_s: 0.0,
+                    fresh: false,
+                };
+                n
+            ],
+            pollfds: Vec::with_capacity(n),
+        })
+    }
+
+    /// Link `i` (its counters, connection, newest state).
+    pub fn link(&self, i: usize) -> &FcLink {
+        &self.links[i]
+    }
+
+    /// Link `i`'s counters.
+    pub fn counters(&self, i: usize) -> LinkCounters {
+        self.links[i].counters()
+    }
+
+    fn t_of(link: &FcLink, time_usec: u64) -> f64 {
+        let Some(epoch) = link.epoch_us() else { return 0.0 };
+        let d = time_usec.saturating_sub(epoch);
+        let p = link.period_us();
+        if d.is_multiple_of(p) {
+            (d / p) as f64 * (p as f64 * 1e-6)
+        } else {
+            d as f64 * 1e-6
+        }
+    }
+
+    fn refresh(&mut self, i: usize, delivered: bool) {
+        let l = &self.links[i];
+        let s = &mut self.states[i];
+        if let Some(ls) = l.state() {
+            if delivered || !self.lockstep {
+                s.state = ls.state;
+                s.t_s = Self::t_of(l, ls.time_usec);
+            }
+        }
+        s.applied = l.applied();
+        s.fresh = l.is_fresh() && l.state().is_some() && (delivered || !self.lockstep);
+    }
+
+    fn wait(&mut self, left_ns: u64) {
+        self.pollfds.clear();
+        for l in &self.links {
+            if let Some(p) = l.pollfd() {
+                self.pollfds.push(p);
+            }
+        }
+        wait_any(&mut self.pollfds, left_ns.min(1_000_000));
+    }
+}
+
+impl StateSource for MavlinkSource {
+    fn airframes(&self) -> usize {
+        self.links.len()
+    }
+
+    fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    fn step_index(&self) -> u64 {
+        self.step
+    }
+
+    fn state(&self, i: usize) -> SourceState {
+        self.states[i]
+    }
+
+    fn advance(&mut self, commands: &[Command], _periods: u32) {
+        for (l, u) in self.links.iter_mut().zip(commands) {
+            l.answer(u, self.lockstep);
+        }
+        if self.lockstep {
+            self.target = self.step + 1;
+        } else {
+            self.step += 1;
+        }
+    }
+
+    fn poll(&mut self, wait_ns: u64) -> Readiness {
+        let start = Instant::now();
+        let deadline = start + Duration::from_nanos(wait_ns);
+        loop {
+            let now = Instant::now();
+            for l in &mut self.links {
+                l.service(now);
+            }
+            if !self.lockstep {
+                for i in 0..self.links.len() {
+                    self.refresh(i, true);
+                }
+                return Readiness::Ready;
+            }
+            let mut missing = 0;
+            let mut delivered_any = false;
+            for l in &mut self.links {
+                let d = l.delivered_step(now);
+                // Before the start every link must deliver; after it, a stale link is not waited for.
+                let target = if self.started { self.target } else { 0 };
+                match d {
+                    Some(k) if k >= target => delivered_any = true,
+                    _ if self.started && !l.is_fresh() => {}
+                    _ => missing += 1,
+                }
+            }
+            if missing == 0 && delivered_any {
+                for i in 0..self.links.len() {
+                    let d = self.links[i].delivered_step(now);
+                    let target = if self.started { self.target } else { 0 };
+                    self.refresh(i, matches!(d, Some(k) if k >= target));
+                }
+                self.started = true;
+                self.step = self.target;
+                return Readiness::Ready;
+            }
+            for i in 0..self.links.len() {
+                let fresh = self.links[i].is_fresh();
+                self.states[i].fresh &= fresh;
+            }
+            if now >= deadline {
+                return Readiness::Waiting {
+                    missing: missing.max(1),
+                };
+            }
+            self.wait((deadline - now).as_nanos() as u64);
+        }
+    }
+}
