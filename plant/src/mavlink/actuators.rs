@@ -52,6 +52,12 @@ pub fn from_controls(c: &[f32; CHANNELS], limits: &ActuatorLimits) -> Command {
     Command::from_array([0, 1, 2, 3].map(|i| unit(f64::from(c[i])) * l[i])).saturated(limits)
 }
 
+/// The command as the other end applies it: [`to_controls`] then [`from_controls`] (one `f32` rounding
+/// per channel). With [`super::quantise`] this lets the direct path reproduce the MAVLink path.
+pub fn through_the_wire(u: &Command, limits: &ActuatorLimits) -> Command {
+    from_controls(&to_controls(u, limits), limits)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
