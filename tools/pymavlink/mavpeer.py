@@ -25,7 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 SCENARIOS = [
     "normal", "bad_crc", "truncated", "garbage", "unknown_id", "wrong_system", "nan", "out_of_range",
-    "undefined_flags", "flood", "silent", "reconnect", "odometry", "signed", "unsigned_to_signed",
+    "undefined_flags", "flood", "silent", "reconnect", "restart", "odometry", "signed", "unsigned_to_signed",
 ]
 FIELDS_FULL = 0b111 | 0b111 << 3 | 0b111 << 6 | 1 << 9 | 1 << 11 | 1 << 12
 
@@ -194,8 +194,11 @@ def sim(args):
         return False
 
     k = 0
+    clock_k0 = 0  # "restart": the simulator's clock starts again at the reconnect
     while k < args.steps:
-        t_us = t0 + k * dt_us
+        if scen == "restart" and k == args.bad_step:
+            clock_k0 = k
+        t_us = t0 + (k - clock_k0) * dt_us
         burst = b""
         if scen == "odometry":
             o = mav.odometry_encode(t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED, 0.0, 0.0, -20.0,
@@ -244,13 +247,14 @@ def sim(args):
         elif bad_step and scen == "silent":
             time.sleep(args.silence_s)
             burst += hsq.pack(mav) + sensor.pack(mav)
-        elif bad_step and scen == "reconnect":
+        elif bad_step and scen in ("reconnect", "restart"):
             conn.close()
             conn, _ = srv.accept()
             out["connections"] += 1
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             mav = make_mav(conn, 200, None)
-            burst += hsq.pack(mav) + sensor.pack(mav)
+            hsq = hsq_msg(mav, t_us, lat, lon, alt)
+            burst += hsq.pack(mav) + sensor_msg(mav, t_us).pack(mav)
         else:
             burst += hsq.pack(mav) + sensor.pack(mav)
         conn.sendall(burst)

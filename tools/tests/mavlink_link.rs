@@ -308,6 +308,24 @@ fn a_simulator_that_disconnects_and_comes_back_is_reconnected() {
 }
 
 #[test]
+fn a_simulator_restarted_with_a_new_clock_is_followed_on_the_same_step_count() {
+    let run = drive(spawn_sim("restart", 100, &[]), None, HOME_HOVER);
+    // Steps 0..49 at 1 s + k ms, then the clock starts again at 1 s for steps 50..99.
+    let want: Vec<u64> = (0..100u64)
+        .map(|k| 1_000_000 + 1000 * if k < 50 { k } else { k - 50 })
+        .collect();
+    assert_eq!(answers(&run), want);
+    let c = run.counters_in_flight;
+    assert_eq!((c.clock_rebases, c.time_not_increasing, c.connects), (1, 0, 2), "{c:?}");
+    // The runtime's time goes on: t_s = k · 1 ms throughout.
+    assert!(run
+        .states
+        .iter()
+        .enumerate()
+        .all(|(k, (t, _))| (*t - k as f64 * 1e-3).abs() < 1e-12));
+}
+
+#[test]
 fn odometry_is_preferred_once_it_comes() {
     // ODOMETRY says z = −20 m; HIL_STATE_QUATERNION says 30 m higher: the state must be ODOMETRY's.
     let run = drive(spawn_sim("odometry", 50, &["--alt-mm", "538000"]), None, HOME_HOVER);

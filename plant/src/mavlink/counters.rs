@@ -55,6 +55,8 @@ pub struct LinkCounters {
     pub steps_answered: u64,
     /// Lock-step: a step marker (HIL_SENSOR id 0, or an answer) whose time was not newer than the last.
     pub time_not_increasing: u64,
+    /// A reconnected simulator's clock had started again; the step count continued.
+    pub clock_rebases: u64,
     /// Lock-step: answers whose `time_usec` did not echo the step waited for.
     pub stale_answers: u64,
     /// Lock-step: steps taken without this link's answer (it timed out).

@@ -174,6 +174,8 @@ pub struct MavlinkSim {
     next_heartbeat: Instant,
     pollfds: Vec<libc::pollfd>,
     step_sent_at: Instant,
+    /// A step was sent and not yet taken.
+    step_in_flight: bool,
 }
 
 impl MavlinkSim {
@@ -236,6 +238,7 @@ impl MavlinkSim {
             gps_every,
             next_heartbeat: Instant::now(),
             step_sent_at: Instant::now(),
+            step_in_flight: false,
         })
     }
 
@@ -286,13 +289,15 @@ impl MavlinkSim {
         let sim_ns = self.fleet.step_index * self.dt_us * 1000;
         let lockstep = self.cfg.lockstep;
         let dt_us = self.dt_us;
+        let in_flight = self.step_in_flight;
         for (i, link) in self.links.iter_mut().enumerate() {
             let limits = self.fleet.airframes[i].limits;
             if let Ok((s, _)) = link.listener.accept() {
                 // A new FC on this port replaces the old connection (the FC restarted).
                 if link.stream.attach(s).is_ok() {
+                    // Mid-step it did not get this step's messages: not waited for until the next.
                     link.answered = false;
-                    link.lagging = false;
+                    link.lagging = in_flight;
                     link.stream.send(&codec::heartbeat(false));
                 }
             }
@@ -399,6 +404,7 @@ impl MavlinkSim {
             link.stream.send(&codec::hil_sensor(t_us, &r));
         }
         self.step_sent_at = Instant::now();
+        self.step_in_flight = true;
     }
 
     /// Lock-step: true once every connected FC that is not lagging answered the current step.
@@ -495,6 +501,7 @@ impl MavlinkSim {
             }
         }
         self.fleet.step(&self.commands);
+        self.step_in_flight = false;
     }
 }
 

@@ -13,7 +13,9 @@
 //!   scenario's). A state message older than the newest is ignored.
 //! * **Time** from HIL_SENSOR with `id` 0 (the step marker); a marker not newer than the last is counted
 //!   (`time_not_increasing`) and ignored. The link's epoch is its first marker; a state's time is
-//!   measured from it.
+//!   measured from it. After a reconnect the old marker and state are dropped; if the simulator's
+//!   clock started again (its first marker is not newer than the last before), the epoch moves so the
+//!   step count continues where it was (counted `clock_rebases`).
 //! * **Step delivered**: the newest marker, with a state of the same time, or with the newest state once
 //!   [`STATE_GRACE`] passed without one (counted `steps_with_old_state`).
 //! * **Answer**: [`FcLink::answer`] sends HIL_ACTUATOR_CONTROLS (the command normalised by
@@ -133,8 +135,13 @@ pub struct FcLink {
     proj: LocalProjection,
     stream: MavStream,
     conn: Conn,
-    epoch_us: Option<u64>,
+    /// Simulator time of this link's step 0 (µs; signed, as a rebase can put it before 0).
+    epoch_us: Option<i64>,
     marker_us: Option<u64>,
+    /// Step index of the newest marker.
+    marker_step: u64,
+    /// After a reconnect: the last marker and its step, to continue the count if the clock restarted.
+    rebase_from: Option<(u64, u64)>,
     marker_rx: Option<Instant>,
     answered_us: Option<u64>,
     state: Option<LinkState>,
@@ -169,6 +176,8 @@ impl FcLink {
             conn: Conn::Idle { next_try: now },
             epoch_us: None,
             marker_us: None,
+            marker_step: 0,
+            rebase_from: None,
             marker_rx: None,
             answered_us: None,
             state: None,
@@ -206,8 +215,9 @@ impl FcLink {
         self.marker_us
     }
 
-    /// The link's epoch: its first step marker (µs).
-    pub fn epoch_us(&self) -> Option<u64> {
+    /// The link's epoch: the simulator time of its step 0 (µs): its first step marker, moved when a
+    /// reconnected simulator's clock started again (see [`Self::service`]).
+    pub fn epoch_us(&self) -> Option<i64> {
         self.epoch_us
     }
 
@@ -224,7 +234,7 @@ impl FcLink {
     /// Index (in loop periods from the epoch) of the step this link delivered: its newest marker once
     /// that step's state is there (or the grace passed).
     pub fn delivered_step(&mut self, now: Instant) -> Option<u64> {
-        let (m, epoch) = (self.marker_us?, self.epoch_us?);
+        let m = self.marker_us?;
         let st = self.state?;
         if st.time_usec < m {
             let waited = self
@@ -239,7 +249,7 @@ impl FcLink {
                 self.stream.counters.steps_with_old_state += 1;
             }
         }
-        Some((m - epoch) / self.cfg.period_us)
+        Some(self.marker_step)
     }
 
     /// The descriptor to wait on and its events, if any.
@@ -371,6 +381,14 @@ impl FcLink {
     }
 
     fn on_connect(&mut self, now: Instant) {
+        // A simulator that comes back may have restarted its clock: forget the old step's marker and
+        // state (kept only to continue the step count) so the new ones are taken.
+        if let Some(m) = self.marker_us.take() {
+            self.rebase_from = Some((m, self.marker_step));
+        }
+        self.state = None;
+        self.state_rx = None;
+        self.answered_us = None;
         self.next_heartbeat = now + Duration::from_secs(1);
         self.stream.send(&codec::heartbeat(true));
         let target = self.stream.peer_system().unwrap_or(0);
@@ -387,21 +405,32 @@ impl FcLink {
             proj,
             epoch_us,
             marker_us,
+            marker_step,
+            rebase_from,
             marker_rx,
             state,
             state_rx,
             odometry_seen,
             ..
         } = self;
+        let period = self.cfg.period_us as i64;
         let mut regressions = 0u64;
+        let mut rebases = 0u64;
         stream.receive(|m, _| match m {
             Inbound::HilSensor { time_usec, id: 0, .. } => {
-                if matches!(*marker_us, Some(t) if time_usec <= t) {
+                if let Some((old, old_step)) = rebase_from.take() {
+                    if time_usec <= old {
+                        // The clock started again: continue the step count from the old step.
+                        *epoch_us = Some(time_usec as i64 - (old_step as i64 + 1) * period);
+                        rebases += 1;
+                    }
+                } else if matches!(*marker_us, Some(t) if time_usec <= t) {
                     regressions += 1;
                     return;
                 }
-                epoch_us.get_or_insert(time_usec);
+                let epoch = *epoch_us.get_or_insert(time_usec as i64);
                 *marker_us = Some(time_usec);
+                *marker_step = ((time_usec as i64 - epoch).max(0) / period) as u64;
                 *marker_rx = Some(now);
             }
             Inbound::HilStateQuaternion { time_usec, fields } if !*odometry_seen => {
@@ -430,6 +459,7 @@ impl FcLink {
             _ => {}
         });
         stream.counters.time_not_increasing += regressions;
+        stream.counters.clock_rebases += rebases;
     }
 
     /// Sends the command (see the module doc). Lock-step: only if the newest marker is unanswered;

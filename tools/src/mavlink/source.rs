@@ -75,7 +75,7 @@ impl MavlinkSource {
 
     fn t_of(link: &FcLink, time_usec: u64) -> f64 {
         let Some(epoch) = link.epoch_us() else { return 0.0 };
-        let d = time_usec.saturating_sub(epoch);
+        let d = (time_usec as i64 - epoch).max(0) as u64;
         let p = link.period_us();
         if d.is_multiple_of(p) {
             (d / p) as f64 * (p as f64 * 1e-6)
