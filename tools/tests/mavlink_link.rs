@@ -80,12 +80,19 @@ struct Run {
     commands: Vec<Command>,
     /// A `Waiting` poll saw the airframe not fresh after it had been fresh.
     stale_seen: bool,
+    /// Steps done when the airframe was first seen stale.
+    first_stale_after: Option<usize>,
     fresh_again_after_stale: bool,
 }
 
 /// Drives a one-link lock-step source against the peer, flying the extended autopilot on a hover at
 /// `hover_ned` (so commands follow the decoded state), until the peer exits.
-fn drive(mut peer: Peer, key: Option<&str>, hover_ned: Vector3<f64>) -> Run {
+fn drive(peer: Peer, key: Option<&str>, hover_ned: Vector3<f64>) -> Run {
+    drive_pausing(peer, key, hover_ned, None)
+}
+
+/// [`drive`], with the runtime taking `pause` before it answers step `at`.
+fn drive_pausing(mut peer: Peer, key: Option<&str>, hover_ned: Vector3<f64>, pause: Option<(usize, Duration)>) -> Run {
     let mut cfg = LinkConfig::loopback(0, peer.port, 1000);
     cfg.signing = key.map(|k| {
         let b: Vec<u8> = (0..32)
@@ -109,6 +116,7 @@ fn drive(mut peer: Peer, key: Option<&str>, hover_ned: Vector3<f64>) -> Run {
         states: Vec::new(),
         commands: Vec::new(),
         stale_seen: false,
+        first_stale_after: None,
         fresh_again_after_stale: false,
     };
     let t_end = Instant::now() + Duration::from_secs(60);
@@ -126,6 +134,11 @@ fn drive(mut peer: Peer, key: Option<&str>, hover_ned: Vector3<f64>) -> Run {
                 }
                 run.states.push((s.t_s, s.state.p_ned));
                 let u = ap.step(&s.state, &r.sample(s.t_s), &[]);
+                if let Some((at, d)) = pause {
+                    if run.states.len() == at + 1 {
+                        std::thread::sleep(d);
+                    }
+                }
                 run.commands.push(u);
                 src.advance(&[u], 1);
                 run.counters_in_flight = src.counters(0);
@@ -133,6 +146,7 @@ fn drive(mut peer: Peer, key: Option<&str>, hover_ned: Vector3<f64>) -> Run {
             Readiness::Waiting { .. } => {
                 if was_fresh && !src.state(0).fresh {
                     run.stale_seen = true;
+                    run.first_stale_after.get_or_insert(run.states.len());
                 }
                 if let Ok(Some(_)) = peer.child.try_wait() {
                     break;
@@ -295,6 +309,25 @@ fn a_silent_simulator_makes_the_link_stale_and_it_resumes() {
     assert_each_step_answered_once(&run, &[]);
     assert_eq!(run.counters_in_flight.stale_episodes, 1, "{:?}", run.counters_in_flight);
     assert!(run.stale_seen && run.fresh_again_after_stale);
+}
+
+#[test]
+fn a_slow_runtime_does_not_make_a_lockstep_simulator_look_silent() {
+    // The runtime takes 0.6 s (twice the state timeout) to answer step 30; the simulator waits for it.
+    let run = drive_pausing(
+        spawn_sim("normal", 60, &[]),
+        None,
+        HOME_HOVER,
+        Some((30, Duration::from_millis(600))),
+    );
+    assert_each_step_answered_once(&run, &[]);
+    assert_eq!(run.counters_in_flight.stale_episodes, 0, "{:?}", run.counters_in_flight);
+    // Stale only once the simulator left at the end.
+    assert!(
+        run.first_stale_after.is_none_or(|k| k == 60),
+        "{:?}",
+        run.first_stale_after
+    );
 }
 
 #[test]

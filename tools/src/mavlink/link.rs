@@ -23,7 +23,9 @@
 //!   `time_usec` echoed and `flags` bit 0 set; in real time it sends on every call with the newest
 //!   marker's time and `flags` 0.
 //! * **Freshness**: a link without a state for longer than [`LinkConfig::state_timeout`] (default
-//!   [`DEFAULT_STATE_TIMEOUT`], 300 ms), or not connected, is stale (counted once per episode).
+//!   [`DEFAULT_STATE_TIMEOUT`], 300 ms), or not connected, is stale (counted once per episode). In
+//!   lock-step the silence is counted from the later of the newest state and the last answer, since
+//!   the simulator sends nothing before it is answered.
 //!
 //! After [`FcLink::new`], nothing allocates, locks or blocks: sockets are non-blocking and the
 //! buffers fixed ([`plant::mavlink::stream`]).
@@ -146,6 +148,8 @@ pub struct FcLink {
     answered_us: Option<u64>,
     state: Option<LinkState>,
     state_rx: Option<Instant>,
+    /// Lock-step: when the last answer went out (the simulator owes a state only from then on).
+    answered_at: Option<Instant>,
     odometry_seen: bool,
     stale: bool,
     next_heartbeat: Instant,
@@ -182,6 +186,7 @@ impl FcLink {
             answered_us: None,
             state: None,
             state_rx: None,
+            answered_at: None,
             odometry_seen: false,
             stale: true,
             next_heartbeat: now,
@@ -291,8 +296,14 @@ impl FcLink {
             self.stream.send(&codec::heartbeat(true));
         }
         self.stream.flush();
+        // Silence counts from the newest state or, in lock-step, from the last answer: a runtime that
+        // takes long to answer does not make the simulator (which waits for it) look silent.
+        let quiet_since = match (self.state_rx, self.answered_at) {
+            (Some(s), Some(a)) => Some(s.max(a)),
+            (s, _) => s,
+        };
         let fresh = self.is_connected()
-            && matches!(self.state_rx, Some(t) if now.saturating_duration_since(t) <= self.cfg.state_timeout);
+            && matches!(quiet_since, Some(t) if now.saturating_duration_since(t) <= self.cfg.state_timeout);
         if !fresh && !self.stale && self.state.is_some() {
             self.stream.counters.stale_episodes += 1;
         }
@@ -487,6 +498,7 @@ impl FcLink {
             self.applied = sat;
             if lockstep {
                 self.stream.counters.steps_answered += 1;
+                self.answered_at = Some(Instant::now());
             }
         }
         sent
