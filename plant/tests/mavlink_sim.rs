@@ -165,6 +165,35 @@ fn a_pymavlink_flight_controller_gets_the_model_sensors_and_the_plan_start() {
 }
 
 #[test]
+fn a_hung_flight_controller_times_out_once_and_its_airframe_goes_to_trim_while_the_other_flies_on() {
+    require_pymavlink();
+    let starts = [Vector3::new(0.0, 0.0, -20.0), Vector3::new(10.0, 0.0, -20.0)];
+    let fleet = Fleet::new(&PlantConfig::default(), &starts, 1e-3);
+    let cfg = SimConfig {
+        base_port: 0,
+        lockstep_timeout: Duration::from_millis(200),
+        ..SimConfig::default()
+    };
+    let mut sim = MavlinkSim::bind(fleet, cfg).unwrap();
+    let a = spawn_fc(sim.port(0), 300, &[]);
+    let b = spawn_fc(
+        sim.port(1),
+        300,
+        &["--hang-after", "50", "--timeout", "4", "--controls", "0.2,0,0,0"],
+    );
+    run_lockstep(&mut sim, 2, 300);
+    let (ca, cb) = (sim.counters(0), sim.counters(1));
+    assert_eq!((ca.steps_answered, ca.lockstep_timeouts), (300, 0), "{ca:?}");
+    // One timeout, then not waited for: 249 steps without it, not 249 timeouts.
+    assert_eq!((cb.steps_answered, cb.lockstep_timeouts), (50, 1), "{cb:?}");
+    // Held for 100 ms of simulation time, then trim.
+    assert_eq!(sim.applied(1), ipc_types::supervision::Applied::Trim);
+    assert_eq!(sim.fleet().airframes[1].applied, plant::Command::default());
+    assert_eq!(finish(a)["steps"], 300);
+    assert_eq!(finish(b)["steps"], 50);
+}
+
+#[test]
 fn odometry_comes_at_the_interval_asked_with_float_positions() {
     require_pymavlink();
     let starts = [Vector3::new(100.25, -7.5, -12.0)];

@@ -80,7 +80,7 @@ def fc(args):
            "sensor_times": [], "hsq_times": [], "odometry_times": [], "sysids": []}
     steps = 0
     t_end = time.time() + args.timeout
-    while steps < args.steps and time.time() < t_end:
+    while (steps < args.steps or args.hang_after is not None) and time.time() < t_end:
         try:
             msgs = recv_msgs(sock, mav, 1.0)
         except EOFError:
@@ -95,6 +95,8 @@ def fc(args):
                 if len(out["hil_sensor"]) < 3 or steps == args.steps - 1:
                     out["hil_sensor"].append(d)
                 if m.id == 0:
+                    if args.hang_after is not None and steps >= args.hang_after:
+                        continue  # hung: reads on, answers nothing
                     mav.hil_actuator_controls_send(m.time_usec, controls, 129, 1)
                     steps += 1
             elif t == "HIL_STATE_QUATERNION":
@@ -291,6 +293,7 @@ def main():
     p.add_argument("--hsq-interval-us", type=float, default=1000.0)
     p.add_argument("--odometry-interval-us", type=float, default=0.0)
     p.add_argument("--controls", default="0,0,0,0")
+    p.add_argument("--hang-after", type=int, default=None, help="fc: stop answering after this many steps")
     p.add_argument("--scenario", choices=SCENARIOS, default="normal")
     p.add_argument("--bad-step", type=int, default=50)
     p.add_argument("--dt-us", type=int, default=1000)

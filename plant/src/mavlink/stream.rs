@@ -31,7 +31,7 @@ pub struct StreamConfig {
     pub system_id: u8,
     /// Own component id.
     pub component_id: u8,
-    /// The peer's system id; `None`: the first system a message is accepted from, kept from then on.
+    /// The peer's system id; `None`: the first system a message is accepted from on each connection.
     pub peer_system: Option<u8>,
     /// MAVLink 2 signing: outgoing frames signed, unsigned or badly signed incoming frames refused.
     pub signing: Option<SigningKey>,
@@ -50,6 +50,8 @@ pub struct MavStream {
     system_id: u8,
     component_id: u8,
     peer: Option<u8>,
+    /// The configured peer (`None`: lock on to the first heard, again on each new connection).
+    cfg_peer: Option<u8>,
     signing: Option<Signing>,
     /// What this connection counted.
     pub counters: LinkCounters,
@@ -68,6 +70,7 @@ impl MavStream {
             system_id: cfg.system_id,
             component_id: cfg.component_id,
             peer: cfg.peer_system,
+            cfg_peer: cfg.peer_system,
             signing: cfg.signing.clone().map(|k| Signing::new(k, cfg.link_id)),
             counters: LinkCounters::default(),
         }
@@ -84,6 +87,7 @@ impl MavStream {
         self.reader.reset(&mut self.counters);
         self.tx_start = 0;
         self.tx_end = 0;
+        self.peer = self.cfg_peer;
         self.sock = Some(s);
         self.counters.connects += 1;
         Ok(())

@@ -8,8 +8,8 @@
 //!   HIL_STATE_QUATERNION at the loop period.
 //! * **Heartbeat** at 1 Hz (`MAV_TYPE_HELICOPTER`, armed, own system id).
 //! * **State** from HIL_STATE_QUATERNION (quaternion, body rates, lat/lon/alt through
-//!   [`plant::mavlink::geo`] around the home, velocity) or, once the simulator sent an ODOMETRY, from
-//!   ODOMETRY only (float precision, `MAV_FRAME_LOCAL_NED`: its local frame is taken as the
+//!   [`plant::mavlink::geo`] around the home, velocity) or, once the simulator sent an ODOMETRY on this
+//!   connection, from ODOMETRY only (float precision, `MAV_FRAME_LOCAL_NED`: its local frame is taken as the
 //!   scenario's). A state message older than the newest is ignored.
 //! * **Time** from HIL_SENSOR with `id` 0 (the step marker); a marker not newer than the last is counted
 //!   (`time_not_increasing`) and ignored. The link's epoch is its first marker; a state's time is
@@ -400,6 +400,7 @@ impl FcLink {
         self.state = None;
         self.state_rx = None;
         self.answered_us = None;
+        self.odometry_seen = false;
         self.next_heartbeat = now + Duration::from_secs(1);
         self.stream.send(&codec::heartbeat(true));
         let target = self.stream.peer_system().unwrap_or(0);
