@@ -230,6 +230,53 @@ mod tests {
         seqs
     }
 
+    /// Random bytes (seeded, 2 MB in random chunks) with valid frames between them: no panic, every
+    /// valid frame comes out in order, and decoding any frame the reader passes never panics.
+    #[test]
+    fn random_bytes_never_panic_and_never_hide_a_valid_frame() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let mut c = LinkCounters::default();
+        let mut r = FrameReader::new();
+        let mut want = Vec::new();
+        let mut got = Vec::new();
+        let mut stream = Vec::new();
+        for k in 0..4000u32 {
+            let n = (rnd() % 600) as usize;
+            // Garbage rich in start bytes, as the worst case for resynchronisation.
+            stream.extend((0..n).map(|_| if rnd() % 8 == 0 { STX_V2 } else { rnd() as u8 }));
+            let seq = (k % 251) as u8;
+            stream.extend(frame(seq));
+            want.push(seq);
+        }
+        let mut at = 0;
+        while at < stream.len() {
+            let n = ((rnd() % 300) as usize + 1).min(stream.len() - at);
+            let spare = r.spare();
+            let n = n.min(spare.len());
+            spare[..n].copy_from_slice(&stream[at..at + n]);
+            r.commit(n);
+            at += n;
+            while let Some(f) = r.next_frame(&mut c) {
+                let _ = MavMessage::parse(mavlink::MavlinkVersion::V2, message_id(f), payload(f));
+                if system_id(f) == 7 && message_id(f) == 0 {
+                    got.push(f[4]);
+                }
+            }
+        }
+        // A random candidate could pass the checksum with odds 2^-16 per candidate; none did with this seed.
+        assert_eq!(got, want, "{c:?}");
+        assert!(
+            c.bad_crc + c.unknown_message_id + c.bad_header + c.truncated > 1000,
+            "{c:?}"
+        );
+    }
+
     #[test]
     fn frames_survive_garbage_bad_crc_unknown_ids_and_truncation() {
         let mut bytes = vec![1, 2, 3, 0xFE, 9];
