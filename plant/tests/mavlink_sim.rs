@@ -194,6 +194,45 @@ fn a_hung_flight_controller_times_out_once_and_its_airframe_goes_to_trim_while_t
 }
 
 #[test]
+fn a_signing_emulator_flies_a_signing_flight_controller_and_ignores_an_unsigned_one() {
+    require_pymavlink();
+    let key_hex = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff";
+    let key: Vec<u8> = (0..32)
+        .map(|i| u8::from_str_radix(&key_hex[2 * i..2 * i + 2], 16).unwrap())
+        .collect();
+    let starts = [Vector3::new(0.0, 0.0, -20.0), Vector3::new(10.0, 0.0, -20.0)];
+    let fleet = Fleet::new(&PlantConfig::default(), &starts, 1e-3);
+    let cfg = SimConfig {
+        base_port: 0,
+        lockstep_timeout: Duration::from_millis(200),
+        startup_timeout: Duration::from_millis(500),
+        signing: Some(plant::mavlink::signing::SigningKey::from_bytes(key.try_into().unwrap())),
+        ..SimConfig::default()
+    };
+    let mut sim = MavlinkSim::bind(fleet, cfg).unwrap();
+    let signed = spawn_fc(sim.port(0), 200, &["--key", key_hex]);
+    let unsigned = spawn_fc(sim.port(1), 200, &["--timeout", "3"]);
+    run_lockstep(&mut sim, 2, 200);
+    let (cs, cu) = (sim.counters(0), sim.counters(1));
+    assert_eq!(
+        (cs.steps_answered, cs.unsigned_rejected, cs.bad_signature),
+        (200, 0, 0),
+        "{cs:?}"
+    );
+    assert_eq!(cu.steps_answered, 0, "{cu:?}");
+    assert!(cu.unsigned_rejected >= 200, "{cu:?}");
+    let rs = finish(signed);
+    assert_eq!(rs["steps"], 200);
+    assert!(
+        rs["signed_ok"].as_u64().unwrap() >= 400,
+        "pymavlink verified {} signatures",
+        rs["signed_ok"]
+    );
+    // The unsigned FC heard the simulator (signed frames are readable) and answered; none counted.
+    assert_eq!(finish(unsigned)["steps"], 200);
+}
+
+#[test]
 fn odometry_comes_at_the_interval_asked_with_float_positions() {
     require_pymavlink();
     let starts = [Vector3::new(100.25, -7.5, -12.0)];
