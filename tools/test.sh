@@ -16,15 +16,18 @@ if [ ${#need[@]} -gt 0 ] && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 
     || echo "tools/test.sh: could not install ${need[*]}; continuing without" >&2
 fi
 
-# pyulog (PX4's ULog reader, PyPI) reads the flight logs in the ULog tests: install it if missing,
-# and stop here if that fails (the tests would fail on it anyway, later and less clearly).
-if ! python3 -c "import pyulog" >/dev/null 2>&1; then
-  echo "tools/test.sh: installing pyulog (pip)" >&2
-  python3 -m pip install -q "pyulog>=1.2" >/dev/null 2>&1 || {
-    echo "tools/test.sh: could not install pyulog with pip (python3 -m pip install pyulog); the ULog tests need it" >&2
-    exit 1
-  }
-fi
+# Independent test peers from PyPI: pyulog (PX4's ULog reader) reads the flight logs, pymavlink plays
+# the simulator and the flight controller of PX4's MAVLink interface. Installed if missing; a failed
+# install stops here with the reason (the tests would fail on it anyway, later and less clearly).
+for peer in pyulog pymavlink; do
+  if ! python3 -c "import $peer" >/dev/null 2>&1; then
+    echo "tools/test.sh: installing $peer (pip)" >&2
+    python3 -m pip install -q "$peer" >/dev/null 2>&1 || {
+      echo "tools/test.sh: could not install $peer with pip (python3 -m pip install $peer); its tests need it" >&2
+      exit 1
+    }
+  fi
+done
 
 # Style and lints first: a formatting slip or a clippy warning fails CI like a failing test.
 cargo fmt --all -- --check

@@ -10,6 +10,7 @@
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`progress`]: the one updating line `tools/run.sh` shows during a flight (`status-monitor --progress`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
+//! * [`mavlink`]: the MAVLink bridge's flight-controller links and their `StateSource`.
 //! * [`latency_report`]: latency tables, plots and verdicts from HdrHistogram interval logs
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
 
@@ -19,5 +20,6 @@ pub mod flight_summary;
 pub mod health;
 pub mod latency_report;
 pub mod lockstep;
+pub mod mavlink;
 pub mod progress;
 pub mod ulog_flight;
