@@ -373,21 +373,42 @@ mod tests {
         .unwrap();
     }
 
+    /// Whether this process may use SCHED_FIFO at `prio`, decided independently of `apply`: the
+    /// CAP_SYS_NICE capability (bit 23 of CapEff in /proc/self/status) or an RLIMIT_RTPRIO of at least
+    /// `prio`.
+    fn fifo_permitted(prio: u64) -> bool {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let cap_eff = status
+            .lines()
+            .find_map(|l| l.strip_prefix("CapEff:"))
+            .map(|v| u64::from_str_radix(v.trim(), 16).unwrap())
+            .unwrap();
+        let mut lim = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: a valid rlimit out-pointer.
+        assert_eq!(unsafe { libc::getrlimit(libc::RLIMIT_RTPRIO, &mut lim) }, 0);
+        cap_eff & (1 << 23) != 0 || lim.rlim_cur >= prio
+    }
+
     #[test]
-    fn fifo_either_applies_or_reports_why() {
-        std::thread::spawn(|| {
+    fn fifo_applies_exactly_when_permitted_and_reports_why_not() {
+        let permitted = fifo_permitted(10);
+        std::thread::spawn(move || {
             let r = apply(&RtOptions {
                 fifo_priority: Some(10),
                 ..Default::default()
             });
             // SAFETY: pid 0 = calling thread.
             let policy = unsafe { libc::sched_getscheduler(0) };
-            match r.fifo_priority {
-                Some(10) => assert_eq!(policy, libc::SCHED_FIFO),
-                _ => {
-                    assert_eq!(policy, libc::SCHED_OTHER);
-                    assert!(r.failures().next().unwrap().contains("not permitted"), "{r}");
-                }
+            if permitted {
+                assert_eq!(r.fifo_priority, Some(10), "{r}");
+                assert_eq!(policy, libc::SCHED_FIFO);
+            } else {
+                assert_eq!(r.fifo_priority, None, "{r}");
+                assert_eq!(policy, libc::SCHED_OTHER);
+                assert!(r.failures().next().unwrap().contains("not permitted"), "{r}");
             }
         })
         .join()
