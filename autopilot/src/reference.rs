@@ -23,12 +23,25 @@ impl Reference for Quintic {
         let h = s3 * (10.0 - 15.0 * s + 6.0 * s2);
         let hd = 30.0 * s2 * (1.0 - s) * (1.0 - s) / tt;
         let hdd = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (tt * tt);
+        // Jerk and snap are zero outside the span (and s is clamped there).
+        let inside = t_s > self.t0_s && t_s < self.t0_s + tt;
+        let (h3, h4) = if inside {
+            (
+                60.0 * (1.0 - 6.0 * s + 6.0 * s2) / (tt * tt * tt),
+                360.0 * (2.0 * s - 1.0) / (tt * tt * tt * tt),
+            )
+        } else {
+            (0.0, 0.0)
+        };
         let d = self.p1_ned - self.p0_ned;
         RefPoint {
             p_ned: (self.p0_ned + d * h).into(),
             v_ned: (d * hd).into(),
             a_ned: (d * hdd).into(),
+            j_ned: (d * h3).into(),
+            s_ned: (d * h4).into(),
             yaw_rad: self.yaw_rad,
+            ..RefPoint::default()
         }
     }
 
@@ -56,6 +69,8 @@ mod tests {
             for k in 0..3 {
                 assert!(((c.p_ned[k] - a.p_ned[k]) / (2.0 * h) - b.v_ned[k]).abs() < 1e-6);
                 assert!(((c.v_ned[k] - a.v_ned[k]) / (2.0 * h) - b.a_ned[k]).abs() < 1e-6);
+                assert!(((c.a_ned[k] - a.a_ned[k]) / (2.0 * h) - b.j_ned[k]).abs() < 1e-6);
+                assert!(((c.j_ned[k] - a.j_ned[k]) / (2.0 * h) - b.s_ned[k]).abs() < 1e-6);
             }
         }
         let end = q.sample(40.0);

@@ -1,6 +1,12 @@
 //! The reference an autopilot tracks.
 
 /// One point of a reference trajectory, NED frame, SI units.
+///
+/// A reference is dynamically consistent when each field is the time derivative of the one before
+/// (`v = ṗ`, `a = v̇`, `j = ȧ`, `s = j̇`, and likewise for yaw): [`crate::Trajectory`] and the
+/// autopilot's analytic references are built so (E22). Jerk and snap are what a feed-forward of
+/// the desired attitude's rate and acceleration needs (differential flatness); a reference that
+/// does not know them leaves them at zero.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RefPoint {
     /// Desired position `P_d` (m, NED).
@@ -9,8 +15,16 @@ pub struct RefPoint {
     pub v_ned: [f64; 3],
     /// Desired acceleration `P̈_d` (m/s², NED).
     pub a_ned: [f64; 3],
+    /// Desired jerk `P⃛_d` (m/s³, NED).
+    pub j_ned: [f64; 3],
+    /// Desired snap `P⁽⁴⁾_d` (m/s⁴, NED).
+    pub s_ned: [f64; 3],
     /// Desired yaw `ψ_d` (rad).
     pub yaw_rad: f64,
+    /// `ψ̇_d` (rad/s).
+    pub yaw_rate_rad_s: f64,
+    /// `ψ̈_d` (rad/s²).
+    pub yaw_acc_rad_s2: f64,
 }
 
 /// Anything an autopilot can track: a function of time to a [`RefPoint`].
