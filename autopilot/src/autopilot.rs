@@ -126,7 +126,7 @@ impl Autopilot {
     fn inner_with(&mut self, x: &State, o: &OuterOutput) -> Command {
         // The N_col feed-forward of eq. 30 uses the collective the plant will apply.
         let col = o.col_rad.clamp(-self.limits.col_rad, self.limits.col_rad);
-        let i = self.inner.step(x, &o.theta_d_rad, col);
+        let i = self.inner.step(x, &o.theta_d_rad, o.attitude_ff.as_ref(), col);
         let cmd = Command {
             col_rad: o.col_rad,
             lon_rad: i.u2_rad[0],

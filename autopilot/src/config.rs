@@ -279,9 +279,19 @@ pub struct AutopilotConfig {
     /// attitude error 0.003 instead of 0.020 rad.
     pub outer_sig_eps: [f64; 2],
     /// Extended law: bound on the norm of the reference acceleration fed forward (m/s²). The
-    /// default, 6 m/s², is above what a plan inside ±25° of tilt needs (4.6 m/s² horizontally)
-    /// and below the abrupt stops a plan can hide between its last node and `t_f`.
+    /// default, 12 m/s², is above what a plan inside its bounds asks for at its nodes (with
+    /// 25° of tilt and thrust up to 2 g, `|g e3 + R e3 T|` ≤ 11.5 m/s²; paper10's flight plan
+    /// climbs away at 8.2 m/s²) and below the abrupt stops a minimum-time plan hides between its
+    /// last node and `t_f` (19-25 m/s² on paper10's). The former 6 m/s² cut paper10's flight
+    /// plan's take-off and made airframes 1, 2 and 8 lag by 0.31-0.43 m (docs/tracking.md).
     pub max_ref_accel_m_s2: f64,
+    /// Extended law: feed the attitude that the reference's acceleration asks for forward with its
+    /// exact rate and acceleration (differential flatness, from the reference's jerk and snap,
+    /// [`crate::flatness`]), so that the attitude filter of eq. 27 acts on the feedback part only.
+    pub flat_feed_forward: bool,
+    /// Natural frequency (rad/s) of the critically damped reference model through which the inner
+    /// loop follows the feed-forward attitude (`InnerLoop::follow`).
+    pub ff_model_rad_s: f64,
     /// Largest commanded tilt of the thrust axis from vertical (rad); a safety limit, not a tuning
     /// knob. The resolved laws limit the tilt of the specific force and keep its vertical part.
     pub max_tilt_cmd_rad: f64,
@@ -321,7 +331,9 @@ impl AutopilotConfig {
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
             outer_sig_eps: if extended { [1e-2, 1e-3] } else { [0.0, 0.0] },
-            max_ref_accel_m_s2: 6.0,
+            max_ref_accel_m_s2: 12.0,
+            flat_feed_forward: extended,
+            ff_model_rad_s: 50.0,
             max_tilt_cmd_rad: 45f64.to_radians(),
             integral_limit: 200.0,
         }
@@ -455,6 +467,16 @@ impl AutopilotConfig {
                 "max_ref_accel_m_s2".into(),
                 self.max_ref_accel_m_s2,
                 "must be finite and > 0",
+            ));
+        }
+        if !(self.ff_model_rad_s.is_finite()
+            && self.ff_model_rad_s > 0.0
+            && self.ff_model_rad_s * self.rates.inner_dt_s() <= 0.5)
+        {
+            return Err((
+                "ff_model_rad_s".into(),
+                self.ff_model_rad_s,
+                "must be > 0 and at most half the inner rate (rad/s per Hz)",
             ));
         }
         if !(self.integral_limit.is_finite() && self.integral_limit > 0.0) {

@@ -4,6 +4,8 @@
 //!   eq. 25 and the attitude resolution of eq. 26 as resolved in E6.
 //! * [`inner`]: the attitude sliding mode (eq. 27-30, E9-E12).
 //! * [`observer`]: the finite-time disturbance observer of the extended (default) law.
+//! * [`flatness`]: the desired attitude's exact rate and acceleration from the reference's jerk and
+//!   snap (the extended law's attitude feed-forward).
 //! * [`potential`]: the C¹ collision potential (eq. 20-21, E7-E8).
 //! * [`Autopilot`]: the loop pair at an integer rate ratio. The paper's law holds the outer output
 //!   (zero-order hold); the extended law ramps its feedback acceleration over the outer period
@@ -43,6 +45,7 @@
 pub mod autopilot;
 pub mod config;
 pub mod filter;
+pub mod flatness;
 pub mod inner;
 pub mod observer;
 pub mod outer;

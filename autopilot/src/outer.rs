@@ -2,6 +2,7 @@
 
 use crate::config::{AutopilotConfig, Law, OuterGains};
 use crate::filter::FiniteTimeFilter;
+use crate::flatness::{self, Jet};
 use crate::potential::PotentialParams;
 use crate::sig::{sig_half, sig_half_reg, sign};
 use ipc_types::RefPoint;
@@ -22,6 +23,11 @@ pub struct OuterOutput {
     pub e_v_m_s: Vector3<f64>,
     /// Virtual velocity `V_d` (eq. 22, m/s).
     pub v_d_m_s: Vector3<f64>,
+    /// Extended law with `flat_feed_forward`: the attitude `[φ, θ, ψ]` that the reference alone
+    /// asks for (its acceleration less the disturbance estimate, no feedback), with its exact first
+    /// and second derivatives from the reference's jerk and snap ([`crate::flatness`]). The inner
+    /// loop filters only `Θ_d` minus this.
+    pub attitude_ff: Option<[Jet; 3]>,
 }
 
 /// The outer (position / virtual-velocity) controller. Pure: no allocation, I/O or clock.
@@ -38,6 +44,8 @@ pub struct OuterLoop {
     eps_v: f64,
     /// Bound on the fed-forward reference acceleration (m/s², extended law).
     max_ref_accel: f64,
+    /// Extended law: feed the reference's attitude, rate and acceleration forward (flatness).
+    flat_ff: bool,
     /// Eq. 25: `ξ1 → V_d` (or its feedback part, extended law), `ξ2 ≈ its derivative`.
     xi: FiniteTimeFilter<2>,
     /// Extended law: the held feedback acceleration `k3V sig½(e_V) + k4V sign(e_V) + ξ2`.
@@ -62,6 +70,7 @@ impl OuterLoop {
             eps_p: cfg.outer_sig_eps[0],
             eps_v: cfg.outer_sig_eps[1],
             max_ref_accel: cfg.max_ref_accel_m_s2,
+            flat_ff: cfg.flat_feed_forward && cfg.law == Law::Extended,
             xi: FiniteTimeFilter::new(cfg.filters.outer(&cfg.rates)),
             nu_fb: Vector3::zeros(),
             nu_fb_from: Vector3::zeros(),
@@ -127,24 +136,51 @@ impl OuterLoop {
     pub fn refresh(&mut self, x: &State, r: &RefPoint, d_hat_v: &Vector3<f64>) -> OuterOutput {
         if self.law == Law::Extended {
             self.since_outer = self.since_outer.saturating_add(1);
-            let nu = self.ramp() + self.feed_forward(&r.a_ned) - d_hat_v;
+            let (a_ff, clipped) = self.feed_forward(&r.a_ned);
+            let nu = self.ramp() + a_ff - d_hat_v;
             self.resolve(x, &nu, r.yaw_rad);
+            self.out.attitude_ff = if self.flat_ff {
+                self.attitude_ff(x, r, &a_ff, clipped)
+            } else {
+                None
+            };
         }
         self.out
     }
 
+    /// The attitude the reference alone asks for, with its derivatives: the reference's specific
+    /// force (acceleration `a_ff`, jerk and snap, with the disturbance estimate held) resolved as in
+    /// [`Self::resolve`] at the measured yaw, whose rate and acceleration are the reference's. None
+    /// where the force does not point upward by a margin (no attitude defined) or exceeds the tilt
+    /// limit (the limited `Θ_d` is then filtered whole). A clipped acceleration has no derivatives.
+    fn attitude_ff(&self, x: &State, r: &RefPoint, a_ff: &Vector3<f64>, clipped: bool) -> Option<[Jet; 3]> {
+        let (j, s) = if clipped {
+            ([0.0; 3], [0.0; 3])
+        } else {
+            (r.j_ned, r.s_ned)
+        };
+        let f = flatness::specific_force(a_ff, &j, &s, self.model.g_m_s2);
+        let up = -f[2].v;
+        if !(up > 1.0) || f[0].v.hypot(f[1].v) > up * self.max_tilt_rad.tan() {
+            return None;
+        }
+        let psi = Jet::new(x.theta_rad[2], r.yaw_rate_rad_s, r.yaw_acc_rad_s2);
+        let [phi, theta] = flatness::attitude(&f, psi);
+        Some([phi, theta, Jet::new(r.yaw_rad, r.yaw_rate_rad_s, r.yaw_acc_rad_s2)])
+    }
+
     /// The reference acceleration, its norm limited to `max_ref_accel_m_s2`. A plan's acceleration
-    /// between its last LG node and `t_f` is the derivative of the state polynomial there, which
-    /// nothing bounds: on the planner's paper10 flight plan it reached 12 m/s² in the last 0.1 s,
-    /// the airframes pitched to 44° to follow it and overshot their goals by 5 m (separation 3.1 m).
-    /// Limited, the feedback absorbs the rest of that stop.
-    fn feed_forward(&self, a_ned: &[f64; 3]) -> Vector3<f64> {
+    /// between its last LG node and `t_f` is the control polynomial extrapolated there, which
+    /// nothing bounds: on a minimum-time paper10 plan it reaches 19-25 m/s² at `t_f`. Limited, the
+    /// feedback absorbs the rest of that stop.
+    /// Returns the (limited) acceleration and whether it was limited.
+    fn feed_forward(&self, a_ned: &[f64; 3]) -> (Vector3<f64>, bool) {
         let a = Vector3::from(*a_ned);
         let n = a.norm();
         if n > self.max_ref_accel {
-            a * (self.max_ref_accel / n)
+            (a * (self.max_ref_accel / n), true)
         } else {
-            a
+            (a, false)
         }
     }
 
