@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 pub enum Law {
     /// The paper's law (eq. 19-30) with E6-E12 applied.
     Paper,
-    /// The paper's law plus a finite-time disturbance observer on the velocity dynamics, the reference
-    /// acceleration fed forward outside the eq. 25 filter, and the attitude resolved at the inner
-    /// rate (see [`crate::observer`] and [`crate::outer::OuterLoop::refresh`]). Default.
+    /// The paper's law plus a disturbance observer on the velocity dynamics, the reference
+    /// acceleration fed forward outside the eq. 25 filter, the attitude resolved at the inner
+    /// rate and fed forward with its exact derivatives (see [`crate::observer`],
+    /// [`crate::outer::OuterLoop::refresh`] and [`crate::flatness`]). Default.
     #[default]
     Extended,
     /// Eq. 23, 24 and 26 exactly as printed (E6), to show that they fail. Eq. 24's `sqrt(UᵀU/Z_col)`
@@ -270,8 +271,10 @@ pub struct AutopilotConfig {
     pub limits: ActuatorLimits,
     /// ε of the regularised `sig½` in the attitude surface (E11).
     pub sig_eps: f64,
-    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) on
-    /// `[e_P (m), e_V (m/s)]` in eq. 22-23. The exact `sig½` has infinite gain at zero, which no loop
+    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) and `sign`
+    /// (`e/(|e| + ε)`) on `[e_P (m), e_V (m/s)]` in eq. 22-23. A `k4V sign(e_V)` that jumps at every
+    /// zero crossing of `e_V` was measured as 11-21 cyclic and pedal reversals per second larger
+    /// than 1 % of the limit on case A; regularised, none. The exact `sig½` has infinite gain at zero, which no loop
     /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
     /// 8 Hz (cyclic std 0.04 rad in hover). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s
     /// on e_V with k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays
@@ -321,12 +324,7 @@ impl AutopilotConfig {
             } else {
                 Filters::default()
             },
-            observer_v: ObserverGains {
-                l1: 3.4,
-                l2: 40.0,
-                l3: 5.0,
-                l4: 400.0,
-            },
+            observer_v: ObserverGains::default(),
             potential: PotentialParams::default(),
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
@@ -431,7 +429,7 @@ impl AutopilotConfig {
             return Err(("filters.l".into(), f.l, "must be finite and >= 0"));
         }
         for (name, o) in [("observer_v", &self.observer_v)] {
-            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4)] {
+            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4), ("l5", o.l5)] {
                 if !(v.is_finite() && v >= 0.0) {
                     return Err((format!("{name}.{k}"), v, "must be finite and >= 0"));
                 }

@@ -4,7 +4,7 @@ use crate::config::{AutopilotConfig, Law, OuterGains};
 use crate::filter::FiniteTimeFilter;
 use crate::flatness::{self, Jet};
 use crate::potential::PotentialParams;
-use crate::sig::{sig_half, sig_half_reg, sign};
+use crate::sig::{sig_half, sig_half_reg, sign, sign_reg};
 use ipc_types::RefPoint;
 use nalgebra::Vector3;
 use plant::kinematics::{e3, thrust_axis};
@@ -95,7 +95,11 @@ impl OuterLoop {
         } else {
             sig_half(&e_p)
         };
-        let fb = sig_p * k.k1v + sign(&e_p) * k.k2v;
+        // Extended law: `sign` regularised with the same ε, so that no term of ν jumps when an
+        // error crosses zero (a jump of k4V sign(e_V) is a cyclic bump the attitude loop flies).
+        let extended = self.law == Law::Extended;
+        let sgn = |v: &Vector3<f64>, eps: f64| if extended { sign_reg(v, eps) } else { sign(v) };
+        let fb = sig_p * k.k1v + sgn(&e_p, self.eps_p) * k.k2v;
         let v_d = fb + pd_dot; // eq. 22
         let e_v = v_d - x.v_ned; // eq. 31
         let sig_v = if self.law == Law::Extended {
@@ -103,7 +107,7 @@ impl OuterLoop {
         } else {
             sig_half(&e_v)
         };
-        let sm = sig_v * k.k3v + sign(&e_v) * k.k4v;
+        let sm = sig_v * k.k3v + sgn(&e_v, self.eps_v) * k.k4v;
         self.out.e_p_m = e_bar;
         self.out.e_v_m_s = e_v;
         self.out.v_d_m_s = v_d;

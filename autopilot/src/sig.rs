@@ -21,6 +21,15 @@ pub fn sign(x: &Vector3<f64>) -> Vector3<f64> {
     })
 }
 
+/// Regularised `sign`: `x / (|x| + ε)` per component, continuous for `ε > 0` (slope `1/ε` at 0);
+/// `ε = 0` gives [`sign`].
+pub fn sign_reg(x: &Vector3<f64>, eps: f64) -> Vector3<f64> {
+    if eps == 0.0 {
+        return sign(x);
+    }
+    x.map(|v| v / (v.abs() + eps))
+}
+
 /// Regularised `sig½`: `x / sqrt(|x| + ε)` per component (E11). Equals `sig½` for `|x| ≫ ε` and is
 /// linear with slope `ε^-½` near zero, so its derivative exists everywhere.
 pub fn sig_half_reg(x: &Vector3<f64>, eps: f64) -> Vector3<f64> {
@@ -68,5 +77,8 @@ mod tests {
         assert!((sig_half(&big) - Vector3::new(2.0, -3.0, 0.0)).norm() < 1e-15);
         assert!((sig_half_reg(&big, 1e-9) - sig_half(&big)).norm() < 1e-8);
         assert_eq!(sign(&Vector3::new(-0.1, 0.0, 2.0)), Vector3::new(-1.0, 0.0, 1.0));
+        let v = Vector3::new(-0.1, 0.0, 2e-3);
+        assert_eq!(sign_reg(&v, 0.0), sign(&v));
+        assert!((sign_reg(&v, 1e-3) - Vector3::new(-0.1 / 0.101, 0.0, 2.0 / 3.0)).norm() < 1e-15);
     }
 }
