@@ -10,10 +10,14 @@ use serde::{Deserialize, Serialize};
 /// slope at `r_a`: `γ(d) = g(d) - g(r_a) - g'(r_a)(d - r_a)` for `d < r_a`, 0 beyond, with
 /// `g(d) = η ε_a^((ρ_a - d)/(ρ_a - r_a))`. `g` is convex, so `γ ≥ 0`, and `γ`, `γ'` vanish at `r_a`.
 ///
-/// Defaults (ρ_a = 2 m, ε_a = 0.01, η = 1 m², E7: η carries m² so that `∂γ/∂P` is a length):
-/// the gradient is 7 cm at 5 m (the planned separation, where a larger term would bias tracking),
-/// 0.76 m at 2 m and 3.6 m at contact. Separation comes from the planned trajectories; this is the
-/// last-resort term.
+/// Defaults (r_a = 5 m, ρ_a = 1 m, ε_a = 0.01, η = 1 m², E7: η carries m² so that `∂γ/∂P` is a
+/// length): no effect at or beyond 5 m, the scenarios' separation `s_min`, which every plan keeps
+/// (flight plans keep `s_min` + 1 m); the gradient is 2.5 cm at 4 m, 0.35 m at 2 m and 3.6 m at
+/// contact. Separation comes from the planned trajectories; this is the last-resort term, for an
+/// airframe that has left its plan. Table 2's r_a = 8 m (with ρ_a = 2 m) acted on every planned
+/// close approach between 5 and 8 m and pushed the airframes off their references there: 2.8 cm
+/// at 6 m, 7 cm at 5 m; measured on a generated 20-airframe flight plan (seed 1, closest approach
+/// 6.04 m) as a 44 mm tracking error against 0.7 mm with these defaults (docs/tracking.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PotentialParams {
@@ -30,8 +34,8 @@ pub struct PotentialParams {
 impl Default for PotentialParams {
     fn default() -> Self {
         Self {
-            r_a_m: 8.0,
-            rho_a_m: 2.0,
+            r_a_m: 5.0,
+            rho_a_m: 1.0,
             eps_a: 0.01,
             eta_m2: 1.0,
         }
@@ -106,13 +110,22 @@ mod tests {
         let r = p.r_a_m;
         assert!(p.gamma(r - 1e-9).abs() < 1e-9 && p.dgamma(r - 1e-9).abs() < 1e-9);
         assert_eq!(p.gamma(r + 1.0), 0.0);
-        for &d in &[0.5, 2.0, 5.0, 7.9] {
+        for &d in &[0.5, 2.0, 4.0, 4.9] {
             let h = 1e-6;
             let fd = (p.gamma(d + h) - p.gamma(d - h)) / (2.0 * h);
             assert!((fd - p.dgamma(d)).abs() < 1e-6, "at {d}");
             assert!(p.gamma(d) > 0.0 && p.dgamma(d) < 0.0);
         }
-        assert!((p.dgamma(5.0) + 0.069).abs() < 0.002, "{}", p.dgamma(5.0));
+        assert!((p.dgamma(4.0) + 0.025).abs() < 0.001, "{}", p.dgamma(4.0));
+        assert!((p.dgamma(2.0) + 0.352).abs() < 0.001, "{}", p.dgamma(2.0));
+        assert!((p.dgamma(0.0) + 3.62).abs() < 0.01, "{}", p.dgamma(0.0));
+        // Table 2's r_a = 8 m with ρ_a = 2 m, for comparison: 2.8 cm at 6 m.
+        let t2 = PotentialParams {
+            r_a_m: 8.0,
+            rho_a_m: 2.0,
+            ..p
+        };
+        assert!((t2.dgamma(6.0) + 0.028).abs() < 0.001, "{}", t2.dgamma(6.0));
         // The gradient points from i towards j (so -∂γ/∂P_i in e_P pushes i away from j).
         let pi = Vector3::new(0.0, 0.0, 0.0);
         let pj = Vector3::new(3.0, 0.0, 0.0);
