@@ -12,6 +12,8 @@
 //!   (one period of lag) and resolves attitude and feed-forward at the inner rate.
 //! * [`config`]: laws, Table 2 / tuned gains, rates and limits, from TOML.
 //! * [`phase`]: when a timer-woken autopilot wakes after the plant's tick.
+//! * [`tracking`]: per-airframe tracking statistics over a flight (max, when, RMS, attitude), for
+//!   summaries.
 //!
 //! Everything here is pure: controllers are structs whose `step` methods take the measurement and the
 //! reference and return the command, with no allocation, I/O, clock reads or locks. The processes in
@@ -53,6 +55,7 @@ pub mod phase;
 pub mod potential;
 pub mod reference;
 pub mod sig;
+pub mod tracking;
 
 pub use crate::autopilot::{Autopilot, InvalidConfig};
 pub use config::{AutopilotConfig, ConfigError, Gains, Law, Rates};

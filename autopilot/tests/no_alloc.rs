@@ -39,7 +39,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
-fn steps_allocate_nothing_for_every_law() {
+fn steps_and_tracking_statistics_allocate_nothing_for_every_law() {
     for law in [Law::Extended, Law::Paper, Law::Printed] {
         let cfg = AutopilotConfig::for_law(law);
         let mut ap = Autopilot::new(&cfg, HeliParams::table1());
@@ -52,6 +52,7 @@ fn steps_allocate_nothing_for_every_law() {
         };
         let mut fleet = Fleet::new(&PlantConfig::default(), &[Vector3::new(1.0, 0.0, 0.0)], 1e-3);
         let neighbors = [Vector3::new(4.0, 0.0, 0.0), Vector3::new(0.0, 6.0, 0.0)];
+        let mut stats = autopilot::tracking::TrackingStats::new(1.0);
         let before = ALLOCS.load(Ordering::Relaxed);
         COUNTING.with(|c| c.set(true));
         for k in 0..2000u32 {
@@ -66,9 +67,16 @@ fn steps_allocate_nothing_for_every_law() {
             if ap.outer_due() {
                 let _ = ap.outer_output();
             }
+            let e = Vector3::from(r.p_ned) - x.p_ned;
+            stats.add(
+                f64::from(k) * 1e-3,
+                &e.into(),
+                &(ap.outer_output().theta_d_rad - x.theta_rad).into(),
+            );
             fleet.step(&[u]);
         }
         COUNTING.with(|c| c.set(false));
+        assert_eq!(stats.whole().samples, 2000);
         let after = ALLOCS.load(Ordering::Relaxed);
         assert_eq!(
             after - before,

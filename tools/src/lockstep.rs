@@ -2,6 +2,7 @@
 //! one thread, the plant advancing one inner period per autopilot step. No clock is read, so two runs
 //! with the same inputs give bit-identical logs, and the run goes as fast as the CPU allows.
 
+use autopilot::tracking::{TrackingStats, TrackingSummary};
 use autopilot::{Autopilot, AutopilotConfig, Quintic};
 use ipc_types::{Plan, RefPoint, Reference};
 use nalgebra::Vector3;
@@ -61,7 +62,8 @@ pub struct SimSpec {
     pub initial_offsets_m: Vec<Vector3<f64>>,
     /// Run length (s).
     pub duration_s: f64,
-    /// Errors are judged from this time on (s); the initial transient is excluded.
+    /// Start (s) of the named second window, `after_transient`, which leaves the initial
+    /// transient out; the top-level figures cover the whole flight.
     pub transient_s: f64,
     /// Write `airframe-<i>.csv` logs here, if given.
     pub log_dir: Option<PathBuf>,
@@ -69,40 +71,51 @@ pub struct SimSpec {
     pub log_every: u32,
 }
 
-/// Figures of one airframe's flight.
+/// Figures of one airframe's flight. Tracking figures and reversal counts cover the whole flight;
+/// `after_transient` repeats them for `t ≥ transient_s`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AirframeReport {
     pub airframe: usize,
-    /// Largest ‖e_P‖ for t ≥ transient (m); the whole run's if it diverged before the transient ended.
+    /// Largest ‖e_P‖ (m), and when (s).
     pub max_pos_err_m: f64,
-    /// RMS of ‖e_P‖ for t ≥ transient (m); NaN (`null`) if the run never got there.
+    pub max_pos_err_t_s: f64,
+    /// RMS of ‖e_P‖ (m).
     pub rms_pos_err_m: f64,
     /// ‖e_P‖ at the end of the run (m).
     pub final_pos_err_m: f64,
     /// Last time ‖e_P‖∞ exceeded 1 cm (s); 0 if it never did.
     pub settle_time_s: f64,
-    /// Largest |Θ_d - Θ| per axis [φ, θ, ψ] for t ≥ transient (rad); Θ_d is the outer loop's output.
+    /// Largest |Θ_d - Θ| per axis [φ, θ, ψ] (rad); Θ_d is the outer loop's output.
     pub max_att_err_rad: [f64; 3],
-    /// The same over the whole run, transient included (rad).
-    pub max_att_err_all_rad: [f64; 3],
     /// Largest tilt of the thrust axis from vertical over the run (deg).
     pub max_tilt_deg: f64,
+    /// Largest |φ|, |θ|, |ψ| over the run (rad), for the attitude bounds of eq. 5.
+    pub max_abs_attitude_rad: [f64; 3],
     /// Largest demanded |command| per channel [col, lon, lat, ped] before saturation (rad).
     pub peak_cmd: [f64; 4],
     /// Fraction of steps each channel's demand exceeded its actuator limit.
     pub saturated_fraction: [f64; 4],
-    /// Sign changes of Δu per second per channel, for t ≥ transient.
+    /// Sign changes of Δu per second per channel.
     pub cmd_reversals_per_s: [f64; 4],
     /// Reversals per second that move the command back by more than 1 % of its default actuator
     /// limit (a zig-zag count with hysteresis of 1.5 mrad for col/lon/lat, 3 mrad for ped, whatever
     /// the run's limits): the sub-milliradian dither of the literal count removed.
     pub cmd_reversals_1pct_per_s: [f64; 4],
-    /// Largest ‖e_P‖ over the whole run, transient included (m).
-    pub max_pos_err_all_m: f64,
+    /// The same for `t ≥ transient_s`; absent if the run ended before.
+    pub after_transient: Option<WindowReport>,
     /// True if the flight was stopped: non-finite state, ‖e_P‖ > 50 m or tilt > 80°.
     pub diverged: bool,
     /// When it was stopped (s).
     pub diverged_at_s: Option<f64>,
+}
+
+/// Tracking figures and command reversals of one window of a flight.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WindowReport {
+    #[serde(flatten)]
+    pub tracking: TrackingSummary,
+    pub cmd_reversals_per_s: [f64; 4],
+    pub cmd_reversals_1pct_per_s: [f64; 4],
 }
 
 /// Figures of a whole run: the worst airframe for every figure, and each airframe's own.
@@ -112,18 +125,22 @@ pub struct SimReport {
     pub duration_s: f64,
     pub transient_s: f64,
     pub max_pos_err_m: f64,
+    /// When the worst airframe's largest error occurred (s).
+    pub max_pos_err_t_s: f64,
     pub rms_pos_err_m: f64,
     pub settle_time_s: f64,
     pub max_att_err_rad: [f64; 3],
     pub max_tilt_deg: f64,
+    pub max_abs_attitude_rad: [f64; 3],
     pub peak_cmd: [f64; 4],
     /// The actuator limits the peaks compare with [col, lon, lat, ped] (rad).
     pub cmd_limits: [f64; 4],
     pub cmd_reversals_per_s: [f64; 4],
     pub cmd_reversals_1pct_per_s: [f64; 4],
-    /// Worst ‖e_P‖ and attitude error over the whole run, transient included.
-    pub max_pos_err_all_m: f64,
-    pub max_att_err_all_rad: [f64; 3],
+    /// Worst over the airframes for `t ≥ transient_s` (each figure's own worst; `max_pos_err_t_s`
+    /// that of the airframe with the largest error).
+    pub after_transient: Option<WindowReport>,
+    pub final_pos_err_m: f64,
     pub diverged: bool,
     /// When the first airframe diverged (s).
     pub diverged_at_s: Option<f64>,
@@ -153,17 +170,10 @@ impl std::fmt::Display for SimError {
 
 impl std::error::Error for SimError {}
 
-/// Running figures of one airframe.
-struct Acc {
-    max_e: f64,
-    sum_e2: f64,
-    n_e: u64,
-    settle: f64,
-    att: [f64; 3],
-    att_all: [f64; 3],
-    tilt: f64,
-    peak: [f64; 4],
-    sat: [u64; 4],
+/// Command reversal counters of one window.
+#[derive(Clone, Copy)]
+struct Reversals {
+    steps: u64,
     rev: [u64; 4],
     prev_u: Option<[f64; 4]>,
     prev_du: [f64; 4],
@@ -171,31 +181,89 @@ struct Acc {
     zz_dir: [f64; 4],
     zz_ext: [f64; 4],
     rev_h: [u64; 4],
-    diverged: Option<f64>,
-    max_e_all: f64,
-    last_e: f64,
 }
 
-impl Acc {
+impl Reversals {
     fn new() -> Self {
         Self {
-            max_e: 0.0,
-            sum_e2: 0.0,
-            n_e: 0,
-            settle: 0.0,
-            att: [0.0; 3],
-            att_all: [0.0; 3],
-            tilt: 0.0,
-            peak: [0.0; 4],
-            sat: [0; 4],
+            steps: 0,
             rev: [0; 4],
             prev_u: None,
             prev_du: [0.0; 4],
             zz_dir: [0.0; 4],
             zz_ext: [f64::NAN; 4],
             rev_h: [0; 4],
+        }
+    }
+
+    /// One applied command `u`; `hyst` is the zig-zag hysteresis per channel.
+    fn add(&mut self, u: &[f64; 4], hyst: &[f64; 4]) {
+        self.steps += 1;
+        for c in 0..4 {
+            let h = hyst[c];
+            let (dir, ext) = (self.zz_dir[c], self.zz_ext[c]);
+            if ext.is_nan() {
+                self.zz_ext[c] = u[c];
+            } else if dir == 0.0 {
+                if (u[c] - ext).abs() > h {
+                    self.zz_dir[c] = (u[c] - ext).signum();
+                    self.zz_ext[c] = u[c];
+                }
+            } else if (u[c] - ext) * dir >= 0.0 {
+                self.zz_ext[c] = u[c]; // still moving the same way: a new extreme
+            } else if (u[c] - ext).abs() > h {
+                self.rev_h[c] += 1;
+                self.zz_dir[c] = -dir;
+                self.zz_ext[c] = u[c];
+            }
+        }
+        if let Some(pu) = self.prev_u {
+            for c in 0..4 {
+                let du = u[c] - pu[c];
+                if du != 0.0 {
+                    if du * self.prev_du[c] < 0.0 {
+                        self.rev[c] += 1;
+                    }
+                    self.prev_du[c] = du;
+                }
+            }
+        }
+        self.prev_u = Some(*u);
+    }
+
+    /// Per second over the window's steps of `dt`.
+    fn rates(&self, dt: f64) -> ([f64; 4], [f64; 4]) {
+        let s = (self.steps.max(1) as f64) * dt;
+        (self.rev.map(|r| r as f64 / s), self.rev_h.map(|r| r as f64 / s))
+    }
+}
+
+/// Running figures of one airframe.
+struct Acc {
+    stats: TrackingStats,
+    settle: f64,
+    tilt: f64,
+    angles: [f64; 3],
+    peak: [f64; 4],
+    sat: [u64; 4],
+    rev_all: Reversals,
+    rev_after: Reversals,
+    diverged: Option<f64>,
+    last_e: f64,
+}
+
+impl Acc {
+    fn new(transient_s: f64) -> Self {
+        Self {
+            stats: TrackingStats::new(transient_s),
+            settle: 0.0,
+            tilt: 0.0,
+            angles: [0.0; 3],
+            peak: [0.0; 4],
+            sat: [0; 4],
+            rev_all: Reversals::new(),
+            rev_after: Reversals::new(),
             diverged: None,
-            max_e_all: 0.0,
             last_e: 0.0,
         }
     }
@@ -235,7 +303,8 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
     let steps = (spec.duration_s / dt).round() as u64;
     let limits = spec.plant.limits.as_array();
     let hyst_ref = plant::ActuatorLimits::default().as_array();
-    let mut acc: Vec<Acc> = (0..n).map(|_| Acc::new()).collect();
+    let hyst = hyst_ref.map(|l| 0.01 * l);
+    let mut acc: Vec<Acc> = (0..n).map(|_| Acc::new(spec.transient_s)).collect();
     let mut cmds = vec![Command::default(); n];
     let mut neighbors: Vec<Vector3<f64>> = Vec::with_capacity(n);
     let mut min_sep = f64::INFINITY;
@@ -264,7 +333,6 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             let a = &mut acc[i];
             let en = e.norm();
             a.last_e = en;
-            a.max_e_all = a.max_e_all.max(en);
             let tl = tilt(&x.theta_rad);
             if !x.is_finite() || en > 50.0 || tl > 80f64.to_radians() || demand.iter().any(|v| !v.is_finite()) {
                 a.diverged.get_or_insert(t);
@@ -272,12 +340,12 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             if e.amax() > 0.01 {
                 a.settle = t;
             }
-            let mut att_err = o.theta_d_rad - x.theta_rad;
-            att_err[2] = autopilot::inner::wrap_pi(att_err[2]);
-            for m in 0..3 {
-                a.att_all[m] = a.att_all[m].max(att_err[m].abs());
-            }
+            let att_err = o.theta_d_rad - x.theta_rad;
+            a.stats.add(t, &e.into(), &att_err.into());
             a.tilt = a.tilt.max(tl);
+            for m in 0..3 {
+                a.angles[m] = a.angles[m].max(x.theta_rad[m].abs());
+            }
             let u = cmds[i].as_array();
             for c in 0..4 {
                 a.peak[c] = a.peak[c].max(demand[c].abs());
@@ -285,44 +353,10 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
                     a.sat[c] += 1;
                 }
             }
+            a.rev_all.add(&u, &hyst);
             if t >= spec.transient_s {
-                a.max_e = a.max_e.max(en);
-                a.sum_e2 += en * en;
-                a.n_e += 1;
-                for m in 0..3 {
-                    a.att[m] = a.att[m].max(att_err[m].abs());
-                }
-                for c in 0..4 {
-                    let h = 0.01 * hyst_ref[c];
-                    let (dir, ext) = (a.zz_dir[c], a.zz_ext[c]);
-                    if ext.is_nan() {
-                        a.zz_ext[c] = u[c];
-                    } else if dir == 0.0 {
-                        if (u[c] - ext).abs() > h {
-                            a.zz_dir[c] = (u[c] - ext).signum();
-                            a.zz_ext[c] = u[c];
-                        }
-                    } else if (u[c] - ext) * dir >= 0.0 {
-                        a.zz_ext[c] = u[c]; // still moving the same way: a new extreme
-                    } else if (u[c] - ext).abs() > h {
-                        a.rev_h[c] += 1;
-                        a.zz_dir[c] = -dir;
-                        a.zz_ext[c] = u[c];
-                    }
-                }
-                if let Some(pu) = a.prev_u {
-                    for c in 0..4 {
-                        let du = u[c] - pu[c];
-                        if du != 0.0 {
-                            if du * a.prev_du[c] < 0.0 {
-                                a.rev[c] += 1;
-                            }
-                            a.prev_du[c] = du;
-                        }
-                    }
-                }
+                a.rev_after.add(&u, &hyst);
             }
-            a.prev_u = Some(u);
             if let Some(logs) = logs.as_mut() {
                 if k % spec.log_every as u64 == 0 {
                     let dh = aps[i].disturbance_estimate();
@@ -358,69 +392,90 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
     }
     // Rates over the time actually flown (a diverged run stops early).
     let flown_steps = acc_steps.max(1);
-    let flown_s = flown_steps as f64 * dt;
-    let window_s = (flown_s - spec.transient_s).max(dt);
     let reports: Vec<AirframeReport> = acc
         .iter()
         .enumerate()
-        .map(|(i, a)| AirframeReport {
-            airframe: i,
-            // A run that diverged before the transient ended has no window: report its whole run
-            // (and no RMS, `null` in JSON).
-            max_pos_err_m: if a.n_e > 0 { a.max_e } else { a.max_e_all },
-            rms_pos_err_m: if a.n_e > 0 {
-                (a.sum_e2 / a.n_e as f64).sqrt()
-            } else {
-                f64::NAN
-            },
-            final_pos_err_m: a.last_e,
-            settle_time_s: a.settle,
-            max_att_err_rad: if a.n_e > 0 { a.att } else { a.att_all },
-            max_att_err_all_rad: a.att_all,
-            max_tilt_deg: a.tilt.to_degrees(),
-            peak_cmd: a.peak,
-            saturated_fraction: a.sat.map(|s| s as f64 / flown_steps as f64),
-            cmd_reversals_per_s: a.rev.map(|r| r as f64 / window_s),
-            cmd_reversals_1pct_per_s: a.rev_h.map(|r| r as f64 / window_s),
-            max_pos_err_all_m: a.max_e_all,
-            diverged: a.diverged.is_some(),
-            diverged_at_s: a.diverged,
+        .map(|(i, a)| {
+            let w = a.stats.whole();
+            let (rev, rev_h) = a.rev_all.rates(dt);
+            AirframeReport {
+                airframe: i,
+                max_pos_err_m: w.max_pos_err_m,
+                max_pos_err_t_s: w.max_pos_err_t_s,
+                rms_pos_err_m: w.rms_pos_err_m,
+                final_pos_err_m: a.last_e,
+                settle_time_s: a.settle,
+                max_att_err_rad: w.max_att_err_rad,
+                max_tilt_deg: a.tilt.to_degrees(),
+                max_abs_attitude_rad: a.angles,
+                peak_cmd: a.peak,
+                saturated_fraction: a.sat.map(|s| s as f64 / flown_steps as f64),
+                cmd_reversals_per_s: rev,
+                cmd_reversals_1pct_per_s: rev_h,
+                after_transient: a.stats.after_transient().map(|tracking| {
+                    let (r, h) = a.rev_after.rates(dt);
+                    WindowReport {
+                        tracking,
+                        cmd_reversals_per_s: r,
+                        cmd_reversals_1pct_per_s: h,
+                    }
+                }),
+                diverged: a.diverged.is_some(),
+                diverged_at_s: a.diverged,
+            }
         })
         .collect();
     let worst = |f: &dyn Fn(&AirframeReport) -> f64| reports.iter().map(f).fold(0.0, f64::max);
-    let worst_arr3 = |f: &dyn Fn(&AirframeReport) -> [f64; 3]| {
-        let mut m = [0.0; 3];
-        for r in &reports {
-            for (k, v) in f(r).iter().enumerate() {
-                m[k] = f64::max(m[k], *v);
-            }
+    let worst_n = |v: &mut [f64], x: &[f64]| {
+        for (m, x) in v.iter_mut().zip(x) {
+            *m = m.max(*x);
         }
-        m
     };
-    let worst_arr4 = |f: &dyn Fn(&AirframeReport) -> [f64; 4]| {
-        let mut m = [0.0; 4];
-        for r in &reports {
-            for (k, v) in f(r).iter().enumerate() {
-                m[k] = f64::max(m[k], *v);
-            }
+    let (mut att, mut angles) = ([0.0; 3], [0.0; 3]);
+    let (mut peak, mut rev, mut rev_h) = ([0.0; 4], [0.0; 4], [0.0; 4]);
+    for r in &reports {
+        worst_n(&mut att, &r.max_att_err_rad);
+        worst_n(&mut angles, &r.max_abs_attitude_rad);
+        worst_n(&mut peak, &r.peak_cmd);
+        worst_n(&mut rev, &r.cmd_reversals_per_s);
+        worst_n(&mut rev_h, &r.cmd_reversals_1pct_per_s);
+    }
+    let worst_af = reports
+        .iter()
+        .max_by(|a, b| a.max_pos_err_m.total_cmp(&b.max_pos_err_m))
+        .expect("at least one airframe");
+    let windows: Vec<WindowReport> = reports.iter().filter_map(|r| r.after_transient).collect();
+    let after_transient = (windows.len() == reports.len()).then(|| {
+        let mut w = *windows
+            .iter()
+            .max_by(|a, b| a.tracking.max_pos_err_m.total_cmp(&b.tracking.max_pos_err_m))
+            .expect("at least one airframe");
+        for o in &windows {
+            w.tracking.rms_pos_err_m = w.tracking.rms_pos_err_m.max(o.tracking.rms_pos_err_m);
+            w.tracking.samples = w.tracking.samples.min(o.tracking.samples);
+            worst_n(&mut w.tracking.max_att_err_rad, &o.tracking.max_att_err_rad);
+            worst_n(&mut w.cmd_reversals_per_s, &o.cmd_reversals_per_s);
+            worst_n(&mut w.cmd_reversals_1pct_per_s, &o.cmd_reversals_1pct_per_s);
         }
-        m
-    };
+        w
+    });
     Ok(SimReport {
         airframes_n: n,
         duration_s: spec.duration_s,
         transient_s: spec.transient_s,
-        max_pos_err_m: worst(&|r| r.max_pos_err_m),
+        max_pos_err_m: worst_af.max_pos_err_m,
+        max_pos_err_t_s: worst_af.max_pos_err_t_s,
         rms_pos_err_m: worst(&|r| r.rms_pos_err_m),
         settle_time_s: worst(&|r| r.settle_time_s),
-        max_att_err_rad: worst_arr3(&|r| r.max_att_err_rad),
+        max_att_err_rad: att,
         max_tilt_deg: worst(&|r| r.max_tilt_deg),
-        peak_cmd: worst_arr4(&|r| r.peak_cmd),
+        max_abs_attitude_rad: angles,
+        peak_cmd: peak,
         cmd_limits: limits,
-        cmd_reversals_per_s: worst_arr4(&|r| r.cmd_reversals_per_s),
-        cmd_reversals_1pct_per_s: worst_arr4(&|r| r.cmd_reversals_1pct_per_s),
-        max_pos_err_all_m: worst(&|r| r.max_pos_err_all_m),
-        max_att_err_all_rad: worst_arr3(&|r| r.max_att_err_all_rad),
+        cmd_reversals_per_s: rev,
+        cmd_reversals_1pct_per_s: rev_h,
+        after_transient,
+        final_pos_err_m: worst(&|r| r.final_pos_err_m),
         diverged: reports.iter().any(|r| r.diverged),
         diverged_at_s: reports.iter().filter_map(|r| r.diverged_at_s).reduce(f64::min),
         min_separation_m: (n > 1).then_some(min_sep),

@@ -2,7 +2,8 @@
 //! equations, determinism.
 
 use autopilot::{AutopilotConfig, Gains, Law};
-use tools::lockstep::{cases, run, SimReport};
+use nalgebra::Vector3;
+use tools::lockstep::{cases, load_plan, run, References, SimReport, SimSpec};
 
 fn fly(plant: plant::PlantConfig, law: Law, gains: Gains) -> SimReport {
     let ap = AutopilotConfig {
@@ -14,13 +15,15 @@ fn fly(plant: plant::PlantConfig, law: Law, gains: Gains) -> SimReport {
 
 fn assert_case_a(r: &SimReport, what: &str) {
     assert!(!r.diverged, "{what}: diverged");
-    assert!(r.max_pos_err_m <= 2e-4, "{what}: max_pos_err_m = {:e}", r.max_pos_err_m);
+    // The bounds of the control-core issue hold after the 1.5 m initial offset's transient.
+    let w = r.after_transient.expect("the run passes 10 s").tracking;
+    assert!(w.max_pos_err_m <= 2e-4, "{what}: max_pos_err_m = {:e}", w.max_pos_err_m);
     assert!(
-        r.max_att_err_rad[0] <= 0.04 && r.max_att_err_rad[1] <= 0.04,
+        w.max_att_err_rad[0] <= 0.04 && w.max_att_err_rad[1] <= 0.04,
         "{what}: {:?}",
-        r.max_att_err_rad
+        w.max_att_err_rad
     );
-    assert!(r.max_att_err_rad[2] <= 0.11, "{what}: {:?}", r.max_att_err_rad);
+    assert!(w.max_att_err_rad[2] <= 0.11, "{what}: {:?}", w.max_att_err_rad);
     // The flight really happened: the transient from the 1.5 m offset is over within 10 s.
     assert!(r.settle_time_s < 10.0 + 25.0 && r.max_tilt_deg > 5.0, "{what}: {r:?}");
 }
@@ -39,8 +42,9 @@ fn case_a_paper_law_on_tuned_gains_tracks_within_2e_4_m() {
 fn case_b_extended_law_rejects_bias_and_disturbance() {
     let r = fly(cases::plant_b(), Law::Extended, Gains::extended());
     assert!(!r.diverged);
-    assert!(r.max_pos_err_m <= 1e-2, "max_pos_err_m = {:e}", r.max_pos_err_m);
-    assert!(r.max_att_err_rad.iter().all(|&e| e <= 0.1), "{:?}", r.max_att_err_rad);
+    let w = r.after_transient.unwrap().tracking;
+    assert!(w.max_pos_err_m <= 1e-2, "max_pos_err_m = {:e}", w.max_pos_err_m);
+    assert!(w.max_att_err_rad.iter().all(|&e| e <= 0.1), "{:?}", w.max_att_err_rad);
     for c in 0..4 {
         assert!(
             r.peak_cmd[c] <= r.cmd_limits[c],
@@ -83,4 +87,77 @@ fn two_runs_give_identical_logs() {
     std::fs::remove_dir_all(&base).ok();
     assert!(logs[0].0.len() > 100_000);
     assert!(logs[0] == logs[1], "logs differ between two identical runs");
+}
+
+/// paper10's flight plan (`planner solve --scenario planner/scenarios/paper10.toml --flight`, the plan
+/// `tools/run.sh` flies, stored so the test does not depend on the planner's version).
+fn paper10_flight(plant: plant::PlantConfig) -> SimReport {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/paper10-flight-plan.json");
+    let plan = load_plan(&path).unwrap();
+    let n = plan.trajectories.len();
+    let duration_s = plan.tf_s + 5.0;
+    run(&SimSpec {
+        plant,
+        autopilot: AutopilotConfig::default(),
+        references: References::Plan(plan),
+        initial_offsets_m: vec![Vector3::zeros(); n],
+        duration_s,
+        transient_s: 10.0,
+        log_dir: None,
+        log_every: 1,
+    })
+    .unwrap()
+}
+
+/// Issue 19's targets over the whole flight, per airframe: the tracking bound, attitude within
+/// eq. 5's 25°, commands within their limits, the formation reached, and commands a servo can
+/// follow (reversals larger than 1 % of the limit at most once per second per channel). Main's
+/// autopilot lagged by 0.31-0.43 m (nominal) and 0.62-0.76 m (section IV) on this plan.
+fn assert_flies_the_plan(r: &SimReport, bound_m: f64, what: &str) {
+    assert!(!r.diverged, "{what}: diverged");
+    assert_eq!(r.airframes.len(), 10);
+    for a in &r.airframes {
+        let i = a.airframe;
+        assert!(
+            a.max_pos_err_m <= bound_m,
+            "{what}: airframe {i} max error {:.4} m at {:.2} s",
+            a.max_pos_err_m,
+            a.max_pos_err_t_s
+        );
+        assert!(
+            a.final_pos_err_m <= 1e-4,
+            "{what}: airframe {i} final {:e} m",
+            a.final_pos_err_m
+        );
+        let lim = 25f64.to_radians();
+        assert!(
+            a.max_abs_attitude_rad[0] <= lim && a.max_abs_attitude_rad[1] <= lim,
+            "{what}: airframe {i} attitude {:?}",
+            a.max_abs_attitude_rad
+        );
+        for c in 0..4 {
+            assert!(
+                a.peak_cmd[c] <= r.cmd_limits[c],
+                "{what}: airframe {i} channel {c} demand {} > {}",
+                a.peak_cmd[c],
+                r.cmd_limits[c]
+            );
+            assert!(
+                a.cmd_reversals_1pct_per_s[c] <= 1.0,
+                "{what}: airframe {i} channel {c}: {} reversals/s",
+                a.cmd_reversals_1pct_per_s[c]
+            );
+        }
+    }
+    assert!(r.min_separation_m.unwrap() > 9.0, "{what}: {:?}", r.min_separation_m);
+}
+
+#[test]
+fn paper10_flight_plan_is_flown_within_a_centimetre_over_the_whole_flight() {
+    assert_flies_the_plan(&paper10_flight(cases::plant_a()), 1e-2, "nominal");
+}
+
+#[test]
+fn paper10_flight_plan_under_section_iv_bias_and_disturbance_within_two_centimetres() {
+    assert_flies_the_plan(&paper10_flight(cases::plant_b()), 2e-2, "section IV");
 }

@@ -13,7 +13,10 @@ fn json_summary_has_the_documented_fields() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for f in [
         "max_pos_err_m",
+        "max_pos_err_t_s",
         "rms_pos_err_m",
+        "final_pos_err_m",
+        "after_transient",
         "settle_time_s",
         "max_att_err_rad",
         "max_tilt_deg",
@@ -26,6 +29,12 @@ fn json_summary_has_the_documented_fields() {
     }
     assert_eq!(v["peak_cmd"].as_array().unwrap().len(), 4);
     assert_eq!(v["max_att_err_rad"].as_array().unwrap().len(), 3);
+    // The whole flight includes the 1.5 m initial offset; the t ≥ 10 s window does not.
+    assert!(v["max_pos_err_m"].as_f64().unwrap() > 1.0, "{v}");
+    let w = &v["after_transient"];
+    assert!(w["max_pos_err_m"].as_f64().unwrap() < 1e-3, "{w}");
+    assert_eq!(w["from_s"].as_f64(), Some(10.0));
+    assert!(v["airframes"][1]["max_pos_err_t_s"].as_f64().unwrap() < 1.0);
 }
 
 #[test]
@@ -38,6 +47,7 @@ fn bad_options_are_named_and_exit_non_zero() {
         (&["--bias", "nan"], "mass_bias"),
         (&["--disturbance-scale", "-1"], "disturbance.scale"),
         (&["--duration", "-3"], "--duration"),
+        (&["--transient", "-1"], "--transient"),
         (&["--plan", "/nonexistent/plan.json"], "plan.json"),
     ];
     for (args, needle) in cases {

@@ -35,16 +35,38 @@ fn fly(plant: PlantConfig, law: Law, gains: Gains, rates: Rates) -> SimReport {
     run(&cases::spec(plant, ap, 1, 40.0)).expect("preset specs are valid")
 }
 
+/// The figures a row shows: the t ≥ 10 s window, or the whole run if it diverged (or ended) before.
+fn judged(r: &SimReport) -> (f64, f64, [f64; 3], [f64; 4], [f64; 4]) {
+    match (r.diverged_at_s, r.after_transient) {
+        (None, Some(w)) => (
+            w.tracking.max_pos_err_m,
+            w.tracking.rms_pos_err_m,
+            w.tracking.max_att_err_rad,
+            w.cmd_reversals_per_s,
+            w.cmd_reversals_1pct_per_s,
+        ),
+        _ => (
+            r.max_pos_err_m,
+            r.rms_pos_err_m,
+            r.max_att_err_rad,
+            r.cmd_reversals_per_s,
+            r.cmd_reversals_1pct_per_s,
+        ),
+    }
+}
+
 fn row(s: &mut String, name: &str, r: &SimReport) {
     // A run that diverged has no meaningful t ≥ 10 s window: show its whole run, and when it ended.
-    let (e, att, status) = match r.diverged_at_s {
-        Some(t) => (r.max_pos_err_all_m, r.max_att_err_all_rad, format!("at {t:.2} s")),
-        None => (r.max_pos_err_m, r.max_att_err_rad, "no".to_string()),
+    let (e, rms, att, rev, rev_h) = judged(r);
+    let status = match r.diverged_at_s {
+        Some(t) => format!("at {t:.2} s"),
+        None => "no".to_string(),
     };
     let _ = writeln!(
         s,
-        "| {name} | {e:.2e} | {} | {:.2} | {:.4} / {:.4} / {:.4} | {:.1} | {:.3} / {:.3} / {:.3} / {:.3} | {:.0} / {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} / {:.0} | {status} |",
-        if r.diverged { "—".to_string() } else { format!("{:.2e}", r.rms_pos_err_m) },
+        "| {name} | {e:.2e} | {} | {:.2e} | {:.2} | {:.4} / {:.4} / {:.4} | {:.1} | {:.3} / {:.3} / {:.3} / {:.3} | {:.0} / {:.0} / {:.0} / {:.0} | {:.0} / {:.0} / {:.0} / {:.0} | {status} |",
+        if r.diverged { "—".to_string() } else { format!("{rms:.2e}") },
+        r.max_pos_err_m,
         r.settle_time_s,
         att[0],
         att[1],
@@ -54,18 +76,18 @@ fn row(s: &mut String, name: &str, r: &SimReport) {
         r.peak_cmd[1],
         r.peak_cmd[2],
         r.peak_cmd[3],
-        r.cmd_reversals_per_s[0],
-        r.cmd_reversals_per_s[1],
-        r.cmd_reversals_per_s[2],
-        r.cmd_reversals_per_s[3],
-        r.cmd_reversals_1pct_per_s[0],
-        r.cmd_reversals_1pct_per_s[1],
-        r.cmd_reversals_1pct_per_s[2],
-        r.cmd_reversals_1pct_per_s[3],
+        rev[0],
+        rev[1],
+        rev[2],
+        rev[3],
+        rev_h[0],
+        rev_h[1],
+        rev_h[2],
+        rev_h[3],
     );
 }
 
-const HEAD: &str = "| run | max_pos_err_m | rms_pos_err_m | settle_time_s | max_att_err_rad φ / θ / ψ | max_tilt_deg | peak_cmd col / lon / lat / ped (rad) | cmd_reversals_per_s col / lon / lat / ped | reversals > 1 % of limit, per s | diverged |\n|---|---|---|---|---|---|---|---|---|---|";
+const HEAD: &str = "| run | max_pos_err_m | rms_pos_err_m | whole run max_pos_err_m | settle_time_s | max_att_err_rad φ / θ / ψ | max_tilt_deg | peak_cmd col / lon / lat / ped (rad) | cmd_reversals_per_s col / lon / lat / ped | reversals > 1 % of limit, per s | diverged |\n|---|---|---|---|---|---|---|---|---|---|---|---|";
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -76,7 +98,7 @@ fn main() -> ExitCode {
     let _ = writeln!(
         s,
         "# Control-core figures\n\nLock-step, 1000 Hz inner / 250 Hz outer unless stated, quintic (0,0,0) → (240,240,−20) m in 35 s, \
-         offset (1,−1,0.5) m, 40 s; errors for t ≥ 10 s. Actuator limits col/lon/lat/ped = {:?} rad; peaks are demands before saturation.\n",
+         offset (1,−1,0.5) m, 40 s; errors, attitude and reversals for t ≥ 10 s (the whole run's largest error beside them, the 1.5 m initial offset included). Actuator limits col/lon/lat/ped = {:?} rad; peaks are demands before saturation.\n",
         lim
     );
     let _ = writeln!(
@@ -123,7 +145,10 @@ fn main() -> ExitCode {
         let _ = writeln!(
             s,
             "| {scale} | {:.2e} | {:.1} | {} | {} |",
-            r.max_pos_err_m, r.max_tilt_deg, inside, r.diverged
+            judged(&r).0,
+            r.max_tilt_deg,
+            inside,
+            r.diverged
         );
     }
     let _ = writeln!(

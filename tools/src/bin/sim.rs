@@ -67,6 +67,10 @@ struct Args {
     /// Log every n-th inner step.
     #[arg(long, default_value_t = 1)]
     log_every: u32,
+    /// Start (s) of the `after_transient` window reported beside the whole flight (the control-core
+    /// figures are judged from 10 s, after the cases' 1.5 m initial offset).
+    #[arg(long, default_value_t = 10.0)]
+    transient: f64,
 }
 
 fn main() -> ExitCode {
@@ -151,7 +155,7 @@ fn run(a: &Args) -> Result<(), String> {
                 references: References::Plan(plan),
                 initial_offsets_m: vec![Vector3::zeros(); n],
                 duration_s: duration,
-                transient_s: 0.0,
+                transient_s: a.transient,
                 log_dir: None,
                 log_every: 1,
             }
@@ -169,6 +173,10 @@ fn run(a: &Args) -> Result<(), String> {
         }
         spec.duration_s = d;
     }
+    if !(a.transient.is_finite() && a.transient >= 0.0) {
+        return Err(format!("--transient {}: must be finite and >= 0", a.transient));
+    }
+    spec.transient_s = a.transient;
     spec.log_dir = a.log.clone();
     spec.log_every = a.log_every;
     let report = lockstep::run(&spec).map_err(|e| e.to_string())?;
@@ -187,10 +195,11 @@ fn print_table(r: &lockstep::SimReport) {
     println!("airframes            {}", r.airframes_n);
     println!("diverged             {}", r.diverged);
     println!(
-        "max_pos_err_m        {:.3e}   (t >= {} s)",
-        r.max_pos_err_m, r.transient_s
+        "max_pos_err_m        {:.3e}   (whole flight, at {:.2} s)",
+        r.max_pos_err_m, r.max_pos_err_t_s
     );
     println!("rms_pos_err_m        {:.3e}", r.rms_pos_err_m);
+    println!("final_pos_err_m      {:.3e}", r.final_pos_err_m);
     println!("settle_time_s        {:.3}", r.settle_time_s);
     println!(
         "max_att_err_rad      phi {:.4}  theta {:.4}  psi {:.4}",
@@ -208,11 +217,32 @@ fn print_table(r: &lockstep::SimReport) {
         r.peak_cmd[3],
         r.cmd_limits[3]
     );
+    let rv = &r.cmd_reversals_1pct_per_s;
     println!(
-        "cmd_reversals_per_s  col {:.1}  lon {:.1}  lat {:.1}  ped {:.1}",
-        r.cmd_reversals_per_s[0], r.cmd_reversals_per_s[1], r.cmd_reversals_per_s[2], r.cmd_reversals_per_s[3]
+        "reversals > 1 %/s    col {:.1}  lon {:.1}  lat {:.1}  ped {:.1}",
+        rv[0], rv[1], rv[2], rv[3]
     );
+    if let Some(w) = &r.after_transient {
+        println!(
+            "after transient      t >= {} s: max_pos_err_m {:.3e} (at {:.2} s), rms {:.3e}, att phi {:.4} theta {:.4} psi {:.4}",
+            r.transient_s,
+            w.tracking.max_pos_err_m,
+            w.tracking.max_pos_err_t_s,
+            w.tracking.rms_pos_err_m,
+            w.tracking.max_att_err_rad[0],
+            w.tracking.max_att_err_rad[1],
+            w.tracking.max_att_err_rad[2]
+        );
+    }
     if let Some(s) = r.min_separation_m {
         println!("min_separation_m     {s:.3}");
+    }
+    if r.airframes_n > 1 {
+        for a in &r.airframes {
+            println!(
+                "airframe {:>3}         max {:.3e} m at {:.2} s, rms {:.3e} m, final {:.1e} m",
+                a.airframe, a.max_pos_err_m, a.max_pos_err_t_s, a.rms_pos_err_m, a.final_pos_err_m
+            );
+        }
     }
 }
