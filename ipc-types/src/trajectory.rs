@@ -202,20 +202,43 @@ impl Trajectory {
     }
 
     /// The node polynomials at `t_s`, for the planner's checks of the continuous-time solution
-    /// (its dense-grid check uses this), and the controls `[φ, θ, ψ, T]` of the control polynomial
-    /// (eq. 14). The point is [`Reference::sample`]'s except for the position, which is the
-    /// position polynomial's (eq. 13), the one the transcription's node and refinement constraints
-    /// act on, instead of the integral of the velocity the autopilot flies (they differ between the
-    /// nodes, see [`Trajectory`] and [`Trajectory::max_reference_offset_m`]). Held at the ends as
-    /// [`Reference::sample`] does, with the controls of the nearest end.
+    /// (its dense-grid check uses this): position and velocity of the state polynomials (eq. 13),
+    /// the ones the transcription's node and refinement constraints act on, acceleration and yaw of
+    /// the control polynomial (eq. 14), no jerk or snap; and the controls `[φ, θ, ψ, T]`. The
+    /// velocity and yaw are [`Reference::sample`]'s and its acceleration equals this one to the
+    /// collocation residual, but the flown position is the velocity's integral, which differs from
+    /// the position polynomial between the nodes (see [`Trajectory`] and
+    /// [`Trajectory::max_reference_offset_m`]). Held at the ends as [`Reference::sample`] does,
+    /// with the controls of the nearest end.
     pub fn sample_full(&self, t_s: f64) -> (RefPoint, [f64; 4]) {
         let x = self.tau(t_s);
-        let mut r = self.sample(t_s);
-        if x >= 1.0 {
-            r.p_ned = self.p_end_state;
-        } else if x > -1.0 {
-            (r.p_ned, r.v_ned) = self.state_at(x);
-        }
+        let r = if !(x > -1.0) {
+            RefPoint {
+                p_ned: self.p_start,
+                yaw_rad: self.yaw_start,
+                ..RefPoint::default()
+            }
+        } else if x >= 1.0 {
+            RefPoint {
+                p_ned: self.p_end_state,
+                yaw_rad: self.yaw_end,
+                ..RefPoint::default()
+            }
+        } else {
+            let (p, v) = self.state_at(x);
+            let yaw = if x > self.x_last_control {
+                self.yaw_end
+            } else {
+                control_yaw(&self.control, &self.data.controls, x)
+            };
+            RefPoint {
+                p_ned: p,
+                v_ned: v,
+                a_ned: self.control.eval(x, &self.data.a_ned_m_s2),
+                yaw_rad: yaw,
+                ..RefPoint::default()
+            }
+        };
         let u = self.control.eval(x.clamp(-1.0, 1.0), &self.data.controls);
         (r, u)
     }
@@ -495,7 +518,7 @@ mod tests {
             close(v_state, r.v_ned, 1e-12, "state v", t);
             let (full, _) = tr.sample_full(t);
             assert_eq!((full.p_ned, full.v_ned), (p_state, v_state));
-            assert_eq!(full.a_ned, r.a_ned);
+            close(full.a_ned, r.a_ned, 1e-11, "node a", t);
         }
         // At the nodes the two positions differ by the perturbation of the position nodes.
         let mut worst = 0.0_f64;
