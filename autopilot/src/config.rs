@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 pub enum Law {
     /// The paper's law (eq. 19-30) with E6-E12 applied.
     Paper,
-    /// The paper's law plus a finite-time disturbance observer on the velocity dynamics, the reference
-    /// acceleration fed forward outside the eq. 25 filter, and the attitude resolved at the inner
-    /// rate (see [`crate::observer`] and [`crate::outer::OuterLoop::refresh`]). Default.
+    /// The paper's law plus a disturbance observer on the velocity dynamics, the reference
+    /// acceleration fed forward outside the eq. 25 filter, the attitude resolved at the inner
+    /// rate and fed forward with its exact derivatives (see [`crate::observer`],
+    /// [`crate::outer::OuterLoop::refresh`] and [`crate::flatness`]). Default.
     #[default]
     Extended,
     /// Eq. 23, 24 and 26 exactly as printed (E6), to show that they fail. Eq. 24's `sqrt(UᵀU/Z_col)`
@@ -270,8 +271,10 @@ pub struct AutopilotConfig {
     pub limits: ActuatorLimits,
     /// ε of the regularised `sig½` in the attitude surface (E11).
     pub sig_eps: f64,
-    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) on
-    /// `[e_P (m), e_V (m/s)]` in eq. 22-23. The exact `sig½` has infinite gain at zero, which no loop
+    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) and `sign`
+    /// (`e/(|e| + ε)`) on `[e_P (m), e_V (m/s)]` in eq. 22-23. A `k4V sign(e_V)` that jumps at every
+    /// zero crossing of `e_V` was measured as 11-21 cyclic and pedal reversals per second larger
+    /// than 1 % of the limit on case A; regularised, none. The exact `sig½` has infinite gain at zero, which no loop
     /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
     /// 8 Hz (cyclic std 0.04 rad in hover). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s
     /// on e_V with k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays
@@ -279,9 +282,19 @@ pub struct AutopilotConfig {
     /// attitude error 0.003 instead of 0.020 rad.
     pub outer_sig_eps: [f64; 2],
     /// Extended law: bound on the norm of the reference acceleration fed forward (m/s²). The
-    /// default, 6 m/s², is above what a plan inside ±25° of tilt needs (4.6 m/s² horizontally)
-    /// and below the abrupt stops a plan can hide between its last node and `t_f`.
+    /// default, 12 m/s², is above what a plan inside its bounds asks for at its nodes (with
+    /// 25° of tilt and thrust up to 2 g, `|g e3 + R e3 T|` ≤ 11.5 m/s²; paper10's flight plan
+    /// climbs away at 8.2 m/s²) and below the abrupt stops a minimum-time plan hides between its
+    /// last node and `t_f` (19-25 m/s² on paper10's). The former 6 m/s² cut paper10's flight
+    /// plan's take-off and made airframes 1, 2 and 8 lag by 0.31-0.43 m (docs/tracking.md).
     pub max_ref_accel_m_s2: f64,
+    /// Extended law: feed the attitude that the reference's acceleration asks for forward with its
+    /// exact rate and acceleration (differential flatness, from the reference's jerk and snap,
+    /// [`crate::flatness`]), so that the attitude filter of eq. 27 acts on the feedback part only.
+    pub flat_feed_forward: bool,
+    /// Natural frequency (rad/s) of the critically damped reference model through which the inner
+    /// loop follows the feed-forward attitude (`InnerLoop::follow`).
+    pub ff_model_rad_s: f64,
     /// Largest commanded tilt of the thrust axis from vertical (rad); a safety limit, not a tuning
     /// knob. The resolved laws limit the tilt of the specific force and keep its vertical part.
     pub max_tilt_cmd_rad: f64,
@@ -311,17 +324,14 @@ impl AutopilotConfig {
             } else {
                 Filters::default()
             },
-            observer_v: ObserverGains {
-                l1: 3.4,
-                l2: 40.0,
-                l3: 5.0,
-                l4: 400.0,
-            },
+            observer_v: ObserverGains::default(),
             potential: PotentialParams::default(),
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
             outer_sig_eps: if extended { [1e-2, 1e-3] } else { [0.0, 0.0] },
-            max_ref_accel_m_s2: 6.0,
+            max_ref_accel_m_s2: 12.0,
+            flat_feed_forward: extended,
+            ff_model_rad_s: 50.0,
             max_tilt_cmd_rad: 45f64.to_radians(),
             integral_limit: 200.0,
         }
@@ -419,7 +429,7 @@ impl AutopilotConfig {
             return Err(("filters.l".into(), f.l, "must be finite and >= 0"));
         }
         for (name, o) in [("observer_v", &self.observer_v)] {
-            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4)] {
+            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4), ("l5", o.l5)] {
                 if !(v.is_finite() && v >= 0.0) {
                     return Err((format!("{name}.{k}"), v, "must be finite and >= 0"));
                 }
@@ -455,6 +465,16 @@ impl AutopilotConfig {
                 "max_ref_accel_m_s2".into(),
                 self.max_ref_accel_m_s2,
                 "must be finite and > 0",
+            ));
+        }
+        if !(self.ff_model_rad_s.is_finite()
+            && self.ff_model_rad_s > 0.0
+            && self.ff_model_rad_s * self.rates.inner_dt_s() <= 0.5)
+        {
+            return Err((
+                "ff_model_rad_s".into(),
+                self.ff_model_rad_s,
+                "must be > 0 and at most half the inner rate (rad/s per Hz)",
             ));
         }
         if !(self.integral_limit.is_finite() && self.integral_limit > 0.0) {

@@ -69,17 +69,22 @@ pub struct SourceChange {
     pub cmd_age_ms: f64,
 }
 
-/// Tracking of one airframe over the whole flight: the position error `‖P_d − P‖`.
+/// Tracking of one window of a flight (`autopilot::tracking::TrackingStats` accumulates it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct TrackingSummary {
-    /// Largest position error (m).
-    pub max_pos_err_m: f64,
-    /// Plant time of the largest error (s).
-    pub max_pos_err_t_s: f64,
-    /// RMS position error (m).
-    pub rms_pos_err_m: f64,
-    /// Control steps the figures cover.
+    /// Start of the window (s): the first sample's time for the whole flight, the transient's end
+    /// for `autopilot::tracking::TrackingStats::after_transient`.
+    pub from_s: f64,
+    /// Finite samples in the window.
     pub samples: u64,
+    /// Largest position error `‖P_d − P‖` (m).
+    pub max_pos_err_m: f64,
+    /// When it occurred (s); the first such time if it occurred more than once.
+    pub max_pos_err_t_s: f64,
+    /// RMS of `‖P_d − P‖` over the samples (m).
+    pub rms_pos_err_m: f64,
+    /// Largest `|Θ_d − Θ|` per axis `[φ, θ, ψ]` (rad), yaw error wrapped to (−π, π].
+    pub max_att_err_rad: [f64; 3],
 }
 
 /// `plant-summary.json`.
@@ -162,7 +167,10 @@ pub struct AutopilotSummary {
     pub neighbour_wait_timeouts: u64,
     /// Distance to the goal at the last state (m).
     pub final_pos_err_m: Option<f64>,
+    /// Tracking over the whole flight.
     pub tracking: TrackingSummary,
+    /// Tracking after the transient (from `tracking_after.from_s`), if the flight lasted that long.
+    pub tracking_after: Option<TrackingSummary>,
     pub wall_time_s: f64,
     pub latency_records_dropped: Option<u64>,
     pub flight_log_dropped: u64,
@@ -342,6 +350,7 @@ mod tests {
             neighbour_wait_timeouts: 0,
             final_pos_err_m: Some(1e-5),
             tracking: TrackingSummary::default(),
+            tracking_after: None,
             wall_time_s: 0.1,
             latency_records_dropped: Some(0),
             flight_log_dropped: 0,

@@ -130,10 +130,25 @@ fn a_good_run_folder_gives_every_figure_and_tables_matching_the_in_process_figur
         );
     };
     for (a, s) in acc.iter().zip(&sim.airframes) {
+        let after = s
+            .after_transient
+            .as_ref()
+            .expect("the flight outlasts the transient")
+            .tracking;
         // Position errors: the logs hold them at 250 Hz (sim looks at every 1 kHz step), as floats.
-        close(a.pos_all.max, s.max_pos_err_all_m, 0.01, "max ‖e_P‖");
-        close(a.pos_after.max, s.max_pos_err_m, 0.05, "max ‖e_P‖ after the transient");
-        close(a.pos_after.rms, s.rms_pos_err_m, 0.02, "RMS ‖e_P‖ after the transient");
+        close(a.pos_all.max, s.max_pos_err_m, 0.01, "max ‖e_P‖");
+        close(
+            a.pos_after.max,
+            after.max_pos_err_m,
+            0.05,
+            "max ‖e_P‖ after the transient",
+        );
+        close(
+            a.pos_after.rms,
+            after.rms_pos_err_m,
+            0.02,
+            "RMS ‖e_P‖ after the transient",
+        );
         match a.settling {
             Settling::At(t) => assert!(
                 (t - s.settle_time_s).abs() <= 0.004 + 1e-9,
@@ -145,11 +160,11 @@ fn a_good_run_folder_gives_every_figure_and_tables_matching_the_in_process_figur
         for k in 0..3 {
             // Attitude errors at every inner step, from float Euler angles.
             assert!(
-                (a.att_all_rad[k] - s.max_att_err_all_rad[k]).abs() < 2e-6,
+                (a.att_all_rad[k] - s.max_att_err_rad[k]).abs() < 2e-6,
                 "att {k}: {a:?} vs {s:?}"
             );
             assert!(
-                (a.att_after_rad[k] - s.max_att_err_rad[k]).abs() < 2e-6,
+                (a.att_after_rad[k] - after.max_att_err_rad[k]).abs() < 2e-6,
                 "att after {k}"
             );
         }

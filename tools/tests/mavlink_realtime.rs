@@ -66,6 +66,7 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
                     v_ned: [0.0; 3],
                     a_ned: [0.0; 3],
                     yaw_rad: 0.0,
+                    ..RefPoint::default()
                 };
                 u[i] = aps[i].step(&s.state, &r, &[src.state(1 - i).state.p_ned]);
             }

@@ -21,6 +21,7 @@ use super::ports::PlantPorts;
 use super::telemetry::LoopTelemetry;
 use crate::autopilot::Autopilot;
 use crate::record::control_step;
+use crate::tracking::TrackingStats;
 use ipc_types::clock::{Clock, Pacer};
 use ipc_types::latency::MetricId;
 use ipc_types::record::FlightRecord;
@@ -38,6 +39,8 @@ pub const PENDING: usize = 8;
 /// neighbour state that does not come in a second is not coming (the step goes ahead with the newest
 /// positions, counted in `neighbour_wait_timeouts`).
 pub const NEIGHBOUR_WAIT_NS: u64 = 1_000_000_000;
+/// Start of "after the transient" in the summaries (s), as `sim` and `flight-report` use it.
+pub const TRANSIENT_S: f64 = 10.0;
 /// Event wake: longest wait for a `state_ready` (ns): real time (then stale-state checks), lock-step.
 pub const EVENT_WAIT_REALTIME_NS: u64 = 1_000_000;
 pub const EVENT_WAIT_LOCKSTEP_NS: u64 = 10_000_000;
@@ -73,9 +76,7 @@ pub struct AutopilotLoop<R: Reference> {
     heartbeats: u64,
     wake_lateness_ns: u64,
     state_age_ns: u64,
-    err_max: (f64, f64),
-    err_sq_sum: f64,
-    err_samples: u64,
+    tracking: TrackingStats,
 }
 
 impl<R: Reference> AutopilotLoop<R> {
@@ -107,9 +108,7 @@ impl<R: Reference> AutopilotLoop<R> {
             heartbeats: 0,
             wake_lateness_ns: 0,
             state_age_ns: 0,
-            err_max: (0.0, 0.0),
-            err_sq_sum: 0.0,
-            err_samples: 0,
+            tracking: TrackingStats::new(TRANSIENT_S),
         }
     }
 
@@ -238,7 +237,8 @@ impl<R: Reference> AutopilotLoop<R> {
             commands_sent: self.cmd_seq,
             neighbour_wait_timeouts: self.neighbour_wait_timeouts,
             final_pos_err_m: self.last.map(|s| (Vector3::from(s.p_ned_m) - self.goal_ned_m).norm()),
-            tracking: self.tracking(),
+            tracking: self.tracking.whole(),
+            tracking_after: self.tracking.after_transient(),
             wall_time_s,
             latency_records_dropped: None,
             flight_log_dropped: 0,
@@ -247,16 +247,7 @@ impl<R: Reference> AutopilotLoop<R> {
 
     /// Tracking over the whole flight so far.
     pub fn tracking(&self) -> TrackingSummary {
-        TrackingSummary {
-            max_pos_err_m: self.err_max.0,
-            max_pos_err_t_s: self.err_max.1,
-            rms_pos_err_m: if self.err_samples > 0 {
-                (self.err_sq_sum / self.err_samples as f64).sqrt()
-            } else {
-                0.0
-            },
-            samples: self.err_samples,
-        }
+        self.tracking.whole()
     }
 
     /// The controller (for its accessors).
@@ -393,12 +384,15 @@ impl<R: Reference> AutopilotLoop<R> {
             flags,
             u_rad: u.as_array(),
         });
-        let err = (Vector3::from(r.p_ned) - x.p_ned).norm();
-        if err > self.err_max.0 || self.err_samples == 0 {
-            self.err_max = (err, s.sim_time_s);
-        }
-        self.err_sq_sum += err * err;
-        self.err_samples += 1;
+        // Tracking of the plan, also while holding level (the plan goes on without the airframe).
+        let e_p = [r.p_ned[0] - x.p_ned.x, r.p_ned[1] - x.p_ned.y, r.p_ned[2] - x.p_ned.z];
+        let theta_d = self.ap.outer_output().theta_d_rad;
+        let e_att = [
+            theta_d.x - x.theta_rad.x,
+            theta_d.y - x.theta_rad.y,
+            theta_d.z - x.theta_rad.z,
+        ];
+        self.tracking.add(s.sim_time_s, &e_p, &e_att);
         tel.record(&self.flight_record(&s, &r, flags, compute_ns, clock.now_ns()));
         self.cmd_seq += 1;
         self.steps += 1;
@@ -448,7 +442,7 @@ impl<R: Reference> AutopilotLoop<R> {
             mode: mode as u32,
             count: 0,
             sim_time_s: self.last.map_or(0.0, |s| s.sim_time_s),
-            metric_m: self.err_max.0,
+            metric_m: self.tracking.whole().max_pos_err_m,
         });
     }
 }
