@@ -185,10 +185,13 @@ sample_rss() {
   return 0
 }
 
+# pids.tsv: every process as it starts (name, pid), for whoever watches the run.
+started() { PIDS+=("$1"); NAMES+=("$2"); CORESOF+=("$3"); printf '%s\t%s\n' "$2" "$1" >>"$OUT/pids.tsv"; }
+
 start() { # name core cmd...
   local name="$1" core="$2"; shift 2
   "$@" >"$OUT/$name.log" 2>&1 &
-  PIDS+=("$!"); NAMES+=("$name"); CORESOF+=("$core")
+  started "$!" "$name" "$core"
 }
 
 # How a process ended, from the shell's status: `exit N` or `killed by signal S (NAME)`.
@@ -303,7 +306,7 @@ RT_ARGS=()
 if [ -x "$BIN/status-monitor" ]; then
   "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT" --progress /dev/fd/3 --tf-s "${TF:-0}" \
     3>&2 >"$OUT/monitor.log" 2>&1 &
-  PIDS+=("$!"); NAMES+=(monitor); CORESOF+=("$CORE_A")
+  started "$!" monitor "$CORE_A"
 fi
 start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 PLANT_PID="${PIDS[-1]}"

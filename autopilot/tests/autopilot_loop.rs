@@ -173,7 +173,9 @@ fn stop_after(limit: u64, clock: &ManualClock) -> impl Fn() -> bool + '_ {
 fn missed_states_are_caught_up_in_order() {
     let clock = ManualClock::default();
     let mut script = Vec::new();
-    // Steps 0..4 one per ms, then 5..8 all at 10.2 ms, a repeat of 8, then 9..30 (21 states) at 20.5 ms.
+    // Steps 0..4 one per ms, then 5..8 all at 10.2 ms, a repeat of 8, then PENDING + 13 states at once
+    // at 20.5 ms (more than the loop keeps).
+    let last = 9 + PENDING as u64 + 13;
     for k in 0..5 {
         script.push((k * MS + 100_000, 0, state(0, k, k * MS)));
     }
@@ -181,7 +183,7 @@ fn missed_states_are_caught_up_in_order() {
         script.push((10 * MS + 200_000, 0, state(0, k, k * MS)));
     }
     script.push((11 * MS + 300_000, 0, state(0, 8, 8 * MS)));
-    for k in 9..30 {
+    for k in 9..last {
         script.push((20 * MS + 500_000, 0, state(0, k, k * MS)));
     }
     let mut plant = ScriptPlant::new(&clock, 1, script);
@@ -194,16 +196,16 @@ fn missed_states_are_caught_up_in_order() {
     let end = lp.run_timer(&mut plant, &clock, &mut pacer, &mut tel, &stop_after(25 * MS, &clock));
     assert_eq!(end, AutopilotEnd::Terminated);
     let steps: Vec<u64> = plant.commands.iter().map(|c| c.step_index).collect();
-    // 0..8 each once (the repeat skipped), then the newest PENDING of 9..29.
+    // 0..8 each once (the repeat skipped), then the newest PENDING of the burst.
     let mut want: Vec<u64> = (0..9).collect();
-    want.extend(30 - PENDING as u64..30);
+    want.extend(last - PENDING as u64..last);
     assert_eq!(steps, want);
     let s = lp.summary(end, ipc_types::mode::RunMode::Realtime, "timer", 0.0);
     assert_eq!(
         s.state_seq_missing, 0,
         "the plant sent them all: the loop dropped the oldest itself"
     );
-    assert_eq!(s.states_received, 30);
+    assert_eq!(s.states_received, last);
     assert_eq!(lp.autopilot().ticks(), want.len() as u64, "one inner period per state");
     assert!(plant.commands.iter().all(|c| c.flags == 0));
     assert_eq!(tel.records.len(), want.len());

@@ -45,6 +45,10 @@ use std::time::{Duration, Instant};
 pub const MAX_AIRFRAMES: usize = 64;
 /// Extra ports on every service beyond what N airframes need: monitors, loggers, a bridge.
 pub const SPARE_PORTS: usize = 4;
+/// Samples a state or command subscriber keeps (at 1 kHz: 64 ms). A reader that stalls for up to that
+/// long (a host stall on these VMs is 4-10 ms, rarely 30-100 ms) loses nothing: the autopilot steps
+/// through the states it missed, the plant latches the newest command and counts every one.
+pub const SAMPLE_BUFFER: usize = 64;
 /// Longest accepted run prefix.
 pub const MAX_PREFIX_LEN: usize = 48;
 
@@ -317,7 +321,7 @@ impl StackServices {
             .max_publishers(2)
             .max_subscribers(self.n + SPARE_PORTS)
             .max_nodes(self.nodes())
-            .subscriber_max_buffer_size(8)
+            .subscriber_max_buffer_size(SAMPLE_BUFFER)
             .subscriber_max_borrowed_samples(2)
             .history_size(1)
             .enable_safe_overflow(true)
@@ -337,7 +341,7 @@ impl StackServices {
             .max_publishers(2)
             .max_subscribers(SPARE_PORTS)
             .max_nodes(2 * SPARE_PORTS)
-            .subscriber_max_buffer_size(4)
+            .subscriber_max_buffer_size(SAMPLE_BUFFER)
             .subscriber_max_borrowed_samples(2)
             .history_size(0)
             .enable_safe_overflow(true)

@@ -4,6 +4,7 @@
 //! The binaries come from the target folder the tests run from (`target/release/` beside `deps/`);
 //! `tools/test.sh` builds them first (`cargo build --release --bins`).
 
+use ipc_types::summary::{AutopilotSummary, PlantSummary};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -139,10 +140,79 @@ impl Drop for Processes {
     }
 }
 
-/// Reads a JSON file the processes wrote.
+/// Reads a JSON file the processes wrote (for files without a typed schema: health.json).
 pub fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Reads a summary the processes wrote, by its type (`ipc_types::summary`).
+pub fn read_summary<T: for<'de> serde::Deserialize<'de>>(path: &Path) -> T {
+    ipc_types::summary::read(path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The plant's summary of a run folder.
+pub fn plant_summary(dir: &Path) -> PlantSummary {
+    read_summary(&dir.join("plant-summary.json"))
+}
+
+/// Autopilot `i`'s summary of a run folder.
+pub fn autopilot_summary(dir: &Path, i: usize) -> AutopilotSummary {
+    read_summary(&dir.join(format!("ap{i}-summary.json")))
+}
+
+/// `tools/run.sh ARGS --bin-dir <the test binaries>` (tests cannot build from inside cargo), started in
+/// its own process group (so a test can send a signal to the whole group, as a terminal's Ctrl-C does),
+/// standard error to `stderr_log`.
+pub fn spawn_run_sh(args: &[&std::ffi::OsStr], stderr_log: &Path) -> Child {
+    use std::os::unix::process::CommandExt;
+    let log = std::fs::File::create(stderr_log).expect("run.sh log");
+    Command::new(root().join("tools/run.sh"))
+        .args(args)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .stdin(Stdio::null())
+        .stdout(Stdio::from(log.try_clone().expect("log")))
+        .stderr(Stdio::from(log))
+        .process_group(0)
+        .spawn()
+        .expect("start tools/run.sh")
+}
+
+/// Waits until `cond` holds, at most `limit` (a guard against a hung test, not a timing check).
+pub fn wait_until(what: &str, limit: Duration, mut cond: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !cond() {
+        assert!(start.elapsed() < limit, "{what}: not after {limit:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Lines of a text file (0 if it does not exist yet).
+pub fn lines(path: &Path) -> usize {
+    std::fs::read_to_string(path).map(|t| t.lines().count()).unwrap_or(0)
+}
+
+/// The pid run.sh started the process `name` with (its `pids.tsv`).
+pub fn run_pid(dir: &Path, name: &str) -> Option<i32> {
+    let text = std::fs::read_to_string(dir.join("pids.tsv")).ok()?;
+    text.lines()
+        .filter_map(|l| l.split_once('\t'))
+        .find(|(n, _)| *n == name)
+        .and_then(|(_, p)| p.trim().parse().ok())
+}
+
+/// The iceoryx2 services and nodes of run `prefix` still registered (quietly: iceoryx2 warns that this
+/// test process has no config file).
+pub fn registered(prefix: &str) -> (Vec<String>, Vec<String>) {
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    ipc_types::services::registered(prefix)
+}
+
+/// True if process `pid` exists.
+pub fn alive(pid: i32) -> bool {
+    // SAFETY: kill with signal 0 only checks the process exists.
+    unsafe { libc::kill(pid, 0) == 0 }
 }
 
 /// Starts `planner solve --flight --publish PREFIX` on `scenario` and waits until it has written the

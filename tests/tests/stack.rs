@@ -4,6 +4,8 @@
 
 use e2e_tests::*;
 use ipc_types::services::{self, StackServices};
+use ipc_types::summary::{AutopilotEnd, DeadHow, EndReason, PlantSummary, RunSummary};
+use ipc_types::supervision::Applied;
 use std::ffi::OsStr;
 use std::path::Path;
 use std::process::Command;
@@ -25,22 +27,6 @@ fn run_sh(args: &[&OsStr]) -> std::process::Output {
 
 fn paper10() -> std::path::PathBuf {
     root().join(PAPER10)
-}
-
-fn f64s(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_f64().expect("number"))
-        .collect()
-}
-
-fn u64s(v: &serde_json::Value) -> Vec<u64> {
-    v.as_array()
-        .expect("array")
-        .iter()
-        .map(|x| x.as_u64().expect("integer"))
-        .collect()
 }
 
 /// Lock-step paper10 end to end: the formation is reached (every airframe within 0.1 m of its goal),
@@ -78,35 +64,32 @@ fn lockstep_paper10_reaches_formation_without_sequence_gaps() {
         assert_eq!(snd["mode"], "stopping", "{snd}");
     }
 
-    let s = read_json(&dir.join("plant-summary.json"));
-    assert_eq!(s["end_reason"], "formation reached", "{s}");
-    let err = f64s(&s["final_pos_err_m"]);
-    assert_eq!(err.len(), 10);
-    assert!(err.iter().all(|e| *e <= 0.1), "final errors {err:?}");
+    let s = plant_summary(&dir);
+    assert_eq!(s.end_reason, EndReason::FormationReached, "{s:?}");
+    assert_eq!(s.final_pos_err_m.len(), 10);
     assert!(
-        s["min_separation_m"].as_f64().unwrap() >= 5.0,
-        "min separation {}",
-        s["min_separation_m"]
+        s.final_pos_err_m.iter().all(|e| *e <= 0.1),
+        "final errors {:?}",
+        s.final_pos_err_m
     );
-    assert!(s["dead_autopilots"].as_array().unwrap().is_empty());
-    let steps = s["steps"].as_u64().unwrap();
-    assert_eq!(u64s(&s["cmd_seq_missing"]), vec![0; 10], "command sequence gaps");
-    assert_eq!(u64s(&s["cmd_seq_out_of_order"]), vec![0; 10]);
+    assert!(s.min_separation_m >= 5.0, "min separation {}", s.min_separation_m);
+    assert!(s.dead_autopilots.is_empty() && s.source_changes.is_empty(), "{s:?}");
+    assert_eq!(s.cmd_seq_missing, vec![0; 10], "command sequence gaps");
+    assert_eq!(s.cmd_seq_out_of_order, vec![0; 10]);
     // One command per step and airframe: lock-step lost nothing.
-    assert_eq!(u64s(&s["cmds_received"]), vec![steps; 10]);
+    assert_eq!(s.cmds_received, vec![s.steps; 10]);
     for i in 0..10 {
-        let a = read_json(&dir.join(format!("ap{i}-summary.json")));
-        assert_eq!(a["state_seq_missing"], 0, "autopilot {i}: state sequence gaps");
-        assert_eq!(
-            a["steps"].as_u64().unwrap(),
-            steps,
-            "autopilot {i}: one step per plant step"
-        );
-        assert_eq!(a["end_reason"], "end of run");
+        let a = autopilot_summary(&dir, i);
+        assert_eq!(a.state_seq_missing, 0, "autopilot {i}: state sequence gaps");
+        assert_eq!(a.steps, s.steps, "autopilot {i}: one step per plant step");
+        assert_eq!(a.end_reason, AutopilotEnd::EndOfRun);
+        // The whole flight tracked (issue 19: within 1 cm in lock-step on the flight plan).
+        assert_eq!(a.tracking.samples, s.steps);
+        assert!(a.tracking.max_pos_err_m <= 0.01, "autopilot {i}: {:?}", a.tracking);
     }
 }
 
-fn lockstep_run(tag: &str, duration_s: &str) -> serde_json::Value {
+fn lockstep_run(tag: &str, duration_s: &str) -> PlantSummary {
     let dir = out_dir(tag);
     let prefix = prefix(tag);
     let mut ps = Processes::new();
@@ -115,7 +98,7 @@ fn lockstep_run(tag: &str, duration_s: &str) -> serde_json::Value {
     assert!(ps.wait(plant, LIMIT).success());
     ps.signal(planner, libc::SIGTERM);
     ps.wait_all(LIMIT);
-    read_json(&dir.join("plant-summary.json"))
+    plant_summary(&dir)
 }
 
 /// Two lock-step runs give bit-identical final states (the plant reports every state component's bits).
@@ -124,9 +107,9 @@ fn lockstep_run(tag: &str, duration_s: &str) -> serde_json::Value {
 fn lockstep_runs_are_identical() {
     let a = lockstep_run("det-a", "6");
     let b = lockstep_run("det-b", "6");
-    assert_eq!(a["steps"], 6000);
-    assert_eq!(a["final_state_bits"], b["final_state_bits"]);
-    assert_eq!(a["min_separation_m"], b["min_separation_m"]);
+    assert_eq!(a.steps, 6000);
+    assert_eq!(a.final_state_bits, b.final_state_bits);
+    assert_eq!(a.min_separation_m.to_bits(), b.min_separation_m.to_bits());
 }
 
 /// SIGKILL one autopilot mid-flight: the plant finds it dead from its iceoryx2 node state (not by the
@@ -195,21 +178,50 @@ fn killed_autopilot_is_detected_and_the_others_fly_on() {
         assert_eq!(silent, s["name"] == format!("ap{victim}").as_str(), "{s}");
     }
 
-    let s = read_json(&dir.join("plant-summary.json"));
-    let dead = s["dead_autopilots"].as_array().unwrap();
-    assert_eq!(dead.len(), 1, "{s}");
-    assert_eq!(dead[0]["airframe"], victim as u64);
+    let s = plant_summary(&dir);
+    assert_eq!(s.dead_autopilots.len(), 1, "{s:?}");
+    let dead = s.dead_autopilots[0];
+    assert_eq!(dead.airframe, victim);
     assert_eq!(
-        dead[0]["how"], "NodeState",
+        dead.how,
+        DeadHow::NodeState,
         "detected by node state, not the lock-step timeout"
     );
-    assert!(dead[0]["step"].as_u64().unwrap() > kill_step);
-    assert_eq!(s["end_reason"], "formation reached");
-    let err = f64s(&s["final_pos_err_m"]);
-    for (i, e) in err.iter().enumerate().filter(|(i, _)| *i != victim) {
+    assert!(dead.step > kill_step);
+    assert_eq!(s.end_reason, EndReason::FormationReached);
+    for (i, e) in s.final_pos_err_m.iter().enumerate().filter(|(i, _)| *i != victim) {
         assert!(*e <= 0.1, "airframe {i} final error {e} m");
     }
-    assert_eq!(u64s(&s["cmd_seq_missing"]), vec![0; 10]);
+    assert_eq!(s.cmd_seq_missing, vec![0; 10]);
+    // From the plant's records: the victim's last command was held from the first step more than
+    // 5 ms (plant time, lock-step) after it arrived, and replaced by trim from the first step more
+    // than 100 ms after it; the other airframes were never held.
+    let changes: Vec<_> = s.source_changes.iter().filter(|c| c.airframe == victim).collect();
+    assert_eq!(changes.len(), 2, "{changes:?}");
+    assert_eq!((changes[0].from, changes[0].to), (Applied::Fresh, Applied::Held));
+    assert!(
+        changes[0].cmd_age_ms > 5.0 && changes[0].cmd_age_ms <= 6.0,
+        "{changes:?}"
+    );
+    assert_eq!((changes[1].from, changes[1].to), (Applied::Held, Applied::Trim));
+    assert!(
+        changes[1].cmd_age_ms > 100.0 && changes[1].cmd_age_ms <= 101.0,
+        "{changes:?}"
+    );
+    assert!(
+        (changes[1].t_s - changes[0].t_s - 0.095).abs() < 1.5e-3,
+        "held for 95 ms: {changes:?}"
+    );
+    assert_eq!(
+        s.source_changes.len(),
+        2,
+        "only the victim changed: {:?}",
+        s.source_changes
+    );
+    eprintln!(
+        "dead autopilot {victim}: detected after {:.1} ms (wall clock), held at plant time {:.3} s, trim at {:.3} s",
+        dead.detected_after_ms, changes[0].t_s, changes[1].t_s
+    );
 }
 
 /// A malformed scenario: run.sh exits non-zero with the planner's message and starts nothing else.
@@ -268,15 +280,34 @@ fn realtime_run_reports_its_rt_setup_and_stops_cleanly() {
             "run.sh failed:\n{}",
             String::from_utf8_lossy(&r.stderr)
         );
-        let s = read_json(&out.join("summary.json"));
-        assert_eq!(s["mode"], "realtime");
-        let rt = s["rt_plant"].as_str().expect("rt_plant in summary.json");
+        let s: RunSummary = read_summary(&out.join("summary.json"));
+        assert_eq!(s.mode, Some(ipc_types::mode::RunMode::Realtime));
+        let rt = s.rt_plant.as_deref().expect("rt_plant in summary.json");
         assert!(rt.starts_with("rt: "), "{rt}");
         assert_eq!(rt.contains("cpu_dma_latency"), extra.is_none(), "{rt}");
-        assert_eq!(s["left_behind"]["processes"], 0, "{s}");
-        assert_eq!(s["left_behind"]["services"], 0, "{s}");
-        for p in s["processes"].as_array().expect("processes") {
-            assert_eq!(p["exit_status"], "0", "{p}");
+        assert_eq!((s.left_behind.processes, s.left_behind.services), (0, 0), "{s:?}");
+        for p in &s.processes {
+            assert_eq!(p.exit_status, 0, "{p:?}");
+        }
+        assert!(s.died.is_empty(), "{:?}", s.died);
+        // The flight itself: every airframe flew its plan, no sample lost on either side, and the
+        // plant received every autopilot's commands (real time: about one per period).
+        let p = plant_summary(&out);
+        assert_eq!(p.end_reason, EndReason::Duration);
+        assert_eq!(s.state_seq_missing_total, 0, "{s:?}");
+        assert_eq!(p.cmd_seq_missing, vec![0; 10]);
+        assert!(
+            p.cmds_received.iter().all(|c| *c >= p.steps * 9 / 10),
+            "{:?} of {}",
+            p.cmds_received,
+            p.steps
+        );
+        for (i, a) in s.airframes.iter().enumerate() {
+            let t = a.tracking.expect("tracking");
+            assert!(
+                t.samples >= p.steps * 9 / 10 && t.max_pos_err_m <= 0.1,
+                "airframe {i}: {t:?}"
+            );
         }
     }
 }

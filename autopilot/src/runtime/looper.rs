@@ -33,7 +33,7 @@ use nalgebra::Vector3;
 use plant::{Command, State};
 
 /// Most states the loop catches up on after a stall (the own subscriber's buffer).
-pub const PENDING: usize = 8;
+pub const PENDING: usize = ipc_types::services::SAMPLE_BUFFER;
 /// Lock-step: longest wait for the neighbours' states of a step (ns, the loop's clock). The plant
 /// publishes every state of a step before it wakes anyone, so the wait is normally microseconds; a
 /// neighbour state that does not come in a second is not coming (the step goes ahead with the newest

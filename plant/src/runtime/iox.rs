@@ -49,7 +49,7 @@ impl IoxAutopilotPorts {
             let c = svc.command(node, i)?;
             cmd_subs.push(services::port(
                 svc.name("cmd"),
-                c.subscriber_builder().buffer_size(4).create(),
+                c.subscriber_builder().buffer_size(services::SAMPLE_BUFFER).create(),
             )?);
             fs.push(s);
             fe.push(e);

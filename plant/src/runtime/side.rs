@@ -292,7 +292,11 @@ impl<S: StateSource> PlantSide<S> {
                     ports.notify(i);
                 }
             }
-            ports.wait_commands_until(clock.now_ns() + self.dt_ns);
+            // One publish per period: wait the whole period (a command wakes the wait early).
+            let until = clock.now_ns() + self.dt_ns;
+            while clock.now_ns() < until {
+                ports.wait_commands_until(until);
+            }
             let now = clock.now_ns();
             for i in 0..self.n {
                 self.drain_commands(ports, tel, i, now, None, false);
