@@ -33,6 +33,15 @@ done
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings
 
+# The math libraries (the model, the control laws, plans and trajectories) build without the runtime:
+# no iceoryx2, clap, crossbeam or mavlink in their dependency tree (features `runtime`, `ipc` off).
+cargo check --release -q -p plant -p autopilot -p ipc-types --no-default-features --lib
+for c in plant autopilot ipc-types; do
+  extra="$(cargo tree -p "$c" --no-default-features -e normal --prefix none | awk '{print $1}' | sort -u \
+    | grep -E '^(iceoryx2|clap|crossbeam|mavlink)$' || true)"
+  [ -z "$extra" ] || { echo "tools/test.sh: $c without its runtime features still depends on: $extra" >&2; exit 1; }
+done
+
 # The end-to-end tests (tests/) start the stack's real binaries from the same target folder.
 cargo build --workspace --release --bins
 

@@ -10,6 +10,7 @@
 //! * [`ulog`]: flight logs in PX4's ULog format (the record writer's `ULogSink`, and a reader).
 
 pub mod clock;
+pub mod lock_trap;
 pub mod mode;
 pub mod record;
 pub mod rt;
