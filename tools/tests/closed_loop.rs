@@ -24,8 +24,9 @@ fn assert_case_a(r: &SimReport, what: &str) {
         w.max_att_err_rad
     );
     assert!(w.max_att_err_rad[2] <= 0.11, "{what}: {:?}", w.max_att_err_rad);
-    // The flight really happened: the transient from the 1.5 m offset is over within 10 s.
-    assert!(r.settle_time_s < 10.0 + 25.0 && r.max_tilt_deg > 5.0, "{what}: {r:?}");
+    // The flight really happened (it tilts) and the transient from the 1.5 m offset is over within
+    // the 10 s the window above skips: ‖e_P‖∞ stays within 1 cm from t = 10 s on.
+    assert!(r.settle_time_s < 10.0 && r.max_tilt_deg > 5.0, "{what}: {r:?}");
 }
 
 #[test]

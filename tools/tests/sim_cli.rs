@@ -38,7 +38,7 @@ fn json_summary_has_the_documented_fields() {
 }
 
 #[test]
-fn bad_options_are_named_and_exit_non_zero() {
+fn bad_options_are_named_and_exit_2() {
     let cases: &[(&[&str], &str)] = &[
         (&["--rates", "1000,300"], "rates.outer_hz"),
         (&["--rates", "fast"], "--rates"),
@@ -53,7 +53,7 @@ fn bad_options_are_named_and_exit_non_zero() {
     for (args, needle) in cases {
         let out = sim(args);
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} succeeded");
+        assert_eq!(out.status.code(), Some(2), "{args:?}: the README promises status 2 for bad input");
         assert!(err.contains(needle), "{args:?}: `{err}` does not name `{needle}`");
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
