@@ -209,6 +209,24 @@ pub fn registered(prefix: &str) -> (Vec<String>, Vec<String>) {
     ipc_types::services::registered(prefix)
 }
 
+/// pyulog's reading of ULog `files` (the independent reader; `tools/tests/pyulog_summary.py` prints
+/// `{path: {topics: {name: {count, fields, t0_us, t1_us, increasing, last, max}}, info, params,
+/// dropouts_ms, messages, corrupt}}`). pyulog is installed by tools/test.sh.
+pub fn pyulog(files: &[PathBuf]) -> serde_json::Value {
+    let out = Command::new("python3")
+        .arg(root().join("tools/tests/pyulog_summary.py"))
+        .args(files)
+        .output()
+        .expect("run python3");
+    assert!(
+        out.status.success(),
+        "pyulog failed ({}; tools/test.sh installs it: python3 -m pip install pyulog):\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("pyulog_summary.py prints JSON")
+}
+
 /// True if process `pid` exists.
 pub fn alive(pid: i32) -> bool {
     // SAFETY: kill with signal 0 only checks the process exists.

@@ -53,7 +53,11 @@ fn bad_options_are_named_and_exit_2() {
     for (args, needle) in cases {
         let out = sim(args);
         let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: the README promises status 2 for bad input");
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: the README promises status 2 for bad input"
+        );
         assert!(err.contains(needle), "{args:?}: `{err}` does not name `{needle}`");
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
