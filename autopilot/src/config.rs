@@ -325,7 +325,11 @@ impl AutopilotConfig {
                 Filters::default()
             },
             observer_v: ObserverGains::default(),
-            potential: PotentialParams::default(),
+            potential: if extended {
+                PotentialParams::default()
+            } else {
+                PotentialParams::table2()
+            },
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
             outer_sig_eps: if extended { [1e-2, 1e-3] } else { [0.0, 0.0] },

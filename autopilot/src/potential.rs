@@ -43,6 +43,17 @@ impl Default for PotentialParams {
 }
 
 impl PotentialParams {
+    /// Table 2's safe radius `r_a` = 8 m, with ρ_a = 2 m (η and ε_a as the default: the paper gives
+    /// neither, E8): what the `paper` and `printed` laws fly, so they stay the paper's. The default
+    /// (5 m, 1 m: the extended law's) departs from Table 2 for the reason above.
+    pub fn table2() -> Self {
+        Self {
+            r_a_m: 8.0,
+            rho_a_m: 2.0,
+            ..Self::default()
+        }
+    }
+
     /// `c = ln ε_a / (ρ_a - r_a) > 0`, so `g(d) = η exp(c (ρ_a - d))`.
     fn c(&self) -> f64 {
         self.eps_a.ln() / (self.rho_a_m - self.r_a_m)
