@@ -23,6 +23,10 @@ struct Args {
 
 fn main() -> ExitCode {
     let a = Args::parse();
+    if !a.run.is_dir() {
+        eprintln!("flight-summary: error: --run {}: no such folder", a.run.display());
+        return ExitCode::from(2);
+    }
     let s = match tools::flight_summary::summarize(&a.run, a.reach_tol_m, a.interrupted) {
         Ok(s) => s,
         Err(e) => {

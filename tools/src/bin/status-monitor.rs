@@ -93,12 +93,13 @@ impl ProgressOut {
 fn run(a: Args) -> Result<(), String> {
     ipc_types::shutdown::install().map_err(|e| e.to_string())?;
     let svc = StackServices::new(&a.prefix, a.airframes).map_err(|e| e.to_string())?;
+    let progress_out = a.progress.as_deref().map(ProgressOut::open).transpose()?;
     let node = services::create_node(&format!("{}.monitor", a.prefix)).map_err(|e| e.to_string())?;
     let status = svc.status(&node).map_err(|e| e.to_string())?;
     let sub = status.subscriber_builder().create().map_err(|e| format!("{e:?}"))?;
     let mut t = HealthTracker::new(a.silence_ms * 1_000_000);
     let mut progress = Progress::new(a.airframes, a.tf_s);
-    let mut out = a.progress.as_deref().map(ProgressOut::open).transpose()?;
+    let mut out = progress_out;
     println!("status-monitor: following {}", svc.name("status"));
     while !ipc_types::shutdown::requested() {
         while let Some(s) = sub.receive().map_err(|e| format!("{e:?}"))? {
@@ -132,7 +133,13 @@ fn run(a: Args) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
+    let a = Args::parse();
+    // Bad input (exit 2) is found before anything starts: the airframe count and prefix.
+    if let Err(e) = StackServices::new(&a.prefix, a.airframes) {
+        eprintln!("status-monitor: error: {e}");
+        return ExitCode::from(2);
+    }
+    match run(a) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("status-monitor: error: {e}");
