@@ -102,15 +102,20 @@ pub struct PlantSummary {
     pub plant_time_s: f64,
     pub wall_time_s: f64,
     pub formation_reached_at_s: Option<f64>,
-    /// Distance of each airframe to its goal at the end (m).
+    /// Distance of each airframe to its goal at the end (m; `null` in the file, NaN here, for a state
+    /// that is not finite: a diverged airframe).
+    #[serde(with = "non_finite_as_null")]
     pub final_pos_err_m: Vec<f64>,
+    #[serde(with = "non_finite_as_null")]
     pub final_p_ned_m: Vec<[f64; 3]>,
     /// Each airframe's final state (P, V, Θ, Ω) as the hex bits of the 12 `f64`s: equal strings mean
     /// bit-identical runs.
     pub final_state_bits: Vec<String>,
-    pub min_separation_m: f64,
-    pub min_separation_pair: [usize; 2],
-    pub min_separation_t_s: f64,
+    /// Smallest distance between two airframes over the run (m), the pair and when (s); `None` with
+    /// fewer than two airframes or before the first step.
+    pub min_separation_m: Option<f64>,
+    pub min_separation_pair: Option<[usize; 2]>,
+    pub min_separation_t_s: Option<f64>,
     pub deadline_misses: u64,
     /// Lock-step: commands for another step than the one waited for (skipped).
     pub stale_commands_ignored: u64,
@@ -257,6 +262,52 @@ pub struct RunSummary {
     pub files: Vec<PathBuf>,
 }
 
+/// JSON has no NaN or infinity (serde_json writes `null` and refuses to read it back as a number):
+/// a non-finite value is written as `null` and read back as NaN, so a summary with a diverged
+/// airframe still reads.
+mod non_finite_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Values made of `f64`s, each of which may be non-finite.
+    pub trait Floats: Sized {
+        type Wire: Serialize + for<'de> Deserialize<'de>;
+        fn to_wire(&self) -> Self::Wire;
+        fn from_wire(w: Self::Wire) -> Self;
+    }
+
+    fn opt(x: f64) -> Option<f64> {
+        x.is_finite().then_some(x)
+    }
+
+    impl Floats for Vec<f64> {
+        type Wire = Vec<Option<f64>>;
+        fn to_wire(&self) -> Self::Wire {
+            self.iter().map(|x| opt(*x)).collect()
+        }
+        fn from_wire(w: Self::Wire) -> Self {
+            w.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()
+        }
+    }
+
+    impl Floats for Vec<[f64; 3]> {
+        type Wire = Vec<[Option<f64>; 3]>;
+        fn to_wire(&self) -> Self::Wire {
+            self.iter().map(|p| p.map(opt)).collect()
+        }
+        fn from_wire(w: Self::Wire) -> Self {
+            w.into_iter().map(|p| p.map(|x| x.unwrap_or(f64::NAN))).collect()
+        }
+    }
+
+    pub fn serialize<T: Floats, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        v.to_wire().serialize(s)
+    }
+
+    pub fn deserialize<'de, T: Floats, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
+        T::Wire::deserialize(d).map(T::from_wire)
+    }
+}
+
 /// Why a summary file could not be read or written.
 #[derive(Debug)]
 pub enum SummaryFileError {
@@ -313,6 +364,26 @@ pub fn write<T: Serialize>(path: &Path, value: &T) -> Result<(), SummaryFileErro
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_non_finite_final_state_reads_back_as_nan() {
+        #[derive(Serialize, Deserialize)]
+        struct T {
+            #[serde(with = "super::non_finite_as_null")]
+            e: Vec<f64>,
+            #[serde(with = "super::non_finite_as_null")]
+            p: Vec<[f64; 3]>,
+        }
+        let t = T {
+            e: vec![1e-5, f64::NAN, f64::INFINITY],
+            p: vec![[1.0, f64::NAN, -2.0]],
+        };
+        let text = serde_json::to_string(&t).unwrap();
+        assert_eq!(text, r#"{"e":[0.00001,null,null],"p":[[1.0,null,-2.0]]}"#);
+        let back: T = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.e[0], 1e-5);
+        assert!(back.e[1].is_nan() && back.e[2].is_nan() && back.p[0][1].is_nan());
+    }
 
     #[test]
     fn end_reasons_keep_their_spelling() {

@@ -32,6 +32,9 @@ pub trait RecordSink: Send {
     fn flush(&mut self) -> std::io::Result<()>;
     /// The file this sink writes, for messages.
     fn path(&self) -> &Path;
+    /// A write to this sink failed: it gets nothing more, and must not close its file as if it were
+    /// complete (a ULog sink leaves it unclosed, so readers see it cut).
+    fn abandon(&mut self) {}
 }
 
 /// A record in the ring, with the number of records dropped just before it.
@@ -98,7 +101,7 @@ impl std::fmt::Display for WriterError {
 impl std::error::Error for WriterError {}
 
 /// What a writer did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct WriterSummary {
     /// Records handed to the sinks.
     pub written: u64,
@@ -106,6 +109,8 @@ pub struct WriterSummary {
     pub dropped: u64,
     /// Gaps reported to the sinks.
     pub dropouts: u64,
+    /// Sinks that failed and were abandoned (their file, and the error): the others kept writing.
+    pub failed: Vec<(PathBuf, String)>,
 }
 
 /// The writer thread.
@@ -148,7 +153,8 @@ impl RecordWriter {
         ))
     }
 
-    /// Stops the thread after it has written every queued record, and closes the sinks.
+    /// Stops the thread after it has written every queued record, and closes the sinks. Sinks that
+    /// failed are listed in [`WriterSummary::failed`]; the error is only for the thread itself.
     pub fn finish(mut self) -> Result<WriterSummary, WriterError> {
         self.stop.store(true, Ordering::Release);
         match self.handle.take() {
@@ -176,29 +182,45 @@ fn drain_loop(
 ) -> Result<WriterSummary, WriterError> {
     let mut sum = WriterSummary::default();
     let mut last: Option<FlightRecord> = None;
-    let io = |s: &dyn RecordSink, e: std::io::Error| WriterError::Io {
-        path: s.path().to_path_buf(),
-        source: e,
+    // A sink whose write fails is abandoned (told so, then given nothing more); the others go on, so
+    // one full disk or bad file does not cost the rest of the records.
+    let mut alive = vec![true; sinks.len()];
+    let fail = |s: &mut Box<dyn RecordSink>, e: std::io::Error, sum: &mut WriterSummary| {
+        s.abandon();
+        sum.failed.push((s.path().to_path_buf(), e.to_string()));
     };
     loop {
         // Read the stop flag before draining: whatever was pushed before it was set is written.
         let stopping = stop.load(Ordering::Acquire);
         while let Ok(Entry { r, lost_before: lost }) = rx.pop() {
             if lost > 0 {
-                for s in sinks.iter_mut() {
-                    s.dropout(lost, last.as_ref(), &r).map_err(|e| io(s.as_ref(), e))?;
-                }
                 sum.dropped += lost;
                 sum.dropouts += 1;
             }
-            for s in sinks.iter_mut() {
-                s.record(&r).map_err(|e| io(s.as_ref(), e))?;
+            for (k, s) in sinks.iter_mut().enumerate() {
+                if !alive[k] {
+                    continue;
+                }
+                let res = if lost > 0 {
+                    s.dropout(lost, last.as_ref(), &r).and_then(|_| s.record(&r))
+                } else {
+                    s.record(&r)
+                };
+                if let Err(e) = res {
+                    fail(s, e, &mut sum);
+                    alive[k] = false;
+                }
             }
             sum.written += 1;
             last = Some(r);
         }
-        for s in sinks.iter_mut() {
-            s.flush().map_err(|e| io(s.as_ref(), e))?;
+        for (k, s) in sinks.iter_mut().enumerate() {
+            if alive[k] {
+                if let Err(e) = s.flush() {
+                    fail(s, e, &mut sum);
+                    alive[k] = false;
+                }
+            }
         }
         if stopping {
             sum.dropped = dropped.load(Ordering::Relaxed);
@@ -412,6 +434,69 @@ mod tests {
         let lost: u64 = got.iter().map(|(_, l)| l).sum();
         assert_eq!(lost, refused, "every dropped record is reported in a dropout");
         assert!(s.dropouts >= 1);
+    }
+
+    /// A sink that fails from its `fail_at`-th record on, and says whether it was abandoned.
+    struct Failing {
+        fail_at: u64,
+        seen: u64,
+        abandoned: Arc<Mutex<bool>>,
+        path: PathBuf,
+    }
+
+    impl RecordSink for Failing {
+        fn record(&mut self, _r: &FlightRecord) -> std::io::Result<()> {
+            assert!(!*self.abandoned.lock().unwrap(), "written to after it failed");
+            self.seen += 1;
+            if self.seen >= self.fail_at {
+                return Err(std::io::Error::other("disk full"));
+            }
+            Ok(())
+        }
+        fn dropout(&mut self, _l: u64, _s: Option<&FlightRecord>, _n: &FlightRecord) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn path(&self) -> &Path {
+            &self.path
+        }
+        fn abandon(&mut self) {
+            *self.abandoned.lock().unwrap() = true;
+        }
+    }
+
+    #[test]
+    fn a_failing_sink_is_abandoned_and_the_others_keep_everything() {
+        let got = Arc::new(Mutex::new(Vec::new()));
+        let abandoned = Arc::new(Mutex::new(false));
+        let good = Keep {
+            got: got.clone(),
+            path: "good".into(),
+            delay: Duration::ZERO,
+        };
+        let bad = Failing {
+            fail_at: 10,
+            seen: 0,
+            abandoned: abandoned.clone(),
+            path: "bad.ulg".into(),
+        };
+        let sinks: Vec<Box<dyn RecordSink>> = vec![Box::new(bad), Box::new(good)];
+        let (mut tx, w) = RecordWriter::spawn("t-fail", sinks, 1024, Duration::from_millis(1)).unwrap();
+        for k in 0..100 {
+            tx.push(rec(k));
+        }
+        let s = w.finish().unwrap();
+        assert_eq!(s.written, 100);
+        assert_eq!(got.lock().unwrap().len(), 100, "the good sink lost nothing");
+        assert!(*abandoned.lock().unwrap());
+        assert_eq!(s.failed.len(), 1);
+        assert!(
+            s.failed[0].0.ends_with("bad.ulg") && s.failed[0].1.contains("disk full"),
+            "{:?}",
+            s.failed
+        );
     }
 
     #[test]

@@ -74,7 +74,11 @@ fn lockstep_paper10_reaches_formation_without_sequence_gaps() {
         "final errors {:?}",
         s.final_pos_err_m
     );
-    assert!(s.min_separation_m >= 5.0, "min separation {}", s.min_separation_m);
+    assert!(
+        s.min_separation_m.unwrap() >= 5.0,
+        "min separation {:?}",
+        s.min_separation_m
+    );
     assert!(s.dead_autopilots.is_empty() && s.source_changes.is_empty(), "{s:?}");
     assert_eq!(s.cmd_seq_missing, vec![0; 10], "command sequence gaps");
     assert_eq!(s.cmd_seq_out_of_order, vec![0; 10]);
@@ -155,7 +159,10 @@ fn lockstep_runs_are_identical() {
     let b = lockstep_run("det-b", "6");
     assert_eq!(a.steps, 6000);
     assert_eq!(a.final_state_bits, b.final_state_bits);
-    assert_eq!(a.min_separation_m.to_bits(), b.min_separation_m.to_bits());
+    assert_eq!(
+        a.min_separation_m.map(f64::to_bits),
+        b.min_separation_m.map(f64::to_bits)
+    );
 }
 
 /// SIGKILL one autopilot mid-flight: the plant finds it dead from its iceoryx2 node state (not by the

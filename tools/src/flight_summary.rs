@@ -219,7 +219,7 @@ pub fn summarize(dir: &Path, reach_tol_m: f64, interrupted: bool) -> Result<RunS
                 airframe: i,
                 final_pos_err_m: plant
                     .as_ref()
-                    .and_then(|p| p.final_pos_err_m.get(i).copied())
+                    .and_then(|p| p.final_pos_err_m.get(i).copied().filter(|e| e.is_finite()))
                     .or_else(|| a.and_then(|a| a.final_pos_err_m)),
                 tracking: a.map(|a| a.tracking),
                 autopilot_end: a.map(|a| a.end_reason),
@@ -266,8 +266,8 @@ pub fn summarize(dir: &Path, reach_tol_m: f64, interrupted: bool) -> Result<RunS
         max_tracking_airframe: worst.map(|w| w.1),
         airframes,
         reach_tol_m,
-        min_separation_m: plant.as_ref().map(|p| p.min_separation_m),
-        min_separation_pair: plant.as_ref().map(|p| p.min_separation_pair),
+        min_separation_m: plant.as_ref().and_then(|p| p.min_separation_m),
+        min_separation_pair: plant.as_ref().and_then(|p| p.min_separation_pair),
         plant_deadline_misses: plant.as_ref().map(|p| p.deadline_misses),
         autopilot_deadline_misses: aps.iter().map(|a| a.as_ref().map(|a| a.deadline_misses)).collect(),
         state_seq_missing_total: aps.iter().flatten().map(|a| a.state_seq_missing).sum(),

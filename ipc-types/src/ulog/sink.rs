@@ -316,6 +316,11 @@ impl RecordSink for ULogSink {
     fn path(&self) -> &Path {
         &self.path
     }
+
+    /// Leaves the file without the close message: a reader sees it cut where the write failed.
+    fn abandon(&mut self) {
+        self.closed = true;
+    }
 }
 
 impl Drop for ULogSink {
@@ -366,6 +371,22 @@ mod tests {
         let d = std::env::temp_dir().join(format!("ulog-sink-{name}-{}", std::process::id()));
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn an_abandoned_log_is_left_unclosed() {
+        let d = dir("abandon");
+        let p = d.join("ap2.ulg");
+        let mut s = ULogSink::create(&p, &meta()).unwrap();
+        for k in 0..10 {
+            s.record(&rec(k)).unwrap();
+        }
+        s.flush().unwrap();
+        s.abandon();
+        drop(s);
+        let log = ULogFile::read(&p).unwrap();
+        assert_eq!(log.end, LogEnd::Unclosed, "a failed log must not read as complete");
+        assert_eq!(log.topic("vehicle_attitude").unwrap().len(), 10);
     }
 
     #[test]

@@ -253,7 +253,7 @@ fn run(a: Args) -> Result<(), PlantError> {
     let max_err = s.final_pos_err_m.iter().cloned().fold(0.0, f64::max);
     eprintln!(
         "plant: end ({}) after {} steps, plant time {:.3} s in {wall_time_s:.2} s wall; min separation {:.3} m; max final error {max_err:.3e} m",
-        serde_json::to_string(&end).unwrap_or_default().trim_matches('"'), s.steps, s.plant_time_s, s.min_separation_m
+        serde_json::to_string(&end).unwrap_or_default().trim_matches('"'), s.steps, s.plant_time_s, s.min_separation_m.unwrap_or(f64::NAN)
     );
     if end == EndReason::Terminated {
         eprintln!(

@@ -421,9 +421,9 @@ impl<S: StateSource> PlantSide<S> {
                         .collect::<String>()
                 })
                 .collect(),
-            min_separation_m: self.min_sep.0,
-            min_separation_pair: [self.min_sep.1, self.min_sep.2],
-            min_separation_t_s: self.min_sep.3,
+            min_separation_m: self.min_sep.0.is_finite().then_some(self.min_sep.0),
+            min_separation_pair: self.min_sep.0.is_finite().then_some([self.min_sep.1, self.min_sep.2]),
+            min_separation_t_s: self.min_sep.0.is_finite().then_some(self.min_sep.3),
             deadline_misses: self.deadline_misses,
             stale_commands_ignored: self.stale_cmds,
             held_command_episodes: self.held_episodes,
