@@ -2,11 +2,11 @@
 //! here, so that the logic is testable without starting processes.
 //!
 //! * [`lockstep`]: the deterministic lock-step simulation behind the `sim` binary (plant and
-//!   autopilots in one process, faster than real time), with its metrics and CSV logs.
-//! * [`ulog_flight`]: a lock-step flight logged straight to ULog files (`ap<I>.ulg`).
+//!   autopilots in one process, faster than real time), with its metrics and its flight logs
+//!   (`ap<I>.ulg`, `ap<I>.csv`: the files and schema of a stack run folder).
 //! * [`flight_report`]: the paper's figures and the accuracy tables of a run from its ULog files
 //!   (`flight-report`).
-//! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs (`plot-flight`).
+//! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs `ap<I>.csv` (`plot-flight`).
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`progress`]: the one updating line `tools/run.sh` shows during a flight (`status-monitor --progress`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
@@ -22,4 +22,3 @@ pub mod latency_report;
 pub mod lockstep;
 pub mod mavlink;
 pub mod progress;
-pub mod ulog_flight;

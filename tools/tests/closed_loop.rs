@@ -2,8 +2,10 @@
 //! equations, determinism.
 
 use autopilot::{AutopilotConfig, Gains, Law};
+use ipc_types::writer::RecordSink;
 use nalgebra::Vector3;
-use tools::lockstep::{cases, load_plan, run, References, SimReport, SimSpec};
+use tools::lockstep::logs::{self, InMemory, SYS_NAME};
+use tools::lockstep::{cases, load_plan, report_json, run, run_with, LogSpec, References, SimReport, SimSpec};
 
 fn fly(plant: plant::PlantConfig, law: Law, gains: Gains) -> SimReport {
     let ap = AutopilotConfig {
@@ -69,25 +71,49 @@ fn printed_equations_23_24_26_diverge_on_case_a() {
     assert!(r.diverged, "printed law should diverge (E6): {r:?}");
 }
 
+/// Two runs: the same report to the last bit, the same records (every f64 of every step), and
+/// byte-identical files (`ap<I>.ulg`, `ap<I>.csv`: what `sim --log` writes).
 #[test]
 fn two_runs_give_identical_logs() {
     let base = std::env::temp_dir().join(format!("sim-determinism-{}", std::process::id()));
-    let mut logs = Vec::new();
+    let mut runs = Vec::new();
     for k in 0..2 {
-        let dir = base.join(k.to_string());
-        let ap = AutopilotConfig::default();
-        let mut spec = cases::spec(cases::plant_b(), ap, 2, 8.0);
-        spec.log_dir = Some(dir.clone());
-        let r = run(&spec).unwrap();
+        let mut spec = cases::spec(cases::plant_b(), AutopilotConfig::default(), 2, 8.0);
+        let log = LogSpec {
+            dir: base.join(k.to_string()),
+            csv_every: 1,
+            sys_name: SYS_NAME.into(),
+            ver_sw: "test".into(),
+            scenario: "case-b-quintic".into(),
+            gains_preset: "extended".into(),
+        };
+        spec.log = Some(log.clone());
+        let mut records = [Vec::new(), Vec::new()];
+        let r = {
+            let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = logs::open(&spec, &log).unwrap();
+            for (out, keep) in sinks.iter_mut().zip(records.iter_mut()) {
+                out.push(Box::new(InMemory(keep)));
+            }
+            run_with(&spec, &mut sinks, &|| false).unwrap()
+        };
         assert!(r.min_separation_m.unwrap() > 9.0);
-        logs.push((
-            std::fs::read(dir.join("airframe-0.csv")).unwrap(),
-            std::fs::read(dir.join("airframe-1.csv")).unwrap(),
-        ));
+        let files: Vec<Vec<u8>> = (0..2)
+            .flat_map(|i| [logs::ulog_path(&log.dir, i), logs::csv_path(&log.dir, i)])
+            .map(|p| std::fs::read(p).unwrap())
+            .collect();
+        // Debug prints each f64 in its shortest round-trip form: equal strings, equal bits.
+        let bits: Vec<String> = records.iter().flatten().map(|r| format!("{r:?}")).collect();
+        runs.push((report_json(&r), bits, files));
     }
     std::fs::remove_dir_all(&base).ok();
-    assert!(logs[0].0.len() > 100_000);
-    assert!(logs[0] == logs[1], "logs differ between two identical runs");
+    let (a, b) = (&runs[0], &runs[1]);
+    assert_eq!(a.1.len(), 2 * 8000, "one record per airframe and step");
+    assert!(a.2.iter().all(|f| f.len() > 100_000), "files of 8 s at 1 kHz");
+    assert_eq!(a.0, b.0, "reports differ between two identical runs");
+    assert!(a.1 == b.1, "records differ between two identical runs");
+    for (k, name) in ["ap0.ulg", "ap0.csv", "ap1.ulg", "ap1.csv"].iter().enumerate() {
+        assert!(a.2[k] == b.2[k], "{name} differs between two identical runs");
+    }
 }
 
 /// paper10's flight plan (`planner solve --scenario planner/scenarios/paper10.toml --flight`, the plan
@@ -104,8 +130,7 @@ fn paper10_flight(plant: plant::PlantConfig) -> SimReport {
         initial_offsets_m: vec![Vector3::zeros(); n],
         duration_s,
         transient_s: 10.0,
-        log_dir: None,
-        log_every: 1,
+        log: None,
     })
     .unwrap()
 }

@@ -1,20 +1,20 @@
-//! `flight-report` on run folders: a good one (a real lock-step flight of three airframes logged to
-//! ULog, with a latency.json) gives every figure and tables whose figures match `sim`'s in-process
-//! ones (tools::lockstep, computed from the loop's own f64 values, not from the logs); a missing,
-//! truncated or foreign log gives exit code 2 and a message naming the file and what is wrong.
+//! `flight-report` on run folders: a good one (a real lock-step flight of three airframes logged as
+//! `sim --log` logs it, with a latency.json) gives every figure and tables whose figures match the
+//! run's in-process ones (tools::lockstep's report, computed from the loop's own f64 values at every
+//! step, not from the logs); a missing, truncated or foreign log gives exit code 2 and a message
+//! naming the file and what is wrong.
 
 use autopilot::AutopilotConfig;
 use hdrhistogram::Histogram;
 use ipc_types::latency::MetricId;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Duration;
 use tools::flight_report::metrics::{Accuracy, Settling};
 use tools::flight_report::plots::FILES;
 use tools::latency_report::report;
 use tools::latency_report::run_dir::{RunData, Series, Source};
-use tools::lockstep::{self, cases};
-use tools::ulog_flight::{fly, LoggedFlight};
+use tools::lockstep::logs::SYS_NAME;
+use tools::lockstep::{self, cases, LogSpec, SimReport};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("flight-report-{name}-{}", std::process::id()));
@@ -25,28 +25,19 @@ fn tmp(name: &str) -> PathBuf {
 
 const DURATION_S: f64 = 14.0;
 
-fn sim_spec() -> lockstep::SimSpec {
-    cases::spec(cases::plant_b(), AutopilotConfig::default(), 3, DURATION_S)
-}
-
-/// Flies `sim_spec()`'s flight into `dir/ap<I>.ulg`.
-fn fly_into(dir: &Path) {
-    let s = sim_spec();
-    let spec = LoggedFlight {
-        plant: s.plant,
-        autopilot: s.autopilot,
-        references: s.references,
-        initial_offsets_m: s.initial_offsets_m,
-        duration_s: DURATION_S,
-        sys_name: "heli-formation".into(),
+/// Flies case B with three airframes into `dir` (`ap<I>.ulg`, `ap<I>.csv`), as `sim --log` does;
+/// the run's own report.
+fn fly_into(dir: &Path) -> SimReport {
+    let mut spec = cases::spec(cases::plant_b(), AutopilotConfig::default(), 3, DURATION_S);
+    spec.log = Some(LogSpec {
+        dir: dir.to_path_buf(),
+        csv_every: 20,
+        sys_name: SYS_NAME.into(),
         ver_sw: "test".into(),
         scenario: "case-b-quintic".into(),
         gains_preset: "extended".into(),
-        ring_capacity: 20_000,
-        poll: Duration::from_millis(2),
-    };
-    let flown = fly(&spec, dir, |s| s).unwrap();
-    assert!(flown.iter().all(|f| f.writer.dropped == 0));
+    });
+    lockstep::run(&spec).unwrap()
 }
 
 fn report(dir: &Path, extra: &[&str]) -> (i32, String, String) {
@@ -92,7 +83,7 @@ fn latency_json(dir: &Path) {
 #[test]
 fn a_good_run_folder_gives_every_figure_and_tables_matching_the_in_process_figures() {
     let dir = tmp("good");
-    fly_into(&dir);
+    let sim = fly_into(&dir);
     latency_json(&dir);
     let (code, stdout, stderr) = report(&dir, &["--airframes", "3"]);
     assert_eq!(code, 0, "{stderr}");
@@ -119,8 +110,7 @@ fn a_good_run_folder_gives_every_figure_and_tables_matching_the_in_process_figur
         "single autopilots' rows stay in latency.json"
     );
 
-    // The same flight in process (sim's library: its own loop, its metrics on every f64 step).
-    let sim = lockstep::run(&sim_spec()).unwrap();
+    // The same flight in process (the loop's own metrics on every f64 step).
     let acc: Vec<Accuracy> = serde_json::from_str(&std::fs::read_to_string(rep.join("report.json")).unwrap()).unwrap();
     assert_eq!(acc.len(), 3);
     let close = |a: f64, b: f64, rel: f64, what: &str| {

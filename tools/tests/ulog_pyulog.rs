@@ -1,18 +1,18 @@
 //! Flight logs read by pyulog (PX4's Python reader, from PyPI): a real lock-step flight of three
-//! airframes is logged through record writers into ULog files, and pyulog must find the topics,
-//! fields, parameters and info, sample counts matching the rates and the duration, and the values the
-//! loop had in process; a slow writer leaves dropout messages; a cut log is read up to the cut.
+//! airframes (`tools::lockstep`, the loop of `sim --log`) is logged into ULog files, and pyulog must
+//! find the topics, fields, parameters and info, sample counts matching the rates and the duration,
+//! and the values the loop had in process; a slow writer behind a record writer's ring leaves dropout
+//! messages while the loop runs on; a cut log is read up to the cut.
 
 use autopilot::AutopilotConfig;
-use ipc_types::record::FlightRecord;
+use ipc_types::record::{FlightRecord, CSV_HEADER};
 use ipc_types::ulog::{LogEnd, Rate, Topic, ULogFile};
-use ipc_types::writer::RecordSink;
-use nalgebra::Vector3;
+use ipc_types::writer::{RecordSink, RecordTx, RecordWriter};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use tools::lockstep::{cases, References};
-use tools::ulog_flight::{fly, FlownAirframe, LoggedFlight};
+use tools::lockstep::logs::{self, SYS_NAME};
+use tools::lockstep::{cases, run, run_with, LogSpec, SimSpec};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("ulog-pyulog-{name}-{}", std::process::id()));
@@ -31,28 +31,63 @@ fn git_rev() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// `n` airframes flying case B's quintic side by side, 10 m apart, for `duration_s`.
-fn flight(n: usize, duration_s: f64, ring_capacity: usize) -> LoggedFlight {
-    let q = cases::quintic();
-    let refs = (0..n)
-        .map(|i| autopilot::Quintic {
-            p0_ned: q.p0_ned + Vector3::new(0.0, 10.0 * i as f64, 0.0),
-            p1_ned: q.p1_ned + Vector3::new(0.0, 10.0 * i as f64, 0.0),
-            ..q
-        })
-        .collect();
-    LoggedFlight {
-        plant: cases::plant_b(),
-        autopilot: AutopilotConfig::default(),
-        references: References::Quintics(refs),
-        initial_offsets_m: vec![cases::offset(); n],
-        duration_s,
-        sys_name: "heli-formation".into(),
+/// Every n-th inner step in the CSV logs.
+const CSV_EVERY: u32 = 20;
+
+/// `n` airframes flying case B's quintic side by side, 10 m apart, for `duration_s`, logged into `dir`.
+fn flight(n: usize, duration_s: f64, dir: &Path) -> SimSpec {
+    let mut spec = cases::spec(cases::plant_b(), AutopilotConfig::default(), n, duration_s);
+    spec.log = Some(LogSpec {
+        dir: dir.to_path_buf(),
+        csv_every: CSV_EVERY,
+        sys_name: SYS_NAME.into(),
         ver_sw: git_rev(),
         scenario: "case-b-quintic".into(),
         gains_preset: "extended".into(),
-        ring_capacity,
-        poll: Duration::from_millis(1),
+    });
+    spec
+}
+
+/// What the loop handed one airframe's sinks, as it made it (f64): the figures the logs must hold.
+#[derive(Debug, Default)]
+struct Seen {
+    records: u64,
+    last: Option<FlightRecord>,
+    /// The last record of an outer period's first step (what the outer-rate topics keep last).
+    last_outer: Option<FlightRecord>,
+    /// Largest ‖e_P‖ over the outer-rate records, and over all.
+    max_err_outer_m: f64,
+    max_err_all_m: f64,
+}
+
+/// A sink that keeps [`Seen`] of the records it is given (`ratio` inner steps per outer step).
+struct Tap<'a> {
+    seen: &'a mut Seen,
+    ratio: u64,
+    path: PathBuf,
+}
+
+impl RecordSink for Tap<'_> {
+    fn record(&mut self, r: &FlightRecord) -> std::io::Result<()> {
+        let s = &mut *self.seen;
+        let e = r.pos_err_m();
+        if s.records.is_multiple_of(self.ratio) {
+            s.last_outer = Some(*r);
+            s.max_err_outer_m = s.max_err_outer_m.max(e);
+        }
+        s.max_err_all_m = s.max_err_all_m.max(e);
+        s.last = Some(*r);
+        s.records += 1;
+        Ok(())
+    }
+    fn dropout(&mut self, _: u64, _: Option<&FlightRecord>, _: &FlightRecord) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn path(&self) -> &Path {
+        &self.path
     }
 }
 
@@ -86,18 +121,34 @@ fn f32v(x: f64) -> f64 {
 fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
     let dir = tmp("flight");
     let duration_s = 12.0;
-    let spec = flight(3, duration_s, 16_384);
-    let flown: Vec<FlownAirframe> = fly(&spec, &dir, |s| s).unwrap();
-    let files: Vec<PathBuf> = flown.iter().map(|f| f.path.clone()).collect();
-    let py = pyulog(&files);
+    let spec = flight(3, duration_s, &dir);
+    let log = spec.log.clone().unwrap();
     let rates = spec.autopilot.rates;
-    // One record per inner step from t = 0 to t = duration inclusive; the outer topics keep the first
-    // of every outer period.
-    let inner_n = (rates.inner_hz as f64 * duration_s).round() as u64 + 1;
-    let outer_n = (rates.outer_hz as f64 * duration_s).round() as u64 + 1;
-    for (i, f) in flown.iter().enumerate() {
-        assert_eq!((f.records, f.writer.written, f.writer.dropped), (inner_n, inner_n, 0));
-        let s = &py[f.path.to_str().unwrap()];
+    let ratio = rates.ratio() as u64;
+    // sim's own sinks (ap<I>.ulg, ap<I>.csv), and a tap beside them.
+    let mut seen: Vec<Seen> = (0..3).map(|_| Seen::default()).collect();
+    let report = {
+        let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = logs::open(&spec, &log).unwrap();
+        for (out, s) in sinks.iter_mut().zip(seen.iter_mut()) {
+            out.push(Box::new(Tap {
+                seen: s,
+                ratio,
+                path: "tap".into(),
+            }));
+        }
+        run_with(&spec, &mut sinks, &|| false).unwrap()
+    };
+    let files: Vec<PathBuf> = (0..3).map(|i| logs::ulog_path(&dir, i)).collect();
+    let py = pyulog(&files);
+    // One record per inner step from t = 0 to the last step before `duration`; the outer topics keep
+    // the first of every outer period.
+    let inner_n = (rates.inner_hz as f64 * duration_s).round() as u64;
+    let outer_n = inner_n.div_ceil(ratio);
+    let inner_dt_us = 1_000_000 / rates.inner_hz as u64;
+    for (i, f) in seen.iter().enumerate() {
+        let path = &files[i];
+        assert_eq!(f.records, inner_n, "airframe {i}");
+        let s = &py[path.to_str().unwrap()];
         assert_eq!(s["corrupt"], false);
         let topics = s["topics"].as_object().unwrap();
         let names: Vec<&str> = Topic::ALL.iter().map(|t| t.name()).collect();
@@ -108,13 +159,13 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
         assert_eq!(got, want);
         for t in Topic::ALL {
             let ts = &topics[t.name()];
-            let n = match t.rate() {
-                Rate::Inner => inner_n,
-                Rate::Outer => outer_n,
+            let (n, last_k) = match t.rate() {
+                Rate::Inner => (inner_n, inner_n - 1),
+                Rate::Outer => (outer_n, (outer_n - 1) * ratio),
             };
             assert_eq!(ts["count"], n, "{} of airframe {i}", t.name());
             assert_eq!(ts["t0_us"], 0);
-            assert_eq!(ts["t1_us"], (duration_s * 1e6) as u64);
+            assert_eq!(ts["t1_us"], last_k * inner_dt_us, "{}", t.name());
             assert_eq!(ts["increasing"], true, "{}", t.name());
             assert_eq!(ts["fields"][0], "timestamp", "{}: timestamp first", t.name());
         }
@@ -152,7 +203,7 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
         }
         let info = &s["info"];
         assert_eq!(info["sys_name"], "heli-formation");
-        assert_eq!(info["ver_sw"], spec.ver_sw.as_str());
+        assert_eq!(info["ver_sw"], log.ver_sw.as_str());
         assert_eq!(info["airframe"], i as u64);
         assert_eq!(info["scenario"], "case-b-quintic");
         assert_eq!(info["gains_preset"], "extended");
@@ -162,11 +213,25 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
         assert_eq!(p["RATES_OUTER_HZ"], 250.0);
         assert_eq!(p["GAINS_OUTER_K1V"], f32v(spec.autopilot.gains.outer.k1v));
         assert_eq!(p["LIMITS_PED_RAD"], f32v(spec.autopilot.limits.ped_rad));
-        // The values the loop had: final position (the last record falls on an outer period) and the
-        // largest position error over the logged samples.
+        assert_eq!(
+            p["PLANT_UNCERTAINTY_MASS_BIAS"],
+            f32v(0.3),
+            "the plant flown is a parameter too"
+        );
+        // The values the loop had: the last position the outer-rate topic keeps, the last body rates,
+        // and the largest position error over the logged samples.
+        let (last, last_outer) = (f.last.unwrap(), f.last_outer.unwrap());
         let pos = &topics["vehicle_local_position"]["last"];
         for (k, c) in ["x", "y", "z"].iter().enumerate() {
-            assert_eq!(pos[c], f32v(f.final_p_ned_m[k]), "final {c} of airframe {i}");
+            assert_eq!(pos[c], f32v(last_outer.p_ned_m[k]), "final {c} of airframe {i}");
+        }
+        let w = &topics["vehicle_angular_velocity"]["last"];
+        for k in 0..3 {
+            assert_eq!(
+                w[format!("xyz[{k}]")],
+                f32v(last.omega_rad_s[k]),
+                "last Ω of airframe {i}"
+            );
         }
         let max_e = topics["tracking_error"]["max"]["e_p_norm_m"].as_f64().unwrap();
         assert_eq!(max_e, f32v(f.max_err_outer_m), "airframe {i}");
@@ -175,6 +240,13 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
             "the initial offset is (1, -1, 0.5) m: {}",
             f.max_err_outer_m
         );
+        // The records are the loop's own figures: its report says the same.
+        let a = &report.airframes[i];
+        assert!((a.max_pos_err_m - f.max_err_all_m).abs() <= 1e-12, "{a:?} vs {f:?}");
+        assert!(
+            (a.final_pos_err_m - last.pos_err_m()).abs() <= 1e-12,
+            "{a:?} vs {last:?}"
+        );
         assert_eq!(s["dropouts_ms"].as_array().unwrap().len(), 0);
         let msgs = s["messages"].as_array().unwrap();
         assert!(
@@ -182,7 +254,7 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
             "{msgs:?}"
         );
         // Our reader reads the same.
-        let ours = ULogFile::read(&f.path).unwrap();
+        let ours = ULogFile::read(path).unwrap();
         assert_eq!(ours.end, LogEnd::Closed);
         for t in Topic::ALL {
             assert_eq!(
@@ -190,6 +262,20 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
                 topics[t.name()]["count"].as_u64().unwrap()
             );
         }
+        // The CSV file beside it: the flight-record schema, every CSV_EVERY-th step.
+        let csv = std::fs::read_to_string(logs::csv_path(&dir, i)).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(lines.next(), Some(CSV_HEADER));
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len() as u64, inner_n.div_ceil(CSV_EVERY as u64));
+        let col = |name: &str| CSV_HEADER.split(',').position(|c| c == name).unwrap();
+        assert!(rows.iter().all(|r| r.len() == CSV_HEADER.split(',').count()));
+        assert_eq!(rows[1][col("t_s")], "0.020000");
+        assert_eq!(rows[1][col("step_index")], CSV_EVERY.to_string());
+        assert_eq!(rows[1][col("airframe")], i.to_string());
+        let last_row = rows.last().unwrap();
+        let k_last = (rows.len() as u64 - 1) * CSV_EVERY as u64;
+        assert_eq!(last_row[col("step_index")], k_last.to_string());
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -216,24 +302,60 @@ impl RecordSink for Slow {
     }
 }
 
+/// The loop's side of a record writer, as a sink: each record is pushed into the ring (wait-free; a
+/// full ring drops it and the writer tells the ULog sink where), as an autopilot process does.
+struct Ring<'a> {
+    tx: &'a mut RecordTx,
+    made: &'a mut u64,
+    path: PathBuf,
+}
+
+impl RecordSink for Ring<'_> {
+    fn record(&mut self, r: &FlightRecord) -> std::io::Result<()> {
+        *self.made += 1;
+        self.tx.push(*r);
+        Ok(())
+    }
+    fn dropout(&mut self, _: u64, _: Option<&FlightRecord>, _: &FlightRecord) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+    fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
 #[test]
 fn a_slow_writer_leaves_dropout_messages_and_the_loop_runs_on() {
     let dir = tmp("slow");
-    let spec = flight(1, 3.0, 64);
-    let flown = fly(&spec, &dir, |s| {
-        Box::new(Slow {
-            inner: s,
-            delay: Duration::from_micros(300),
-        })
-    })
-    .unwrap();
-    let f = &flown[0];
+    let spec = flight(1, 3.0, &dir);
+    let log = spec.log.clone().unwrap();
+    let path = logs::ulog_path(&dir, 0);
+    let slow = Slow {
+        inner: Box::new(logs::open_ulog(&spec, &log, 0).unwrap()),
+        delay: Duration::from_micros(300),
+    };
+    let (mut tx, writer) = RecordWriter::spawn("ulog-0", vec![Box::new(slow)], 64, Duration::from_millis(1)).unwrap();
+    let mut made = 0u64;
+    {
+        let ring = Ring {
+            tx: &mut tx,
+            made: &mut made,
+            path: path.clone(),
+        };
+        let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = vec![vec![Box::new(ring)]];
+        run_with(&spec, &mut sinks, &|| false).unwrap();
+    }
+    let w = writer.finish().unwrap();
     // The loop made every record (it never waited for the writer) and the ring dropped some.
-    assert_eq!(f.records, 3001);
-    assert!(f.writer.dropped > 0 && f.writer.dropouts > 0, "{:?}", f.writer);
-    assert_eq!(f.writer.written + f.writer.dropped, f.records);
-    let py = pyulog(std::slice::from_ref(&f.path));
-    let s = &py[f.path.to_str().unwrap()];
+    assert_eq!(made, 3000);
+    assert_eq!(tx.dropped(), w.dropped);
+    assert!(w.dropped > 0 && w.dropouts > 0, "{w:?}");
+    assert_eq!(w.written + w.dropped, made);
+    let py = pyulog(std::slice::from_ref(&path));
+    let s = &py[path.to_str().unwrap()];
     let dropouts: Vec<u64> = s["dropouts_ms"]
         .as_array()
         .unwrap()
@@ -242,14 +364,11 @@ fn a_slow_writer_leaves_dropout_messages_and_the_loop_runs_on() {
         .collect();
     // Reported gaps are those before a record that made it; each lost record is 1 ms of data.
     let last_written_t_us = s["topics"]["vehicle_attitude"]["t1_us"].as_u64().unwrap();
-    let lost_at_end = 3000 - last_written_t_us / 1000;
-    assert_eq!(dropouts.len() as u64, f.writer.dropouts);
-    assert_eq!(dropouts.iter().sum::<u64>(), f.writer.dropped - lost_at_end);
-    assert_eq!(
-        s["topics"]["vehicle_attitude"]["count"].as_u64().unwrap(),
-        f.writer.written
-    );
-    let ours = ULogFile::read(&f.path).unwrap();
+    let lost_at_end = (made - 1) - last_written_t_us / 1000;
+    assert_eq!(dropouts.len() as u64, w.dropouts);
+    assert_eq!(dropouts.iter().sum::<u64>(), w.dropped - lost_at_end);
+    assert_eq!(s["topics"]["vehicle_attitude"]["count"].as_u64().unwrap(), w.written);
+    let ours = ULogFile::read(&path).unwrap();
     assert_eq!(
         ours.dropouts_ms.iter().map(|d| *d as u64).sum::<u64>(),
         dropouts.iter().sum::<u64>()
@@ -260,10 +379,11 @@ fn a_slow_writer_leaves_dropout_messages_and_the_loop_runs_on() {
 #[test]
 fn a_log_cut_at_arbitrary_bytes_is_read_up_to_the_cut_by_pyulog_and_by_ours() {
     let dir = tmp("cut");
-    let spec = flight(1, 2.0, 4096);
-    let flown = fly(&spec, &dir, |s| s).unwrap();
-    let full = std::fs::read(&flown[0].path).unwrap();
-    let whole = ULogFile::read(&flown[0].path).unwrap();
+    run(&flight(1, 2.0, &dir)).unwrap();
+    let path = logs::ulog_path(&dir, 0);
+    let full = std::fs::read(&path).unwrap();
+    let whole = ULogFile::read(&path).unwrap();
+    assert_eq!(whole.end, LogEnd::Closed, "run closes its logs");
     let att = whole.topic("vehicle_attitude").unwrap();
     // Definitions end where the first data message starts: well under 4 kB.
     let mut cuts = vec![];

@@ -4,18 +4,16 @@
 //! with the file size per minute of flight. For instruction counts run it under
 //! `valgrind --tool=callgrind` with two N and take the difference.
 
-use autopilot::record::control_step;
-use autopilot::{Autopilot, AutopilotConfig};
+use autopilot::AutopilotConfig;
 use clap::Parser;
 use ipc_types::record::FlightRecord;
 use ipc_types::ulog::{params_of, ULogMeta, ULogSink};
 use ipc_types::writer::RecordSink;
-use ipc_types::Reference;
-use plant::Fleet;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
-use tools::lockstep::cases;
+use tools::lockstep::logs::InMemory;
+use tools::lockstep::{cases, run_with};
 
 #[derive(Parser, Debug)]
 #[command(name = "bench-ulog", about = "Cost per record of the ULog sink")]
@@ -31,19 +29,20 @@ struct Args {
 fn main() -> ExitCode {
     let a = Args::parse();
     let cfg = AutopilotConfig::default();
-    let plant = cases::plant_b();
-    let q = cases::quintic();
-    let mut fleet = Fleet::new(&plant, &[q.p0_ned + cases::offset()], cfg.rates.inner_dt_s());
-    let mut ap = Autopilot::new(&cfg, plant.params);
-    // The records first, so that only the sink is timed.
-    let mut recs: Vec<FlightRecord> = Vec::with_capacity(a.records);
-    for _ in 0..a.records {
-        let (t, x, applied) = (fleet.t_s, fleet.airframes[0].state, fleet.airframes[0].applied);
-        let r = q.sample(t);
-        let u = ap.step(&x, &r, &[]);
-        recs.push(control_step(0, fleet.step_index, t, &x, &r, &ap, &applied));
-        fleet.step(&[u]);
+    if a.records == 0 {
+        eprintln!("bench-ulog: --records must be at least 1");
+        return ExitCode::from(2);
     }
+    // The records first (sim's flight, kept in memory), so that only the sink is timed.
+    let duration_s = a.records as f64 / cfg.rates.inner_hz as f64;
+    let spec = cases::spec(cases::plant_b(), cfg.clone(), 1, duration_s);
+    let mut recs: Vec<FlightRecord> = Vec::with_capacity(a.records);
+    let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = vec![vec![Box::new(InMemory(&mut recs))]];
+    if let Err(e) = run_with(&spec, &mut sinks, &|| false) {
+        eprintln!("bench-ulog: {e}");
+        return ExitCode::from(1);
+    }
+    drop(sinks);
     let path = a
         .out
         .clone()

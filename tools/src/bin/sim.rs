@@ -1,13 +1,18 @@
 //! `sim`: flies N airframes in deterministic lock-step, faster than real time, and prints one JSON
-//! summary. See README.md ("Lock-step simulation") for the options and the metrics.
+//! summary; with `--log DIR` it leaves `DIR/ap<I>.ulg` and `DIR/ap<I>.csv`, the flight logs of a
+//! stack run folder. SIGINT or SIGTERM ends the flight early with every log closed and the summary of
+//! the flight so far. See README.md ("Lock-step simulation") for the options and the metrics.
+//! Exit status: `ipc_types::process` (0 done or stopped, 1 a log not written, 2 bad input).
 
 use autopilot::{AutopilotConfig, Gains, Law, Rates};
 use clap::{Parser, ValueEnum};
+use ipc_types::process::{self, Classified, Exit};
+use ipc_types::shutdown;
 use nalgebra::Vector3;
 use plant::{Disturbance, PlantConfig, Uncertainty};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use tools::lockstep::{self, cases, References};
+use tools::lockstep::{self, cases, LogSpec, References, SimError};
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
 enum Case {
@@ -61,26 +66,62 @@ struct Args {
     /// Print the summary as one JSON object (otherwise a readable table).
     #[arg(long)]
     json: bool,
-    /// Write per-airframe CSV logs into this directory.
+    /// Write the flight logs of every airframe into this folder: `ap<I>.ulg` (ULog, every inner step)
+    /// and `ap<I>.csv` (the flight-record schema, every --log-every steps).
     #[arg(long)]
     log: Option<PathBuf>,
-    /// Log every n-th inner step.
+    /// Keep every n-th inner step in the CSV logs.
     #[arg(long, default_value_t = 1)]
     log_every: u32,
+    /// The software version the ULog files name (`ver_sw`).
+    #[arg(long, default_value = env!("CARGO_PKG_VERSION"))]
+    ver_sw: String,
     /// Start (s) of the `after_transient` window reported beside the whole flight (the control-core
     /// figures are judged from 10 s, after the cases' 1.5 m initial offset).
     #[arg(long, default_value_t = 10.0)]
     transient: f64,
 }
 
+/// Why `sim` stopped with an error.
+#[derive(Debug)]
+enum CliError {
+    /// An option or a configuration or plan file (the message names it).
+    Input(String),
+    Sim(SimError),
+    Signals(shutdown::ShutdownError),
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Input(m) => write!(f, "{m}"),
+            Self::Sim(e) => write!(f, "{e}"),
+            Self::Signals(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl Classified for CliError {
+    fn exit(&self) -> Exit {
+        match self {
+            Self::Input(_) => Exit::BadInput,
+            Self::Sim(e) => e.exit(),
+            Self::Signals(_) => Exit::Failure,
+        }
+    }
+}
+
+impl From<String> for CliError {
+    fn from(m: String) -> Self {
+        Self::Input(m)
+    }
+}
+
 fn main() -> ExitCode {
     let args = Args::parse();
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("sim: {e}");
-            ExitCode::from(2)
-        }
+        Err(e) => process::fail("sim", &e),
     }
 }
 
@@ -106,7 +147,31 @@ fn load_gains(s: &str) -> Result<Gains, String> {
     Ok(AutopilotConfig::load(&path).map_err(|e| e.to_string())?.gains)
 }
 
-fn run(a: &Args) -> Result<(), String> {
+/// The name a file is known by in a log's info: its file name.
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+/// Info `scenario`: the plan's file name, or the case.
+fn scenario(a: &Args) -> String {
+    match (&a.plan, &a.plant_config) {
+        (Some(p), _) => file_name(p),
+        (None, Some(p)) => format!("quintic, plant {}", file_name(p)),
+        (None, None) => format!("case-{:?}-quintic", a.case).to_lowercase(),
+    }
+}
+
+/// Info `gains_preset`: `--gains` as given, else the configuration file, else the law's own preset.
+fn gains_preset(a: &Args, law: Law) -> String {
+    match (&a.gains, &a.autopilot_config) {
+        (Some(g), _) => g.clone(),
+        (None, Some(p)) => file_name(p),
+        (None, None) => if law == Law::Extended { "extended" } else { "tuned" }.into(),
+    }
+}
+
+fn run(a: &Args) -> Result<(), CliError> {
     // Options given on the command line override the configuration file; without a file, the
     // defaults are those of the law (AutopilotConfig::for_law): tuned gains, 1000/250 Hz.
     let mut ap = match &a.autopilot_config {
@@ -156,34 +221,47 @@ fn run(a: &Args) -> Result<(), String> {
                 initial_offsets_m: vec![Vector3::zeros(); n],
                 duration_s: duration,
                 transient_s: a.transient,
-                log_dir: None,
-                log_every: 1,
+                log: None,
             }
         }
         None => {
             if a.airframes == 0 || a.airframes > 1000 {
-                return Err(format!("--airframes {}: must be in 1..=1000", a.airframes));
+                return Err(format!("--airframes {}: must be in 1..=1000", a.airframes).into());
             }
             cases::spec(plant, ap, a.airframes, a.duration.unwrap_or(40.0))
         }
     };
     if let Some(d) = a.duration {
         if !(d.is_finite() && d > 0.0) {
-            return Err(format!("--duration {d}: must be finite and > 0"));
+            return Err(format!("--duration {d}: must be finite and > 0").into());
         }
         spec.duration_s = d;
     }
     if !(a.transient.is_finite() && a.transient >= 0.0) {
-        return Err(format!("--transient {}: must be finite and >= 0", a.transient));
+        return Err(format!("--transient {}: must be finite and >= 0", a.transient).into());
     }
     spec.transient_s = a.transient;
-    spec.log_dir = a.log.clone();
-    spec.log_every = a.log_every;
-    let report = lockstep::run(&spec).map_err(|e| e.to_string())?;
+    if a.log_every == 0 {
+        return Err(format!("--log-every {}: must be >= 1", a.log_every).into());
+    }
+    spec.log = a.log.as_ref().map(|dir| LogSpec {
+        dir: dir.clone(),
+        csv_every: a.log_every,
+        sys_name: lockstep::logs::SYS_NAME.into(),
+        ver_sw: a.ver_sw.clone(),
+        scenario: scenario(a),
+        gains_preset: gains_preset(a, spec.autopilot.law),
+    });
+    // A termination request ends the flight after the current step, with every log closed.
+    shutdown::install().map_err(CliError::Signals)?;
+    let report = lockstep::run_until(&spec, &shutdown::requested).map_err(CliError::Sim)?;
     if a.json {
         println!("{}", lockstep::report_json(&report));
     } else {
         print_table(&report);
+    }
+    if let Some(t) = report.interrupted_at_s {
+        eprintln!("sim: stopped at t = {t:.3} s on request");
     }
     if let Some(d) = &a.log {
         eprintln!("sim: logs in {}", d.display());
@@ -194,6 +272,9 @@ fn run(a: &Args) -> Result<(), String> {
 fn print_table(r: &lockstep::SimReport) {
     println!("airframes            {}", r.airframes_n);
     println!("diverged             {}", r.diverged);
+    if let Some(t) = r.interrupted_at_s {
+        println!("interrupted at       {t:.3} s (figures up to there)");
+    }
     println!(
         "max_pos_err_m        {:.3e}   (whole flight, at {:.2} s)",
         r.max_pos_err_m, r.max_pos_err_t_s

@@ -1,15 +1,24 @@
 //! Deterministic lock-step flight of N airframes: the plant emulator and one autopilot per airframe in
 //! one thread, the plant advancing one inner period per autopilot step. No clock is read, so two runs
 //! with the same inputs give bit-identical logs, and the run goes as fast as the CPU allows.
+//!
+//! Each step's flight record (`autopilot::record::control_step`, the schema every flight file of the
+//! stack shares) goes to the run's sinks in this thread: [`logs`] opens the ULog and CSV files of a
+//! run folder, [`run_with`] takes any sinks (a record writer's ring, for one).
 
+pub mod logs;
+
+use autopilot::record::control_step;
 use autopilot::tracking::{TrackingStats, TrackingSummary};
 use autopilot::{Autopilot, AutopilotConfig, Quintic};
+use ipc_types::process::{Classified, Exit};
+use ipc_types::writer::RecordSink;
 use ipc_types::{Plan, RefPoint, Reference};
+pub use logs::LogSpec;
 use nalgebra::Vector3;
 use plant::kinematics::tilt;
 use plant::{Command, Fleet, PlantConfig};
 use serde::Serialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Where the airframes' references come from.
@@ -65,10 +74,8 @@ pub struct SimSpec {
     /// Start (s) of the named second window, `after_transient`, which leaves the initial
     /// transient out; the top-level figures cover the whole flight.
     pub transient_s: f64,
-    /// Write `airframe-<i>.csv` logs here, if given.
-    pub log_dir: Option<PathBuf>,
-    /// Log every n-th inner step.
-    pub log_every: u32,
+    /// Flight logs to write (`ap<I>.ulg`, `ap<I>.csv`), if any ([`run`], [`run_until`]).
+    pub log: Option<LogSpec>,
 }
 
 /// Figures of one airframe's flight. Tracking figures and reversal counts cover the whole flight;
@@ -144,6 +151,10 @@ pub struct SimReport {
     pub diverged: bool,
     /// When the first airframe diverged (s).
     pub diverged_at_s: Option<f64>,
+    /// Plant time (s) at which the run was stopped on request (its stop flag: SIGINT or SIGTERM for
+    /// `sim`), before the end; absent when it ran to its end. The figures cover the flight up to there.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interrupted_at_s: Option<f64>,
     /// Smallest distance between any two airframes over the run (m); absent for one airframe.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_separation_m: Option<f64>,
@@ -155,8 +166,17 @@ pub struct SimReport {
 pub enum SimError {
     /// The spec is inconsistent (the message says how).
     Spec(String),
-    /// A log file could not be written.
+    /// A log file or folder could not be created or written.
     Log { path: PathBuf, source: std::io::Error },
+    /// A ULog file could not be created.
+    ULog(ipc_types::ulog::ULogError),
+    /// A CSV file could not be created.
+    Csv(ipc_types::writer::WriterError),
+    /// The configuration does not make ULog parameters.
+    Params {
+        path: PathBuf,
+        source: ipc_types::ulog::params::ParamsError,
+    },
 }
 
 impl std::fmt::Display for SimError {
@@ -164,11 +184,24 @@ impl std::fmt::Display for SimError {
         match self {
             Self::Spec(m) => write!(f, "{m}"),
             Self::Log { path, source } => write!(f, "cannot write log {}: {source}", path.display()),
+            Self::ULog(e) => write!(f, "{e}"),
+            Self::Csv(e) => write!(f, "{e}"),
+            Self::Params { path, source } => write!(f, "{}: {source}", path.display()),
         }
     }
 }
 
 impl std::error::Error for SimError {}
+
+impl Classified for SimError {
+    /// A spec or configuration that cannot fly is bad input; a file that cannot be written a failure.
+    fn exit(&self) -> Exit {
+        match self {
+            Self::Spec(_) | Self::Params { .. } => Exit::BadInput,
+            Self::Log { .. } | Self::ULog(_) | Self::Csv(_) => Exit::Failure,
+        }
+    }
+}
 
 /// Command reversal counters of one window.
 #[derive(Clone, Copy)]
@@ -269,10 +302,33 @@ impl Acc {
     }
 }
 
-const CSV_HEADER: &str = "t_s,pd_n,pd_e,pd_d,vd_n,vd_e,vd_d,p_n,p_e,p_d,v_n,v_e,v_d,phi_rad,theta_rad,psi_rad,p_rad_s,q_rad_s,r_rad_s,e_n,e_e,e_d,phid_rad,thetad_rad,psid_rad,col_rad,lon_rad,lat_rad,ped_rad,dhat_v_n,dhat_v_e,dhat_v_d";
-
-/// Runs the simulation.
+/// Runs the simulation, writing the flight logs of `spec.log` if given.
 pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
+    run_until(spec, &|| false)
+}
+
+/// [`run`], ending the flight early once `stop()` is true (checked before every step, for a
+/// termination request): the logs are closed as at the end and the report covers the steps flown,
+/// with [`SimReport::interrupted_at_s`].
+pub fn run_until(spec: &SimSpec, stop: &dyn Fn() -> bool) -> Result<SimReport, SimError> {
+    let mut sinks = match &spec.log {
+        Some(log) => logs::open(spec, log)?,
+        None => Vec::new(),
+    };
+    // Dropping the sinks closes the files (a ULog sink writes its close message).
+    run_with(spec, &mut sinks, stop)
+}
+
+/// The flight loop. `sinks` is empty (no records are made) or holds one list per airframe: each step,
+/// airframe `i`'s [`ipc_types::record::FlightRecord`] (`autopilot::record::control_step`, with plant
+/// time and step index; no flags, sequence numbers or timing, which lock-step has not) goes to every
+/// sink of `sinks[i]`, called in this thread. The sinks are flushed at the end, also when stopped or
+/// diverged; the caller drops them. `spec.log` is not looked at.
+pub fn run_with(
+    spec: &SimSpec,
+    sinks: &mut [Vec<Box<dyn RecordSink + '_>>],
+    stop: &dyn Fn() -> bool,
+) -> Result<SimReport, SimError> {
     let n = spec.references.len();
     if n == 0 {
         return Err(SimError::Spec("no airframes to fly".into()));
@@ -289,8 +345,8 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             spec.duration_s
         )));
     }
-    if spec.log_every == 0 {
-        return Err(SimError::Spec("log_every must be >= 1".into()));
+    if !sinks.is_empty() && sinks.len() != n {
+        return Err(SimError::Spec(format!("{} sink lists for {n} airframes", sinks.len())));
     }
     let dt = spec.autopilot.rates.inner_dt_s();
     let starts: Vec<Vector3<f64>> = (0..n)
@@ -299,7 +355,6 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
     let mut fleet = Fleet::new(&spec.plant, &starts, dt);
     let model = spec.plant.params; // the controller keeps the nominal values (E4)
     let mut aps: Vec<Autopilot> = (0..n).map(|_| Autopilot::new(&spec.autopilot, model)).collect();
-    let mut logs = open_logs(spec, n)?;
     let steps = (spec.duration_s / dt).round() as u64;
     let limits = spec.plant.limits.as_array();
     let hyst_ref = plant::ActuatorLimits::default().as_array();
@@ -308,10 +363,18 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
     let mut cmds = vec![Command::default(); n];
     let mut neighbors: Vec<Vector3<f64>> = Vec::with_capacity(n);
     let mut min_sep = f64::INFINITY;
-    let mut line = String::with_capacity(512);
     let mut acc_steps = 0u64;
+    let mut interrupted_at_s = None;
+    let io = |s: &dyn RecordSink, source| SimError::Log {
+        path: s.path().to_path_buf(),
+        source,
+    };
     'run: for k in 0..steps {
         let t = k as f64 * dt;
+        if stop() {
+            interrupted_at_s = Some(t);
+            break 'run;
+        }
         acc_steps = k + 1;
         for i in 0..n {
             let x = fleet.airframes[i].state;
@@ -357,16 +420,11 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
             if t >= spec.transient_s {
                 a.rev_after.add(&u, &hyst);
             }
-            if let Some(logs) = logs.as_mut() {
-                if k % spec.log_every as u64 == 0 {
-                    let dh = aps[i].disturbance_estimate();
-                    line.clear();
-                    csv_row(&mut line, t, &r, &x, &e, &o.theta_d_rad, &u, &dh);
-                    let (path, w) = &mut logs[i];
-                    w.write_all(line.as_bytes()).map_err(|source| SimError::Log {
-                        path: path.clone(),
-                        source,
-                    })?;
+            if let Some(out) = sinks.get_mut(i) {
+                let applied = &fleet.airframes[i].applied;
+                let rec = control_step(i as u32, fleet.step_index, t, &x, &r, &aps[i], applied);
+                for s in out.iter_mut() {
+                    s.record(&rec).map_err(|e| io(s.as_ref(), e))?;
                 }
             }
         }
@@ -382,13 +440,8 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
         }
         fleet.step(&cmds);
     }
-    if let Some(logs) = logs.as_mut() {
-        for (path, w) in logs.iter_mut() {
-            w.flush().map_err(|source| SimError::Log {
-                path: path.clone(),
-                source,
-            })?;
-        }
+    for s in sinks.iter_mut().flatten() {
+        s.flush().map_err(|e| io(s.as_ref(), e))?;
     }
     // Rates over the time actually flown (a diverged run stops early).
     let flown_steps = acc_steps.max(1);
@@ -478,66 +531,10 @@ pub fn run(spec: &SimSpec) -> Result<SimReport, SimError> {
         final_pos_err_m: worst(&|r| r.final_pos_err_m),
         diverged: reports.iter().any(|r| r.diverged),
         diverged_at_s: reports.iter().filter_map(|r| r.diverged_at_s).reduce(f64::min),
+        interrupted_at_s,
         min_separation_m: (n > 1).then_some(min_sep),
         airframes: reports,
     })
-}
-
-type Logs = Vec<(PathBuf, std::io::BufWriter<std::fs::File>)>;
-
-fn open_logs(spec: &SimSpec, n: usize) -> Result<Option<Logs>, SimError> {
-    let Some(dir) = &spec.log_dir else { return Ok(None) };
-    std::fs::create_dir_all(dir).map_err(|source| SimError::Log {
-        path: dir.clone(),
-        source,
-    })?;
-    let mut v = Vec::with_capacity(n);
-    for i in 0..n {
-        let path = dir.join(format!("airframe-{i}.csv"));
-        let f = std::fs::File::create(&path).map_err(|source| SimError::Log {
-            path: path.clone(),
-            source,
-        })?;
-        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
-        writeln!(w, "{CSV_HEADER}").map_err(|source| SimError::Log {
-            path: path.clone(),
-            source,
-        })?;
-        v.push((path, w));
-    }
-    Ok(Some(v))
-}
-
-#[allow(clippy::too_many_arguments)]
-fn csv_row(
-    s: &mut String,
-    t: f64,
-    r: &RefPoint,
-    x: &plant::State,
-    e: &Vector3<f64>,
-    theta_d: &Vector3<f64>,
-    u: &[f64; 4],
-    dh: &Vector3<f64>,
-) {
-    use std::fmt::Write as _;
-    let _ = write!(s, "{t:.6}");
-    let vals = r
-        .p_ned
-        .iter()
-        .chain(&r.v_ned)
-        .chain(x.p_ned.iter())
-        .chain(x.v_ned.iter())
-        .chain(x.theta_rad.iter())
-        .chain(x.omega_rad_s.iter())
-        .chain(e.iter())
-        .chain(theta_d.iter())
-        .chain(u.iter())
-        .chain(dh.iter());
-    for v in vals {
-        // Shortest representation that round-trips: logs are exact, so determinism is checkable.
-        let _ = write!(s, ",{v:e}");
-    }
-    s.push('\n');
 }
 
 /// The presets of the control-core issue.
@@ -595,8 +592,7 @@ pub mod cases {
             initial_offsets_m: vec![offset(); n],
             duration_s,
             transient_s: 10.0,
-            log_dir: None,
-            log_every: 1,
+            log: None,
         }
     }
 }
