@@ -1,5 +1,6 @@
-//! Flight plots from per-airframe CSV logs: the `sim` logs (`airframe-<i>.csv`) and the running
-//! stack's autopilot logs (`ap<i>.csv`) alike, by column name.
+//! Flight plots from the per-airframe CSV logs `ap<I>.csv` of a run folder (`sim --log` and
+//! `tools/run.sh` alike), in the flight-record schema (`ipc_types::record::CSV_HEADER`), read by
+//! column name.
 //!
 //! One PNG, six panels: ground track (N-E, reference dashed), altitude, ‖e_P‖ on a log axis, minimum
 //! separation over time (when the logs share a time grid), and the chosen airframe's attitude and
@@ -7,6 +8,14 @@
 
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
+
+/// The columns read, by their names in `ipc_types::record::CSV_HEADER`.
+const T: &str = "t_s";
+const POS: [&str; 3] = ["n_m", "e_m", "d_m"];
+const REF: [&str; 3] = ["ref_n_m", "ref_e_m", "ref_d_m"];
+const ERR: &str = "err_m";
+const ATT: [&str; 3] = ["phi_rad", "theta_rad", "psi_rad"];
+const CMD: [&str; 4] = ["col_rad", "lon_rad", "lat_rad", "ped_rad"];
 
 /// One airframe's log, reduced to what the plot shows.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -18,7 +27,7 @@ pub struct FlightLog {
     pub p_ned: Vec<[f64; 3]>,
     /// Reference position (m, NED) per row.
     pub ref_ned: Vec<[f64; 3]>,
-    /// ‖e_P‖ (m) per row.
+    /// ‖e_P‖ (m) per row, as logged (from the f64 values, finer than the positions' decimals).
     pub err_m: Vec<f64>,
     /// `[φ, θ, ψ]` (rad) per row.
     pub att_rad: Vec<[f64; 3]>,
@@ -38,7 +47,7 @@ pub enum FlightPlotError {
         path: PathBuf,
         message: String,
     },
-    /// No `airframe-<i>.csv` or `ap<i>.csv` in the folder.
+    /// No `ap<I>.csv` in the folder.
     NoLogs {
         dir: PathBuf,
     },
@@ -56,7 +65,7 @@ impl std::fmt::Display for FlightPlotError {
             Self::NoLogs { dir } => {
                 write!(
                     f,
-                    "{}: no airframe-<i>.csv (sim --log) or ap<i>.csv (tools/run.sh) logs",
+                    "{}: no ap<I>.csv flight logs (written by sim --log and tools/run.sh)",
                     dir.display()
                 )
             }
@@ -67,13 +76,9 @@ impl std::fmt::Display for FlightPlotError {
 
 impl std::error::Error for FlightPlotError {}
 
-/// The airframe index of a log file name: `airframe-3.csv` or `ap3.csv`.
+/// The airframe index of a log file name `ap3.csv`.
 fn airframe_of(name: &str) -> Option<usize> {
-    let stem = name.strip_suffix(".csv")?;
-    stem.strip_prefix("airframe-")
-        .or_else(|| stem.strip_prefix("ap"))?
-        .parse()
-        .ok()
+    name.strip_suffix(".csv")?.strip_prefix("ap")?.parse().ok()
 }
 
 /// Reads every airframe log of `dir`, in airframe order.
@@ -93,9 +98,9 @@ pub fn read_dir(dir: &Path) -> Result<Vec<FlightLog>, FlightPlotError> {
     files.into_iter().map(|(i, p)| read_log(&p, i)).collect()
 }
 
-/// Reads one log. Column names: `t_s`; position `p_n,p_e,p_d` or `n_m,e_m,d_m`; reference
-/// `pd_n,pd_e,pd_d` or `ref_n_m,ref_e_m,ref_d_m`; `phi_rad,theta_rad,psi_rad`;
-/// `col_rad,lon_rad,lat_rad,ped_rad`.
+/// Reads one log: the columns `t_s`, `n_m,e_m,d_m`, `ref_n_m,ref_e_m,ref_d_m`, `err_m`,
+/// `phi_rad,theta_rad,psi_rad` and `col_rad,lon_rad,lat_rad,ped_rad` of the flight-record schema. An
+/// empty field is a value the writer did not know (`NaN`, left out of the plots); `t_s` must be known.
 pub fn read_log(path: &Path, airframe: usize) -> Result<FlightLog, FlightPlotError> {
     let text = std::fs::read_to_string(path).map_err(|source| FlightPlotError::Io {
         path: path.to_path_buf(),
@@ -111,26 +116,16 @@ pub fn read_log(path: &Path, airframe: usize) -> Result<FlightLog, FlightPlotErr
         .ok_or_else(|| fmt("empty file".into()))?
         .split(',')
         .collect();
-    let col = |names: &[&str]| -> Result<usize, FlightPlotError> {
-        names
-            .iter()
-            .find_map(|n| header.iter().position(|h| h.trim() == *n))
-            .ok_or_else(|| fmt(format!("no column {}", names.join(" or "))))
+    let col = |name: &str| -> Result<usize, FlightPlotError> {
+        header.iter().position(|h| h.trim() == name).ok_or_else(|| {
+            fmt(format!(
+                "no column {name} (not a flight-record CSV: ipc_types::record::CSV_HEADER)"
+            ))
+        })
     };
-    let t = col(&["t_s"])?;
-    let p = [col(&["p_n", "n_m"])?, col(&["p_e", "e_m"])?, col(&["p_d", "d_m"])?];
-    let r = [
-        col(&["pd_n", "ref_n_m"])?,
-        col(&["pd_e", "ref_e_m"])?,
-        col(&["pd_d", "ref_d_m"])?,
-    ];
-    let a = [col(&["phi_rad"])?, col(&["theta_rad"])?, col(&["psi_rad"])?];
-    let u = [
-        col(&["col_rad"])?,
-        col(&["lon_rad"])?,
-        col(&["lat_rad"])?,
-        col(&["ped_rad"])?,
-    ];
+    let cols = |names: &[&str]| -> Result<Vec<usize>, FlightPlotError> { names.iter().map(|n| col(n)).collect() };
+    let (t, err) = (col(T)?, col(ERR)?);
+    let (p, r, a, u) = (cols(&POS)?, cols(&REF)?, cols(&ATT)?, cols(&CMD)?);
     let mut log = FlightLog {
         airframe,
         path: path.to_path_buf(),
@@ -141,23 +136,30 @@ pub fn read_log(path: &Path, airframe: usize) -> Result<FlightLog, FlightPlotErr
             continue;
         }
         let f: Vec<&str> = line.split(',').collect();
+        if f.len() != header.len() {
+            return Err(fmt(format!(
+                "line {}: {} fields under a header of {}",
+                ln + 2,
+                f.len(),
+                header.len()
+            )));
+        }
         let num = |k: usize| -> Result<f64, FlightPlotError> {
-            f.get(k).and_then(|s| s.trim().parse::<f64>().ok()).ok_or_else(|| {
-                fmt(format!(
-                    "line {}: column {} `{}` is not a number",
-                    ln + 2,
-                    header[k],
-                    f.get(k).unwrap_or(&"")
-                ))
-            })
+            let s = f[k].trim();
+            if s.is_empty() {
+                return Ok(f64::NAN);
+            }
+            s.parse::<f64>()
+                .map_err(|_| fmt(format!("line {}: column {} `{s}` is not a number", ln + 2, header[k])))
         };
-        let pv = [num(p[0])?, num(p[1])?, num(p[2])?];
-        let rv = [num(r[0])?, num(r[1])?, num(r[2])?];
-        log.t_s.push(num(t)?);
-        log.err_m
-            .push(((pv[0] - rv[0]).powi(2) + (pv[1] - rv[1]).powi(2) + (pv[2] - rv[2]).powi(2)).sqrt());
-        log.p_ned.push(pv);
-        log.ref_ned.push(rv);
+        let time = num(t)?;
+        if time.is_nan() {
+            return Err(fmt(format!("line {}: no {T}", ln + 2)));
+        }
+        log.t_s.push(time);
+        log.p_ned.push([num(p[0])?, num(p[1])?, num(p[2])?]);
+        log.ref_ned.push([num(r[0])?, num(r[1])?, num(r[2])?]);
+        log.err_m.push(num(err)?);
         log.att_rad.push([num(a[0])?, num(a[1])?, num(a[2])?]);
         log.cmd_rad.push([num(u[0])?, num(u[1])?, num(u[2])?, num(u[3])?]);
     }
@@ -186,6 +188,11 @@ pub fn min_separation(logs: &[FlightLog]) -> Option<Vec<(f64, f64)>> {
             })
             .collect(),
     )
+}
+
+/// The points of a series both of whose coordinates are known (an unknown value is `NaN`).
+fn finite(pts: impl Iterator<Item = (f64, f64)> + Clone) -> impl Iterator<Item = (f64, f64)> + Clone {
+    pts.filter(|(x, y)| x.is_finite() && y.is_finite())
 }
 
 /// At most `n` evenly spaced points of a series (plots of 40 000-row logs stay fast and readable).
@@ -239,7 +246,7 @@ fn labelled_panel<DB: DrawingBackend>(
     c.configure_mesh().x_desc("t (s)").draw()?;
     for (k, (name, pts)) in series.iter().enumerate() {
         let col = palette(k);
-        c.draw_series(LineSeries::new(thin(pts, N), col.stroke_width(1)))?
+        c.draw_series(LineSeries::new(finite(thin(pts, N)), col.stroke_width(1)))?
             .label(*name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
@@ -283,14 +290,14 @@ pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPl
     for l in logs {
         let col = palette(l.airframe);
         c.draw_series(DashedLineSeries::new(
-            thin(&l.ref_ned, N).map(|p| (p[1], p[0])),
+            finite(thin(&l.ref_ned, N).map(|p| (p[1], p[0]))),
             6,
             4,
             col.mix(0.5).stroke_width(1),
         ))
         .map_err(|x| e(&x))?;
         c.draw_series(LineSeries::new(
-            thin(&l.p_ned, N).map(|p| (p[1], p[0])),
+            finite(thin(&l.p_ned, N).map(|p| (p[1], p[0]))),
             col.stroke_width(2),
         ))
         .map_err(|x| e(&x))?
@@ -315,8 +322,11 @@ pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPl
     c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
     for l in logs {
         let pts: Vec<(f64, f64)> = l.t_s.iter().zip(&l.p_ned).map(|(t, p)| (*t, -p[2])).collect();
-        c.draw_series(LineSeries::new(thin(&pts, N), palette(l.airframe).stroke_width(2)))
-            .map_err(|x| e(&x))?;
+        c.draw_series(LineSeries::new(
+            finite(thin(&pts, N)),
+            palette(l.airframe).stroke_width(2),
+        ))
+        .map_err(|x| e(&x))?;
     }
 
     // Position error, log axis.
@@ -334,7 +344,9 @@ pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPl
         .draw()
         .map_err(|x| e(&x))?;
     for l in logs {
-        let pts: Vec<(f64, f64)> = l.t_s.iter().zip(&l.err_m).map(|(t, v)| (*t, v.max(1e-7))).collect();
+        let pts: Vec<(f64, f64)> = finite(l.t_s.iter().zip(&l.err_m).map(|(t, v)| (*t, *v)))
+            .map(|(t, v)| (t, v.max(1e-7)))
+            .collect();
         c.draw_series(LineSeries::new(thin(&pts, N), palette(l.airframe).stroke_width(1)))
             .map_err(|x| e(&x))?;
     }
@@ -354,7 +366,7 @@ pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPl
     c.configure_mesh().x_desc("t (s)").draw().map_err(|x| e(&x))?;
     match &sep {
         Some(s) => {
-            c.draw_series(LineSeries::new(thin(s, N), BLACK.stroke_width(2)))
+            c.draw_series(LineSeries::new(finite(thin(s, N)), BLACK.stroke_width(2)))
                 .map_err(|x| e(&x))?;
             c.draw_series(DashedLineSeries::new([(t0, 5.0), (t1, 5.0)], 8, 6, RED.stroke_width(1)))
                 .map_err(|x| e(&x))?;
@@ -389,34 +401,87 @@ pub fn draw(logs: &[FlightLog], focus: usize, out: &Path) -> Result<(), FlightPl
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ipc_types::record::{FlightRecord, CSV_HEADER};
+
+    fn rec(airframe: u32, t_s: f64, p: [f64; 3], r: [f64; 3]) -> FlightRecord {
+        FlightRecord {
+            t_s,
+            airframe,
+            p_ned_m: p,
+            ref_p_ned_m: r,
+            theta_rad: [0.1, -0.2, 0.3],
+            u_cmd_rad: [0.01, 0.02, -0.03, 0.04],
+            ..FlightRecord::default()
+        }
+    }
+
+    /// Writes `recs` as the stack's and sim's CSV sinks do (header, one `write_csv` line each).
+    fn write(path: &Path, recs: &[FlightRecord]) {
+        let mut b = format!("{CSV_HEADER}\n").into_bytes();
+        for r in recs {
+            r.write_csv(&mut b).unwrap();
+        }
+        std::fs::write(path, b).unwrap();
+    }
 
     #[test]
-    fn file_names_and_both_column_schemes() {
-        assert_eq!(airframe_of("airframe-12.csv"), Some(12));
+    fn run_folder_logs_in_the_flight_record_schema_are_read_by_column_name() {
         assert_eq!(airframe_of("ap3.csv"), Some(3));
+        assert_eq!(airframe_of("ap12.csv"), Some(12));
         assert_eq!(airframe_of("plant.csv"), None);
+        assert_eq!(airframe_of("ap3-summary.json"), None);
+        assert_eq!(airframe_of("airframe-3.csv"), None, "the old sim schema is gone");
         let dir = std::env::temp_dir().join(format!("flight-plot-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let sim = "t_s,pd_n,pd_e,pd_d,p_n,p_e,p_d,phi_rad,theta_rad,psi_rad,col_rad,lon_rad,lat_rad,ped_rad\n\
-                   0.0,0,0,0,1,0,0,0,0,0,0,0,0,0\n0.1,0,0,0,0,0,0,0.1,0,0,0,0.01,0,0\n";
-        let stack = "t_s,ref_n_m,ref_e_m,ref_d_m,n_m,e_m,d_m,err_m,phi_rad,theta_rad,psi_rad,col_rad,lon_rad,lat_rad,ped_rad,flags\n\
-                     0.0,0,10,0,0,13,0,3,0,0,0,0,0,0,0,0\n0.1,0,10,0,0,10,-4,4,0,0,0,0,0,0,0,0\n";
-        std::fs::write(dir.join("airframe-0.csv"), sim).unwrap();
-        std::fs::write(dir.join("ap1.csv"), stack).unwrap();
+        // Airframe 0 is off its reference by 0.1 µm along north: below the positions' 6 decimals,
+        // kept by err_m's 9. Airframe 1 has an unknown attitude in its second row.
+        write(
+            &dir.join("ap0.csv"),
+            &[
+                rec(0, 0.0, [1e-7, 0.0, 0.0], [0.0; 3]),
+                rec(0, 0.1, [1.0, 0.0, 0.0], [0.0; 3]),
+            ],
+        );
+        let mut unknown = rec(1, 0.1, [0.0, 10.0, -4.0], [0.0, 10.0, 0.0]);
+        unknown.theta_rad = [f64::NAN; 3];
+        write(
+            &dir.join("ap1.csv"),
+            &[rec(1, 0.0, [0.0, 13.0, 0.0], [0.0, 10.0, 0.0]), unknown],
+        );
+        std::fs::write(dir.join("plant.csv"), "not a log of one airframe").unwrap();
         let logs = read_dir(&dir).unwrap();
         assert_eq!(logs.len(), 2);
-        assert_eq!(logs[0].err_m, vec![1.0, 0.0]);
+        assert_eq!((logs[0].airframe, logs[1].airframe), (0, 1));
+        assert_eq!(logs[0].t_s, vec![0.0, 0.1]);
+        assert_eq!(logs[0].p_ned[0], [0.0; 3], "6 decimals");
+        assert_eq!(logs[0].err_m, vec![1e-7, 1.0]);
         assert_eq!(logs[1].err_m, vec![3.0, 4.0]);
+        assert_eq!(logs[1].ref_ned[1], [0.0, 10.0, 0.0]);
+        assert_eq!(logs[1].att_rad[0], [0.1, -0.2, 0.3]);
+        assert!(
+            logs[1].att_rad[1].iter().all(|v| v.is_nan()),
+            "an empty field is unknown"
+        );
+        assert_eq!(logs[1].cmd_rad[0], [0.01, 0.02, -0.03, 0.04]);
         assert_eq!(
             min_separation(&logs).unwrap(),
-            vec![(0.0, 13.0f64.hypot(1.0)), (0.1, (100.0f64 + 16.0).sqrt())]
+            vec![(0.0, 13.0), (0.1, (1.0f64 + 100.0 + 16.0).sqrt())]
         );
         let png = dir.join("flight.png");
         draw(&logs, 1, &png).unwrap();
         assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+
         std::fs::write(dir.join("ap1.csv"), "t_s,n_m\n0,1\n").unwrap();
         let e = read_dir(&dir).unwrap_err().to_string();
-        assert!(e.contains("ap1.csv") && e.contains("e_m"), "{e}");
+        assert!(e.contains("ap1.csv") && e.contains("err_m"), "{e}");
+        std::fs::write(dir.join("ap1.csv"), format!("{CSV_HEADER}\n0.0,1,2\n")).unwrap();
+        let e = read_dir(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("ap1.csv") && e.contains("line 2") && e.contains("3 fields"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).ok();
+        let e = read_dir(&dir).unwrap_err().to_string();
+        assert!(e.contains("flight-plot-"), "{e}");
     }
 }

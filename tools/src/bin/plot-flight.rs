@@ -1,6 +1,6 @@
-//! `plot-flight DIR`: one PNG of a flight from its per-airframe CSV logs (`sim --log DIR` or a
-//! `tools/run.sh` output folder): ground track, altitude, position error, minimum separation, and
-//! one airframe's attitude and commands.
+//! `plot-flight DIR`: one PNG of a flight from its per-airframe CSV logs `ap<I>.csv` (the
+//! flight-record schema of a `sim --log DIR` or `tools/run.sh` run folder): ground track, altitude,
+//! position error, minimum separation, and one airframe's attitude and commands.
 
 use clap::Parser;
 use std::path::PathBuf;
@@ -10,7 +10,7 @@ use tools::flight_plot;
 #[derive(Parser, Debug)]
 #[command(name = "plot-flight", about = "Plot a flight from its per-airframe CSV logs")]
 struct Args {
-    /// Folder with airframe-<i>.csv or ap<i>.csv logs.
+    /// Run folder with ap<I>.csv logs.
     dir: PathBuf,
     /// Airframe whose attitude and commands are drawn.
     #[arg(long, default_value_t = 0)]
