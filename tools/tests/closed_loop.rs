@@ -2,9 +2,10 @@
 //! equations, determinism.
 
 use autopilot::{AutopilotConfig, Gains, Law};
+use ipc_types::record::FlightRecord;
 use ipc_types::writer::RecordSink;
 use nalgebra::Vector3;
-use tools::lockstep::logs::{self, InMemory, SYS_NAME};
+use tools::lockstep::logs::{self, RecordFn, SYS_NAME};
 use tools::lockstep::{cases, load_plan, report_json, run, run_with, LogSpec, References, SimReport, SimSpec};
 
 fn fly(plant: plant::PlantConfig, law: Law, gains: Gains) -> SimReport {
@@ -92,7 +93,7 @@ fn two_runs_give_identical_logs() {
         let r = {
             let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = logs::open(&spec, &log).unwrap();
             for (out, keep) in sinks.iter_mut().zip(records.iter_mut()) {
-                out.push(Box::new(InMemory(keep)));
+                out.push(Box::new(RecordFn(|r: &FlightRecord| keep.push(*r))));
             }
             run_with(&spec, &mut sinks, &|| false).unwrap()
         };

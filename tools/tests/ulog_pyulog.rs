@@ -7,11 +7,11 @@
 use autopilot::AutopilotConfig;
 use ipc_types::record::{FlightRecord, CSV_HEADER};
 use ipc_types::ulog::{LogEnd, Rate, Topic, ULogFile};
-use ipc_types::writer::{RecordSink, RecordTx, RecordWriter};
+use ipc_types::writer::{RecordSink, RecordWriter};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-use tools::lockstep::logs::{self, SYS_NAME};
+use tools::lockstep::logs::{self, RecordFn, SYS_NAME};
 use tools::lockstep::{cases, run, run_with, LogSpec, SimSpec};
 
 fn tmp(name: &str) -> PathBuf {
@@ -49,45 +49,28 @@ fn flight(n: usize, duration_s: f64, dir: &Path) -> SimSpec {
 }
 
 /// What the loop handed one airframe's sinks, as it made it (f64): the figures the logs must hold.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Seen {
     records: u64,
-    last: Option<FlightRecord>,
+    last: FlightRecord,
     /// The last record of an outer period's first step (what the outer-rate topics keep last).
-    last_outer: Option<FlightRecord>,
+    last_outer: FlightRecord,
     /// Largest ‖e_P‖ over the outer-rate records, and over all.
     max_err_outer_m: f64,
     max_err_all_m: f64,
 }
 
-/// A sink that keeps [`Seen`] of the records it is given (`ratio` inner steps per outer step).
-struct Tap<'a> {
-    seen: &'a mut Seen,
-    ratio: u64,
-    path: PathBuf,
-}
-
-impl RecordSink for Tap<'_> {
-    fn record(&mut self, r: &FlightRecord) -> std::io::Result<()> {
-        let s = &mut *self.seen;
-        let e = r.pos_err_m();
-        if s.records.is_multiple_of(self.ratio) {
-            s.last_outer = Some(*r);
-            s.max_err_outer_m = s.max_err_outer_m.max(e);
+impl Seen {
+    /// The figures of `records`, `ratio` inner steps per outer step.
+    fn of(records: &[FlightRecord], ratio: usize) -> Self {
+        let max = |it: &mut dyn Iterator<Item = &FlightRecord>| it.map(|r| r.pos_err_m()).fold(0.0, f64::max);
+        Self {
+            records: records.len() as u64,
+            last: *records.last().unwrap(),
+            last_outer: records[(records.len() - 1) / ratio * ratio],
+            max_err_outer_m: max(&mut records.iter().step_by(ratio)),
+            max_err_all_m: max(&mut records.iter()),
         }
-        s.max_err_all_m = s.max_err_all_m.max(e);
-        s.last = Some(*r);
-        s.records += 1;
-        Ok(())
-    }
-    fn dropout(&mut self, _: u64, _: Option<&FlightRecord>, _: &FlightRecord) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn path(&self) -> &Path {
-        &self.path
     }
 }
 
@@ -125,19 +108,16 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
     let log = spec.log.clone().unwrap();
     let rates = spec.autopilot.rates;
     let ratio = rates.ratio() as u64;
-    // sim's own sinks (ap<I>.ulg, ap<I>.csv), and a tap beside them.
-    let mut seen: Vec<Seen> = (0..3).map(|_| Seen::default()).collect();
+    // sim's own sinks (ap<I>.ulg, ap<I>.csv), and the records in memory beside them.
+    let mut records = vec![Vec::new(); 3];
     let report = {
         let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = logs::open(&spec, &log).unwrap();
-        for (out, s) in sinks.iter_mut().zip(seen.iter_mut()) {
-            out.push(Box::new(Tap {
-                seen: s,
-                ratio,
-                path: "tap".into(),
-            }));
+        for (out, keep) in sinks.iter_mut().zip(records.iter_mut()) {
+            out.push(Box::new(RecordFn(|r: &FlightRecord| keep.push(*r))));
         }
         run_with(&spec, &mut sinks, &|| false).unwrap()
     };
+    let seen: Vec<Seen> = records.iter().map(|r| Seen::of(r, ratio as usize)).collect();
     let files: Vec<PathBuf> = (0..3).map(|i| logs::ulog_path(&dir, i)).collect();
     let py = pyulog(&files);
     // One record per inner step from t = 0 to the last step before `duration`; the outer topics keep
@@ -220,7 +200,7 @@ fn pyulog_reads_a_lock_step_flight_with_its_rates_parameters_and_values() {
         );
         // The values the loop had: the last position the outer-rate topic keeps, the last body rates,
         // and the largest position error over the logged samples.
-        let (last, last_outer) = (f.last.unwrap(), f.last_outer.unwrap());
+        let (last, last_outer) = (f.last, f.last_outer);
         let pos = &topics["vehicle_local_position"]["last"];
         for (k, c) in ["x", "y", "z"].iter().enumerate() {
             assert_eq!(pos[c], f32v(last_outer.p_ned_m[k]), "final {c} of airframe {i}");
@@ -302,31 +282,6 @@ impl RecordSink for Slow {
     }
 }
 
-/// The loop's side of a record writer, as a sink: each record is pushed into the ring (wait-free; a
-/// full ring drops it and the writer tells the ULog sink where), as an autopilot process does.
-struct Ring<'a> {
-    tx: &'a mut RecordTx,
-    made: &'a mut u64,
-    path: PathBuf,
-}
-
-impl RecordSink for Ring<'_> {
-    fn record(&mut self, r: &FlightRecord) -> std::io::Result<()> {
-        *self.made += 1;
-        self.tx.push(*r);
-        Ok(())
-    }
-    fn dropout(&mut self, _: u64, _: Option<&FlightRecord>, _: &FlightRecord) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-    fn path(&self) -> &Path {
-        &self.path
-    }
-}
-
 #[test]
 fn a_slow_writer_leaves_dropout_messages_and_the_loop_runs_on() {
     let dir = tmp("slow");
@@ -340,11 +295,12 @@ fn a_slow_writer_leaves_dropout_messages_and_the_loop_runs_on() {
     let (mut tx, writer) = RecordWriter::spawn("ulog-0", vec![Box::new(slow)], 64, Duration::from_millis(1)).unwrap();
     let mut made = 0u64;
     {
-        let ring = Ring {
-            tx: &mut tx,
-            made: &mut made,
-            path: path.clone(),
-        };
+        // The loop's side of the writer, as an autopilot process has it: each record pushed into the
+        // ring (wait-free; a full ring drops it, and the writer tells the ULog sink where).
+        let ring = RecordFn(|r: &FlightRecord| {
+            made += 1;
+            tx.push(*r);
+        });
         let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = vec![vec![Box::new(ring)]];
         run_with(&spec, &mut sinks, &|| false).unwrap();
     }

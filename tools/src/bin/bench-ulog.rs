@@ -12,7 +12,7 @@ use ipc_types::writer::RecordSink;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
-use tools::lockstep::logs::InMemory;
+use tools::lockstep::logs::RecordFn;
 use tools::lockstep::{cases, run_with};
 
 #[derive(Parser, Debug)]
@@ -37,7 +37,8 @@ fn main() -> ExitCode {
     let duration_s = a.records as f64 / cfg.rates.inner_hz as f64;
     let spec = cases::spec(cases::plant_b(), cfg.clone(), 1, duration_s);
     let mut recs: Vec<FlightRecord> = Vec::with_capacity(a.records);
-    let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> = vec![vec![Box::new(InMemory(&mut recs))]];
+    let mut sinks: Vec<Vec<Box<dyn RecordSink + '_>>> =
+        vec![vec![Box::new(RecordFn(|r: &FlightRecord| recs.push(*r)))]];
     if let Err(e) = run_with(&spec, &mut sinks, &|| false) {
         eprintln!("bench-ulog: {e}");
         return ExitCode::from(1);

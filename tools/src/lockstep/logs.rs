@@ -105,13 +105,14 @@ pub fn open(spec: &SimSpec, log: &LogSpec) -> Result<Vec<Vec<Box<dyn RecordSink>
         .collect()
 }
 
-/// A sink keeping every record in memory as the loop made it (f64, where the files hold f32 and fixed
-/// decimals): for benchmarks of the writers and bit-for-bit comparisons of runs.
-pub struct InMemory<'a>(pub &'a mut Vec<FlightRecord>);
+/// A sink handing every record to a function, as the loop made it (f64, where the files hold f32 and
+/// fixed decimals): `RecordFn(|r| kept.push(*r))` keeps a run in memory for benchmarks of the writers
+/// and bit-for-bit comparisons, `RecordFn(|r| tx.push(*r))` feeds a record writer's ring.
+pub struct RecordFn<F: FnMut(&FlightRecord) + Send>(pub F);
 
-impl RecordSink for InMemory<'_> {
+impl<F: FnMut(&FlightRecord) + Send> RecordSink for RecordFn<F> {
     fn record(&mut self, r: &FlightRecord) -> std::io::Result<()> {
-        self.0.push(*r);
+        (self.0)(r);
         Ok(())
     }
     fn dropout(&mut self, _: u64, _: Option<&FlightRecord>, _: &FlightRecord) -> std::io::Result<()> {
@@ -121,7 +122,7 @@ impl RecordSink for InMemory<'_> {
         Ok(())
     }
     fn path(&self) -> &Path {
-        Path::new("(memory)")
+        Path::new("(a function)")
     }
 }
 
