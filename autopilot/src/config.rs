@@ -104,11 +104,9 @@ impl Gains {
 
     /// The extended law's gains: the tuned set with k1V = 1. The regularised `sig½` (ε = 1 cm,
     /// small-signal gain `k1V/√ε = 10 /s`) lets the position loop be stronger for large errors
-    /// without the limit cycle the exact `sig½` has; measured on paper10 in lock-step: final error
-    /// 0.000 m instead of 1.9 m with k1V = 0.3, worst error on the way 6.8 m instead of 12.2 m, case
-    /// A/B errors unchanged. (The paper's law, unregularised, reaches 6.5e-3 m on case A with
-    /// k1V = 0.5: it keeps the tuned set.) k3V stays 0.3: larger values push the cyclic demand past
-    /// its limit in the initial transient.
+    /// without the limit cycle the exact `sig½` has (the paper's law, unregularised, keeps the tuned
+    /// set). k3V stays 0.3: larger values push the cyclic demand past its limit in the initial
+    /// transient. Figures: docs/tracking.md, "Why the defaults".
     pub fn extended() -> Self {
         let mut g = Self::tuned();
         g.outer.k1v = 1.0;
@@ -272,14 +270,12 @@ pub struct AutopilotConfig {
     /// ε of the regularised `sig½` in the attitude surface (E11).
     pub sig_eps: f64,
     /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) and `sign`
-    /// (`e/(|e| + ε)`) on `[e_P (m), e_V (m/s)]` in eq. 22-23. A `k4V sign(e_V)` that jumps at every
-    /// zero crossing of `e_V` was measured as 11-21 cyclic and pedal reversals per second larger
-    /// than 1 % of the limit on case A; regularised, none. The exact `sig½` has infinite gain at zero, which no loop
-    /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
-    /// 8 Hz (cyclic std 0.04 rad in hover). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s
-    /// on e_V with k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays
-    /// finite-time down to the ε-layer and exponential inside it. Measured on case B (extended law, all else default): 7.2e-5 m instead of 3.7e-4 m with ε = 0,
-    /// attitude error 0.003 instead of 0.020 rad.
+    /// (`e/(|e| + ε)`) on `[e_P (m), e_V (m/s)]` in eq. 22-23. A `k4V sign(e_V)` jumps at every zero
+    /// crossing of `e_V`, which a servo flies as command reversals; the exact `sig½` has infinite
+    /// gain at zero, which no loop with the filters' and the sampling's delays can close (the
+    /// paper's law limit-cycles). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s on e_V with
+    /// k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays finite-time down to
+    /// the ε-layer and exponential inside it. Figures: docs/tracking.md, "Why the defaults".
     pub outer_sig_eps: [f64; 2],
     /// Extended law: bound on the norm of the reference acceleration fed forward (m/s²). The
     /// default, 12 m/s², is above what a plan inside its bounds asks for at its nodes (with

@@ -26,13 +26,10 @@ pub struct ObserverGains {
 
 impl Default for ObserverGains {
     /// The extended law's observer: linear, third order, its three error poles at −50 /s
-    /// (`λ2 = 3ω`, `λ4 = 3ω²`, `λ5 = ω³`, ω = 50 /s), no discontinuous term. Measured (lock-step,
-    /// docs/tracking.md): the super-twisting observer it replaces (λ1 = 3.4, λ2 = 40, λ3 = 5,
-    /// λ4 = 400) made `Δ̂` chatter by `λ3 dt` every step, which the law flew as 27-37 cyclic
-    /// reversals per second larger than 1 % of the limit on case B; low-passing the estimate
-    /// removed them but let it lag the section IV wind. This one gives 0.1-0.9 such reversals per
-    /// second, case B 5.2e-5 m instead of 8.0e-5 m, and holds paper10's flight plan within 5.5 mm
-    /// under the section IV bias (the 30 % mass bias is a 2.26 m/s² sink at take-off).
+    /// (`λ2 = 3ω`, `λ4 = 3ω²`, `λ5 = ω³`, ω = 50 /s), no discontinuous term: a discontinuous
+    /// term makes `Δ̂` chatter every step, which the law flies as command reversals; the third state
+    /// (`Δ̇`) leaves no steady error under a ramping disturbance. Figures: docs/tracking.md,
+    /// "Commands a servo can follow".
     fn default() -> Self {
         let w = 50.0;
         Self {

@@ -14,10 +14,9 @@ use serde::{Deserialize, Serialize};
 /// length): no effect at or beyond 5 m, the scenarios' separation `s_min`, which every plan keeps
 /// (flight plans keep `s_min` + 1 m); the gradient is 2.5 cm at 4 m, 0.35 m at 2 m and 3.6 m at
 /// contact. Separation comes from the planned trajectories; this is the last-resort term, for an
-/// airframe that has left its plan. Table 2's r_a = 8 m (with ρ_a = 2 m) acted on every planned
-/// close approach between 5 and 8 m and pushed the airframes off their references there: 2.8 cm
-/// at 6 m, 7 cm at 5 m; measured on a generated 20-airframe flight plan (seed 1, closest approach
-/// 6.04 m) as a 44 mm tracking error against 0.7 mm with these defaults (docs/tracking.md).
+/// airframe that has left its plan. Table 2's r_a = 8 m (with ρ_a = 2 m; [`PotentialParams::table2`])
+/// acts on every planned close approach under 8 m and pushes the airframes off their references
+/// there (docs/tracking.md, "The collision potential").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PotentialParams {

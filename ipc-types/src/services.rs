@@ -310,9 +310,10 @@ impl StackServices {
     }
 
     /// `af<I>/state`: one publisher (plant) plus a spare, subscribed by every autopilot (its own state and
-    /// the neighbours' positions). Subscribers keep at most 8 samples (an autopilot catches up on up to
-    /// 8 ms of states after a stall) and overwrite the oldest, so a reader never blocks the plant. A history of 1 gives an autopilot that
-    /// connects after the plant published (lock-step step 0) the state it must answer.
+    /// the neighbours' positions). Subscribers keep at most [`SAMPLE_BUFFER`] samples (an autopilot
+    /// catches up on up to 64 ms of states at 1 kHz after a stall) and overwrite the oldest, so a reader
+    /// never blocks the plant. A history of 1 gives an autopilot that connects after the plant
+    /// published (lock-step step 0) the state it must answer.
     pub fn state(&self, node: &Node<ipc::Service>, i: usize) -> Result<PubSub<AirframeStateSample>, ServiceError> {
         self.check_airframe(i)?;
         let (full, sn) = self.service_name(&format!("af{i}/state"))?;

@@ -135,6 +135,9 @@ pub struct PlantSummary {
     pub flight_log_dropped: u64,
     pub latency_log: Option<PathBuf>,
     pub latency_records_dropped: Option<u64>,
+    /// Record files not written to the end, and why (the process exits 1 when there are any).
+    #[serde(default)]
+    pub output_failures: Vec<OutputFailure>,
     /// The hold policy: `[stale after, trim after]` (ms).
     pub hold_policy_ms: [f64; 2],
 }
@@ -179,6 +182,32 @@ pub struct AutopilotSummary {
     pub wall_time_s: f64,
     pub latency_records_dropped: Option<u64>,
     pub flight_log_dropped: u64,
+    /// Record files not written to the end, and why (the process exits 1 when there are any).
+    #[serde(default)]
+    pub output_failures: Vec<OutputFailure>,
+}
+
+/// A record file its writer gave up on (a failing disk, a closed pipe), or an output that could
+/// not be closed: what was written before stays, the summary says which file and why.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OutputFailure {
+    pub path: PathBuf,
+    pub reason: String,
+}
+
+impl OutputFailure {
+    /// The files a record writer gave up on, and an error closing the outputs (named `outputs`).
+    pub fn collect(failed: &[(PathBuf, String)], finish_error: Option<String>) -> Vec<OutputFailure> {
+        let files = failed.iter().map(|(path, reason)| OutputFailure {
+            path: path.clone(),
+            reason: reason.clone(),
+        });
+        let closing = finish_error.map(|reason| OutputFailure {
+            path: "outputs".into(),
+            reason,
+        });
+        files.chain(closing).collect()
+    }
 }
 
 /// One process of a run, as `tools/run.sh` saw it (`processes.tsv`).
@@ -425,6 +454,10 @@ mod tests {
             wall_time_s: 0.1,
             latency_records_dropped: Some(0),
             flight_log_dropped: 0,
+            output_failures: vec![OutputFailure {
+                path: "ap0.ulg".into(),
+                reason: "No space left on device".into(),
+            }],
         };
         write(&p, &s).unwrap();
         assert_eq!(read::<AutopilotSummary>(&p).unwrap(), s);

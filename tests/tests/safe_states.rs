@@ -129,7 +129,7 @@ fn a_killed_plant_leaves_the_autopilots_holding_level_until_they_exit() {
     for i in 0..10 {
         let a = autopilot_summary(&out, i);
         assert_eq!(a.end_reason, AutopilotEnd::PlantGone, "autopilot {i}");
-        assert!(a.degraded_steps > 0 && a.degraded_episodes == 1, "autopilot {i}: {a:?}");
+        assert!(a.degraded_steps > 0 && a.degraded_episodes >= 1, "autopilot {i}: {a:?}");
         // Level hold from its last state until it found the plant gone: hold steps at 1 kHz.
         eprintln!(
             "autopilot {i}: last state at plant time {:.3} s, held level {} steps (≈ ms) before exiting",

@@ -209,7 +209,11 @@ fn run(a: Args) -> Result<(), ApError> {
     lp.finish(&mut ports, &clock);
     drop(rt_report);
     drop(tel);
-    let written = outputs.finish().map_err(|e| ApError::Output(e.to_string()))?;
+    // The summary is written whatever the outputs did; a failed output makes the exit status 1.
+    let (written, finish_err) = match outputs.finish() {
+        Ok(w) => (w, None),
+        Err(e) => (Default::default(), Some(e.to_string())),
+    };
     let wake = if a.mode == RunMode::Lockstep {
         "event"
     } else {
@@ -218,6 +222,7 @@ fn run(a: Args) -> Result<(), ApError> {
     let mut s = lp.summary(end, a.mode, wake, wall_time_s);
     s.latency_records_dropped = written.latency_records_dropped;
     s.flight_log_dropped = written.records.dropped;
+    s.output_failures = summary::OutputFailure::collect(&written.records.failed, finish_err);
     if let Some(p) = out(format!("ap{me}-summary.json")) {
         summary::write(&p, &s).map_err(|e| ApError::Output(e.to_string()))?;
     }
@@ -233,7 +238,10 @@ fn run(a: Args) -> Result<(), ApError> {
     // Ports, services and the node drop here, removing their shared-memory files.
     drop(ports);
     drop(node);
-    Ok(())
+    match s.output_failures.first() {
+        Some(f) => Err(ApError::Output(format!("{}: {}", f.path.display(), f.reason))),
+        None => Ok(()),
+    }
 }
 
 /// The flight-record files of `--out`: `ap<I>.csv` (50 Hz) and the ULog flight log `ap<I>.ulg`.

@@ -242,6 +242,7 @@ impl<R: Reference> AutopilotLoop<R> {
             wall_time_s,
             latency_records_dropped: None,
             flight_log_dropped: 0,
+            output_failures: Vec::new(),
         }
     }
 

@@ -438,6 +438,7 @@ impl<S: StateSource> PlantSide<S> {
             flight_log_dropped: meta.flight_log_dropped,
             latency_log: meta.latency_log,
             latency_records_dropped: meta.latency_records_dropped,
+            output_failures: Vec::new(),
             hold_policy_ms: [
                 self.cfg.policy.stale_after_ns as f64 * 1e-6,
                 self.cfg.policy.hold_max_ns as f64 * 1e-6,
