@@ -255,6 +255,8 @@ fn a_stale_state_holds_level_until_states_return() {
     let s = lp.summary(end, ipc_types::mode::RunMode::Realtime, "timer", 0.0);
     assert_eq!((s.degraded_steps, s.degraded_episodes), (30, 1));
     assert_eq!(s.first_degraded_t_s, Some(9.0 * 1e-3), "the stale state's time");
+    // Tracking weighs each state once: the held steps repeat state 9 and add nothing.
+    assert_eq!(s.tracking.samples, 40, "{:?}", s.tracking);
     assert!(plant
         .statuses
         .iter()

@@ -74,6 +74,8 @@ pub struct AutopilotLoop<R: Reference> {
     ended: bool,
     /// Heartbeats sent (their sequence numbers).
     heartbeats: u64,
+    /// The state last added to the tracking statistics.
+    tracked_seq: Option<u64>,
     wake_lateness_ns: u64,
     state_age_ns: u64,
     tracking: TrackingStats,
@@ -106,6 +108,7 @@ impl<R: Reference> AutopilotLoop<R> {
             neighbour_wait_timeouts: 0,
             ended: false,
             heartbeats: 0,
+            tracked_seq: None,
             wake_lateness_ns: 0,
             state_age_ns: 0,
             tracking: TrackingStats::new(TRANSIENT_S),
@@ -385,7 +388,9 @@ impl<R: Reference> AutopilotLoop<R> {
             flags,
             u_rad: u.as_array(),
         });
-        // Tracking of the plan, also while holding level (the plan goes on without the airframe).
+        // Tracking of the plan, once per state (also while holding level: a state that arrives while
+        // the autopilot holds is still measured against the plan at its time; a stale state repeated
+        // by the hold adds nothing, or it would weigh one instant many times).
         let e_p = [r.p_ned[0] - x.p_ned.x, r.p_ned[1] - x.p_ned.y, r.p_ned[2] - x.p_ned.z];
         let theta_d = self.ap.outer_output().theta_d_rad;
         let e_att = [
@@ -393,7 +398,10 @@ impl<R: Reference> AutopilotLoop<R> {
             theta_d.y - x.theta_rad.y,
             theta_d.z - x.theta_rad.z,
         ];
-        self.tracking.add(s.sim_time_s, &e_p, &e_att);
+        if self.tracked_seq != Some(s.seq) {
+            self.tracked_seq = Some(s.seq);
+            self.tracking.add(s.sim_time_s, &e_p, &e_att);
+        }
         tel.record(&self.flight_record(&s, &r, flags, compute_ns, clock.now_ns()));
         self.cmd_seq += 1;
         self.steps += 1;
