@@ -6,6 +6,7 @@
 //! separation over time (when the logs share a time grid), and the chosen airframe's attitude and
 //! commands.
 
+use crate::plot_style::{palette, range};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -174,20 +175,14 @@ pub fn min_separation(logs: &[FlightLog]) -> Option<Vec<(f64, f64)>> {
     if logs.len() < 2 || logs.iter().any(|l| l.t_s != logs[0].t_s) {
         return None;
     }
-    Some(
-        (0..logs[0].t_s.len())
-            .map(|k| {
-                let mut m = f64::INFINITY;
-                for i in 0..logs.len() {
-                    for j in i + 1..logs.len() {
-                        let (a, b) = (logs[i].p_ned[k], logs[j].p_ned[k]);
-                        m = m.min(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt());
-                    }
-                }
-                (logs[0].t_s[k], m)
-            })
-            .collect(),
-    )
+    let mut p = vec![[0.0; 3]; logs.len()];
+    let row = |k: usize, p: &mut Vec<[f64; 3]>| {
+        for (x, l) in p.iter_mut().zip(logs) {
+            *x = l.p_ned[k];
+        }
+        (logs[0].t_s[k], ipc_types::supervision::min_separation(p).0)
+    };
+    Some((0..logs[0].t_s.len()).map(|k| row(k, &mut p)).collect())
 }
 
 /// The points of a series both of whose coordinates are known (an unknown value is `NaN`).
@@ -199,33 +194,6 @@ fn finite(pts: impl Iterator<Item = (f64, f64)> + Clone) -> impl Iterator<Item =
 fn thin<T: Copy>(v: &[T], n: usize) -> impl Iterator<Item = T> + Clone + '_ {
     let step = v.len().div_ceil(n.max(1)).max(1);
     v.iter().step_by(step).copied()
-}
-
-fn palette(i: usize) -> RGBColor {
-    const C: [RGBColor; 10] = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(127, 127, 127),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-    ];
-    C[i % C.len()]
-}
-
-fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = it
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-9);
-    (lo - pad, hi + pad)
 }
 
 /// A time-series panel with one labelled line per series and a legend.

@@ -7,6 +7,7 @@
 //! * [`flight_report`]: the paper's figures and the accuracy tables of a run from its ULog files
 //!   (`flight-report`).
 //! * [`flight_plot`]: PNG plots of a flight from its per-airframe CSV logs `ap<I>.csv` (`plot-flight`).
+//! * [`plot_style`]: the colours and axis ranges both plotters share.
 //! * [`flight_summary`]: the run summary of `tools/run.sh` (`flight-summary`).
 //! * [`progress`]: the one updating line `tools/run.sh` shows during a flight (`status-monitor --progress`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
@@ -21,4 +22,5 @@ pub mod health;
 pub mod latency_report;
 pub mod lockstep;
 pub mod mavlink;
+pub mod plot_style;
 pub mod progress;

@@ -15,6 +15,7 @@
 use super::error::ReportError;
 use super::flight::Flight;
 use super::separation::Separation;
+use crate::plot_style::{palette, range};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -36,22 +37,6 @@ pub const FILES: [&str; 12] = [
 ];
 
 const BUCKETS: usize = 2000;
-
-fn palette(i: usize) -> RGBColor {
-    const C: [RGBColor; 10] = [
-        RGBColor(31, 119, 180),
-        RGBColor(255, 127, 14),
-        RGBColor(44, 160, 44),
-        RGBColor(214, 39, 40),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(127, 127, 127),
-        RGBColor(188, 189, 34),
-        RGBColor(23, 190, 207),
-    ];
-    C[i % C.len()]
-}
 
 /// The min and max of each of at most `buckets` time buckets, in time order (keeps the peaks).
 pub fn envelope(pts: &[(f64, f64)], buckets: usize) -> Vec<(f64, f64)> {
@@ -80,17 +65,6 @@ pub fn envelope(pts: &[(f64, f64)], buckets: usize) -> Vec<(f64, f64)> {
         }
     }
     out
-}
-
-fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = it
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    if !lo.is_finite() {
-        return (-1.0, 1.0);
-    }
-    let pad = ((hi - lo) * 0.05).max(1e-12).max(hi.abs().max(lo.abs()) * 1e-9);
-    (lo - pad, hi + pad)
 }
 
 /// An axis label: `0` for a rounding residue, plain decimals for spans of 0.1 and more, else
