@@ -290,17 +290,22 @@ pub fn summarize(dir: &Path, reach_tol_m: f64, interrupted: bool) -> Result<RunS
     })
 }
 
-/// A length in a unit that shows it: m, mm or µm.
+/// A length in a unit that shows it: m, mm, µm, or nm below 0.1 µm (a lock-step final error of
+/// 1e-9 m is not `0.0 µm`), exactly 0 as `0 m`.
 pub fn length(m: f64) -> String {
     let a = m.abs();
     if !m.is_finite() {
         format!("{m}")
+    } else if a == 0.0 {
+        "0 m".into()
     } else if a >= 1.0 {
         format!("{m:.3} m")
     } else if a >= 1e-3 {
         format!("{:.2} mm", m * 1e3)
-    } else {
+    } else if a >= 1e-7 {
         format!("{:.1} µm", m * 1e6)
+    } else {
+        format!("{:.2} nm", m * 1e9)
     }
 }
 
@@ -429,5 +434,7 @@ mod tests {
         assert_eq!(length(1.2e-5), "12.0 µm");
         assert_eq!(length(0.0042), "4.20 mm");
         assert_eq!(length(9.4244), "9.424 m");
+        assert_eq!(length(7.7e-10), "0.77 nm");
+        assert_eq!(length(0.0), "0 m");
     }
 }
