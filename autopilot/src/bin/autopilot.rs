@@ -18,17 +18,13 @@
 //! `ipc_types::process` (0 done, 1 failure, 2 bad input).
 
 use autopilot::phase::timer_phase_ns;
-use autopilot::runtime::{AutopilotLoop, IoxPlantPorts, RingTelemetry, PENDING};
+use autopilot::runtime::{AutopilotLoop, IoxPlantPorts, LogInfo, RunFiles, PENDING};
 use autopilot::{Autopilot, AutopilotConfig};
 use clap::{Parser, ValueEnum};
 use ipc_types::clock::{monotonic_ns, MonotonicClock, Periodic};
 use ipc_types::mode::RunMode;
-use ipc_types::outputs::{OutputSpec, Outputs};
 use ipc_types::process::{self, BadArg, Classified, Exit, PrefixArg, RtArgs};
 use ipc_types::services::{self, StackServices};
-use ipc_types::summary;
-use ipc_types::ulog::{params_of, ULogMeta, ULogSink};
-use ipc_types::writer::{CsvSink, RecordSink};
 use ipc_types::{rt, shutdown, Reference};
 use nalgebra::Vector3;
 use plant::HeliParams;
@@ -165,20 +161,17 @@ fn run(a: Args) -> Result<(), ApError> {
     let traj = plan.trajectories[me].clone();
     let goal = Vector3::from(traj.sample(traj.tf_s() + 1.0).p_ned);
 
-    let out = |name: String| a.out.as_ref().map(|d| d.join(name));
-    if let Some(d) = &a.out {
-        std::fs::create_dir_all(d).map_err(|e| ApError::Output(format!("{}: {e}", d.display())))?;
-    }
-    let sinks = record_sinks(&a, &cfg, me)?;
-    let comment = format!("autopilot airframe {me}, mode {}, wake {:?}", a.mode, a.wake);
-    let latency = out(format!("autopilot-{me}.hlog")).map(|p| (p, comment));
-    let spec = OutputSpec {
-        name: "ap-writer".into(),
-        sinks,
-        latency,
+    let info = LogInfo {
+        ver_sw: a.ver_sw.clone(),
+        scenario: a.scenario.clone(),
+        gains_preset: match &a.config {
+            Some(c) => c.display().to_string(),
+            None => format!("{:?} (default)", cfg.law).to_lowercase(),
+        },
     };
-    let (outputs, records, latency) = Outputs::start(spec).map_err(|e| ApError::Output(e.to_string()))?;
-    let mut tel = RingTelemetry { records, latency };
+    let comment = format!("autopilot airframe {me}, mode {}, wake {:?}", a.mode, a.wake);
+    let (files, mut tel) =
+        RunFiles::open(a.out.as_deref(), me, &cfg, &info, comment).map_err(|e| ApError::Output(e.to_string()))?;
 
     let rt_report = rt::apply(&a.rt.options(a.mode == RunMode::Realtime, 70));
     eprintln!(
@@ -209,23 +202,13 @@ fn run(a: Args) -> Result<(), ApError> {
     lp.finish(&mut ports, &clock);
     drop(rt_report);
     drop(tel);
-    // The summary is written whatever the outputs did; a failed output makes the exit status 1.
-    let (written, finish_err) = match outputs.finish() {
-        Ok(w) => (w, None),
-        Err(e) => (Default::default(), Some(e.to_string())),
-    };
     let wake = if a.mode == RunMode::Lockstep {
         "event"
     } else {
         ["timer", "event"][a.wake as usize]
     };
     let mut s = lp.summary(end, a.mode, wake, wall_time_s);
-    s.latency_records_dropped = written.latency_records_dropped;
-    s.flight_log_dropped = written.records.dropped;
-    s.output_failures = summary::OutputFailure::collect(&written.records.failed, finish_err);
-    if let Some(p) = out(format!("ap{me}-summary.json")) {
-        summary::write(&p, &s).map_err(|e| ApError::Output(e.to_string()))?;
-    }
+    files.finish(&mut s).map_err(|e| ApError::Output(e.to_string()))?;
     eprintln!(
         "{tag}: end ({}) after {} steps; state seq gaps {}; tracking max {:.3e} m at {:.2} s, rms {:.3e} m",
         serde_json::to_string(&end).unwrap_or_default().trim_matches('"'),
@@ -242,26 +225,4 @@ fn run(a: Args) -> Result<(), ApError> {
         Some(f) => Err(ApError::Output(format!("{}: {}", f.path.display(), f.reason))),
         None => Ok(()),
     }
-}
-
-/// The flight-record files of `--out`: `ap<I>.csv` (50 Hz) and the ULog flight log `ap<I>.ulg`.
-fn record_sinks(a: &Args, cfg: &AutopilotConfig, me: usize) -> Result<Vec<Box<dyn RecordSink>>, ApError> {
-    let Some(dir) = &a.out else { return Ok(Vec::new()) };
-    let out = |e: &dyn std::fmt::Display| ApError::Output(e.to_string());
-    let every = (cfg.rates.inner_hz / 50).max(1) as u64;
-    let csv = CsvSink::create(&dir.join(format!("ap{me}.csv")), every).map_err(|e| out(&e))?;
-    let path = dir.join(format!("ap{me}.ulg"));
-    let meta = ULogMeta {
-        sys_name: "heli-formation".into(),
-        ver_sw: a.ver_sw.clone(),
-        airframe: me as u32,
-        scenario: a.scenario.clone(),
-        gains_preset: match &a.config {
-            Some(c) => c.display().to_string(),
-            None => format!("{:?} (default)", cfg.law).to_lowercase(),
-        },
-        params: params_of(cfg).map_err(|e| out(&format!("{}: {e}", path.display())))?,
-    };
-    let ulog = ULogSink::create(&path, &meta).map_err(|e| out(&e))?;
-    Ok(vec![Box::new(csv), Box::new(ulog)])
 }

@@ -5,12 +5,15 @@
 //!   policy is unit-tested with a scripted plant and a simulated clock (`autopilot/tests/autopilot_loop.rs`).
 //! * [`PlantPorts`] (`ports.rs`) and its iceoryx2 implementation [`IoxPlantPorts`] (`iox.rs`).
 //! * [`LoopTelemetry`] (`telemetry.rs`): records and timing leave through lock-free rings.
+//! * [`RunFiles`] (`files.rs`): the files of `--out` behind that telemetry, and the summary.
 
+mod files;
 mod iox;
 mod looper;
 mod ports;
 mod telemetry;
 
+pub use files::{FilesError, LogInfo, RunFiles};
 pub use iox::{IoxPlantPorts, PLANT_POKE_MIN_MS, PLANT_POLL_MS};
 pub use looper::{AutopilotLoop, EVENT_WAIT_LOCKSTEP_NS, EVENT_WAIT_REALTIME_NS, NEIGHBOUR_WAIT_NS, PENDING};
 pub use ports::PlantPorts;
