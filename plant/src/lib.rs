@@ -12,6 +12,8 @@
 //! * [`mavlink`]: PX4's simulator MAVLink interface: geodesy, the actuator mapping, the quantisation of
 //!   the state messages, the sensor model; with the `mavlink` feature, the wire format and the
 //!   emulator's MAVLink mode (the simulator side).
+//! * `host` (feature `runtime`): the plant side as a process, shared by the `plant` binary and the
+//!   MAVLink bridge.
 //!
 //! Frames and units: positions and velocities are NED (z down) in m and m/s, Euler angles
 //! `Θ = [φ, θ, ψ]` (ZYX) in rad, body rates `Ω = [p, q, r]` in rad/s. The collective `δcol` is the
@@ -25,6 +27,8 @@ pub mod mavlink;
 pub mod params;
 pub mod source;
 
+#[cfg(feature = "runtime")]
+pub mod host;
 #[cfg(feature = "runtime")]
 pub mod runtime;
 

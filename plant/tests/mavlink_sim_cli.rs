@@ -1,9 +1,10 @@
-//! `plant-mavlink-sim`'s usage errors: exit status 2 with a message naming the option, file or field.
+//! `plant mavlink-sim`'s usage errors: exit status 2 with a message naming the option, file or field.
 
 use std::process::Command;
 
 fn run(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_plant-mavlink-sim"))
+    let out = Command::new(env!("CARGO_BIN_EXE_plant"))
+        .arg("mavlink-sim")
         .args(args)
         .output()
         .expect("binary");

@@ -26,7 +26,11 @@
 //! flies on the held-then-trim command and a reconnecting FC gets the current step.
 //!
 //! **Real time** (`lockstep = false`): the caller steps on its own clock; the newest command of each FC
-//! is applied (zero-order hold) whatever its `time_usec`.
+//! is applied (zero-order hold) whatever its `time_usec`. With a latency recorder
+//! ([`MavlinkSim::set_latency`]) the first command of an FC whose `time_usec` is that of one of the
+//! last [`SENT_RING`] steps records `sense_to_actuate`: the wall time from sending that step to
+//! receiving the answer, so the whole loop behind the link (the bridge, the autopilot) is measured
+//! where the airframe is.
 //!
 //! Simulation time on the wire is `time_usec = time_base_us + k · dt_us` (the base keeps it nonzero:
 //! PX4 reads a zero timestamp as "never").
@@ -40,6 +44,7 @@ use super::sensors::SensorModel;
 use super::signing::SigningKey;
 use super::stream::{wait_any, MavStream, StreamConfig};
 use crate::{Command, Fleet};
+use ipc_types::latency::{MetricId, Recorder};
 use ipc_types::supervision::{Applied, CommandHold, HoldPolicy};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener};
 use std::time::{Duration, Instant};
@@ -48,6 +53,8 @@ use std::time::{Duration, Instant};
 pub const DEFAULT_BASE_PORT: u16 = 4560;
 /// The simulator's own system id (a flight controller of airframe i is typically 1 + i).
 pub const DEFAULT_SIM_SYSTEM_ID: u8 = 200;
+/// Real time: the steps whose send times are kept to time the answers (64 ms at 1 kHz).
+pub const SENT_RING: usize = 64;
 
 /// How the simulator serves its flight controllers.
 #[derive(Debug, Clone)]
@@ -151,6 +158,8 @@ struct SimLink {
     /// Lock-step: missed a step's deadline and not answered in time since.
     lagging: bool,
     applied: Applied,
+    /// Real time: the newest step time an answer was timed for.
+    timed_us: u64,
 }
 
 /// How a lock-step wait ended.
@@ -176,6 +185,9 @@ pub struct MavlinkSim {
     step_sent_at: Instant,
     /// A step was sent and not yet taken.
     step_in_flight: bool,
+    /// Real time: `(time_usec, CLOCK_MONOTONIC ns)` of the last steps sent, by step index modulo the size.
+    sent: [(u64, u64); SENT_RING],
+    latency: Option<Recorder>,
 }
 
 impl MavlinkSim {
@@ -224,6 +236,7 @@ impl MavlinkSim {
                 answered: false,
                 lagging: false,
                 applied: Applied::None,
+                timed_us: 0,
             });
         }
         let gps_every = ((1.0 / fleet.dt_s) / cfg.gps_rate_hz).round().max(1.0) as u64;
@@ -239,6 +252,8 @@ impl MavlinkSim {
             next_heartbeat: Instant::now(),
             step_sent_at: Instant::now(),
             step_in_flight: false,
+            sent: [(u64::MAX, 0); SENT_RING],
+            latency: None,
         })
     }
 
@@ -272,6 +287,31 @@ impl MavlinkSim {
         self.links[i].applied
     }
 
+    /// Real time: records `sense_to_actuate` (see the module doc) and the loop's wake-up lateness
+    /// ([`Self::record_wake`]) into `rec`.
+    pub fn set_latency(&mut self, rec: Recorder) {
+        self.latency = Some(rec);
+    }
+
+    /// Gives the latency recorder back (to close its log).
+    pub fn take_latency(&mut self) -> Option<Recorder> {
+        self.latency.take()
+    }
+
+    /// Real time: the caller's loop woke `lateness_ns` after its deadline, having missed `missed`.
+    pub fn record_wake(&mut self, lateness_ns: u64, missed: u64) {
+        if let Some(r) = &mut self.latency {
+            r.record(MetricId::PlantWakeLateness, lateness_ns);
+            if missed > 0 {
+                r.record_n(
+                    MetricId::DeadlineMiss,
+                    lateness_ns,
+                    missed.min(u64::from(u32::MAX)) as u32,
+                );
+            }
+        }
+    }
+
     /// `time_usec` of the current step.
     pub fn time_usec(&self) -> u64 {
         self.cfg.time_base_us + self.fleet.step_index * self.dt_us
@@ -290,6 +330,9 @@ impl MavlinkSim {
         let lockstep = self.cfg.lockstep;
         let dt_us = self.dt_us;
         let in_flight = self.step_in_flight;
+        let base_us = self.cfg.time_base_us;
+        let sent = &self.sent;
+        let mut latency = self.latency.as_mut();
         for (i, link) in self.links.iter_mut().enumerate() {
             let limits = self.fleet.airframes[i].limits;
             if let Ok((s, _)) = link.listener.accept() {
@@ -312,6 +355,7 @@ impl MavlinkSim {
                 lagging,
                 hsq_every,
                 odometry_every,
+                timed_us,
                 ..
             } = link;
             let mut stale = 0u64;
@@ -329,6 +373,14 @@ impl MavlinkSim {
                     if lockstep && time_usec != t_us {
                         stale += 1;
                         return;
+                    }
+                    if let Some(r) = latency.as_mut() {
+                        let k = time_usec.wrapping_sub(base_us) / dt_us;
+                        let (t, at_ns) = sent[(k % SENT_RING as u64) as usize];
+                        if t == time_usec && time_usec > *timed_us {
+                            *timed_us = time_usec;
+                            r.record(MetricId::SenseToActuate, mono_ns().saturating_sub(at_ns));
+                        }
                     }
                     let u = actuators::from_controls(&controls, &limits);
                     hold.latch(
@@ -383,6 +435,9 @@ impl MavlinkSim {
         let t_us = self.time_usec();
         let k = self.fleet.step_index;
         let gps_due = k.is_multiple_of(self.gps_every);
+        if self.latency.is_some() {
+            self.sent[(k % SENT_RING as u64) as usize] = (t_us, mono_ns());
+        }
         for (i, link) in self.links.iter_mut().enumerate() {
             link.answered = false;
             if !link.stream.is_connected() {
