@@ -4,6 +4,8 @@
 #   tools/run.sh [--scenario FILE | --airframes N] [--lockstep] [--duration S] [--out DIR]
 #                [--wake timer|event] [--plant-config FILE] [--hover S] [--baseline-s S] [--no-baselines]
 #                [--prefix P] [--bin-dir DIR] [--plan plan.json] [--no-cpu-dma-latency]
+#                [--plant emulator|mavlink] [--sim-host H] [--sim-port-base P]
+#                [--mavlink-state odometry|hil-state-quaternion] [--rate-hz R] [--ap-config FILE]
 #
 # From a fresh clone it builds in release mode if needed (cargo is quick when nothing changed), then:
 #   1. `planner solve --flight --publish PREFIX` solves the scenario, writes plan.json and stays up
@@ -23,6 +25,14 @@
 #      priority), then `latency-report` on the run folder.
 #   4. `flight-report` draws the paper's figures from the flight logs (ap<I>.ulg) into report/, and
 #      `flight-summary` prints the summary and writes summary.json in the run folder.
+# --plant mavlink: the plant's place is taken by the MAVLink bridge (`mavlink-bridge`, the same
+# services and files) flying the emulator's MAVLink mode (`plant mavlink-sim`, on free loopback ports)
+# over PX4's simulator interface; with --sim-host and/or --sim-port-base only the bridge starts, for a
+# simulator of your own (PX4 convention: airframe i on port P + i), and waits for it. The states come
+# from ODOMETRY (asked of the simulator, float precision); --mavlink-state hil-state-quaternion flies
+# on HIL_STATE_QUATERNION instead (1e-7 deg positions: docs/mavlink.md). --rate-hz R sets the step rate
+# of the plant, simulator and bridge; the autopilots' rates.inner_hz must be R (--ap-config FILE, passed
+# to every autopilot; run.sh checks it says inner_hz = R).
 # During the flight one line shows the progress (plant time against t_f, airframes arrived, the worst
 # tracking error so far, missed deadlines): updated in place on a terminal, a plain line every 5 s
 # otherwise.
@@ -62,8 +72,14 @@ DMA_ZERO=1
 # SCHED_FIFO priority of the autopilots' attitude loops, and of the plain-loop baselines that are
 # compared with them (the plant runs at its own default, 80).
 AP_PRIORITY=70
+PLANT_KIND=emulator
+SIM_HOST=""
+SIM_PORT_BASE=""
+MAVLINK_STATE=odometry
+RATE_HZ=""
+AP_CONFIG=""
 
-usage() { sed -n '2,44p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,53p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run.sh: $*" >&2; exit 2; }
 need_arg() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value"; }
 
@@ -83,11 +99,28 @@ while [ $# -gt 0 ]; do
     --bin-dir) need_arg "$@"; BIN_DIR="$2"; shift 2 ;;
     --plan) need_arg "$@"; PLAN_FILE="$2"; shift 2 ;;
     --no-cpu-dma-latency) DMA_ZERO=0; shift ;;
+    --plant) need_arg "$@"; PLANT_KIND="$2"; shift 2 ;;
+    --sim-host) need_arg "$@"; SIM_HOST="$2"; shift 2 ;;
+    --sim-port-base) need_arg "$@"; SIM_PORT_BASE="$2"; shift 2 ;;
+    --mavlink-state) need_arg "$@"; MAVLINK_STATE="$2"; shift 2 ;;
+    --rate-hz) need_arg "$@"; RATE_HZ="$2"; shift 2 ;;
+    --ap-config) need_arg "$@"; AP_CONFIG="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
 case "$WAKE" in timer|event) ;; *) die "--wake '$WAKE': must be timer or event" ;; esac
+case "$PLANT_KIND" in emulator|mavlink) ;; *) die "--plant '$PLANT_KIND': must be emulator or mavlink" ;; esac
+case "$MAVLINK_STATE" in odometry|hil-state-quaternion) ;; *) die "--mavlink-state '$MAVLINK_STATE': must be odometry or hil-state-quaternion" ;; esac
+EXTERNAL_SIM=0; [ -n "$SIM_HOST$SIM_PORT_BASE" ] && EXTERNAL_SIM=1
+[ "$EXTERNAL_SIM" = 0 ] || [ "$PLANT_KIND" = mavlink ] || die "--sim-host and --sim-port-base need --plant mavlink"
+if [ -n "$RATE_HZ" ]; then [[ "$RATE_HZ" =~ ^[0-9]+$ ]] && [ "$RATE_HZ" -ge 1 ] || die "--rate-hz '$RATE_HZ': must be a positive integer"; fi
+if [ -n "$AP_CONFIG" ]; then [ -f "$AP_CONFIG" ] || die "--ap-config '$AP_CONFIG': no such file"; AP_CONFIG="$(cd "$(dirname "$AP_CONFIG")" && pwd)/$(basename "$AP_CONFIG")"; fi
+# One state sample per step: the autopilots' inner rate must be the plant's (docs/mavlink.md, Rates).
+if [ -n "$RATE_HZ" ] && [ "$RATE_HZ" != 1000 ]; then
+  [ -n "$AP_CONFIG" ] && grep -Eq "^[[:space:]]*inner_hz[[:space:]]*=[[:space:]]*$RATE_HZ[[:space:]]*(#.*)?$" "$AP_CONFIG" \
+    || die "--rate-hz $RATE_HZ: give --ap-config with [rates] inner_hz = $RATE_HZ (the autopilots step once per state)"
+fi
 if [ -n "$AIRFRAMES" ]; then
   [[ "$AIRFRAMES" =~ ^[0-9]+$ ]] && [ "$AIRFRAMES" -ge 1 ] || die "--airframes '$AIRFRAMES': must be a positive integer"
   [ "$SCENARIO_SET" = 0 ] || die "--scenario and --airframes exclude each other"
@@ -127,10 +160,10 @@ if [ -z "$BIN_DIR" ]; then
   echo "run.sh: building (release) ..." >&2
   (cd "$ROOT" && cargo build --release --quiet -p planner -p plant -p autopilot -p tools --bin planner --bin plant \
     --bin autopilot --bin plan-serve --bin flight-summary --bin latency-report --bin baseline-periodic --bin baseline-udp \
-    --bin status-monitor --bin flight-report --bin stack-services) \
+    --bin status-monitor --bin flight-report --bin stack-services --bin mavlink-bridge) \
     || { echo "run.sh: build failed" >&2; exit 1; }
 fi
-for b in planner plant autopilot flight-summary plan-serve stack-services; do
+for b in planner plant autopilot flight-summary plan-serve stack-services $([ "$PLANT_KIND" = mavlink ] && echo mavlink-bridge); do
   [ -x "$BIN/$b" ] || { echo "run.sh: $BIN/$b missing (build with cargo build --release --bins)" >&2; exit 1; }
 done
 # A plan given to fly is read and checked (and its airframe count against --airframes) before
@@ -296,6 +329,9 @@ PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" 
 [ -n "$DURATION" ] && PLANT_ARGS+=(--duration "$DURATION")
 [ -n "$PLANT_CONFIG" ] && PLANT_ARGS+=(--config "$PLANT_CONFIG")
 [ "$WAKE" = event ] && PLANT_ARGS+=(--notify)
+[ -n "$RATE_HZ" ] && PLANT_ARGS+=(--rate-hz "$RATE_HZ")
+AP_EXTRA=()
+[ -n "$AP_CONFIG" ] && AP_EXTRA+=(--config "$AP_CONFIG")
 RT_ARGS=()
 [ "$DMA_ZERO" = 1 ] && [ "$MODE" = realtime ] && RT_ARGS+=(--cpu-dma-latency-zero)
 # The health monitor (heartbeats of every process; health.json at the end), not real time. It also
@@ -305,14 +341,39 @@ if [ -x "$BIN/status-monitor" ]; then
     3>&2 >"$OUT/monitor.log" 2>&1 &
   PIDS+=("$!"); NAMES+=(monitor); CORESOF+=("$CORE_A")
 fi
-start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+SIM_PID=""
+if [ "$PLANT_KIND" = emulator ]; then
+  start plant "$CORE_A" "$BIN/plant" "${PLANT_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+else
+  # The bridge in the plant's place; the emulator's MAVLink mode (unless the simulator is yours) on the
+  # other core, running a little longer than the bridge so the bridge ends the run.
+  BRIDGE_ARGS=(--sim-host "${SIM_HOST:-127.0.0.1}")
+  [ "$MAVLINK_STATE" = odometry ] && BRIDGE_ARGS+=(--odometry)
+  if [ "$EXTERNAL_SIM" = 0 ]; then
+    SIM_DURATION="$(awk -v t="${TF:-0}" -v d="${DURATION:-0}" 'BEGIN { x = (d > 0 ? d : t + 40) + 5; printf "%.3f", x }')"
+    SIM_ARGS=(mavlink-sim --plan "$OUT/plan.json" --mode "$MODE" --base-port 0 --port-file "$OUT/mavlink-sim.port"
+      --duration "$SIM_DURATION" --out "$OUT" --core "$CORE_B")
+    [ "$MAVLINK_STATE" = odometry ] && SIM_ARGS+=(--odometry)
+    [ -n "$PLANT_CONFIG" ] && SIM_ARGS+=(--config "$PLANT_CONFIG")
+    [ -n "$RATE_HZ" ] && SIM_ARGS+=(--rate-hz "$RATE_HZ")
+    start mavlink-sim "$CORE_B" "$BIN/plant" "${SIM_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+    SIM_PID="${PIDS[-1]}"
+    while [ ! -s "$OUT/mavlink-sim.port" ]; do
+      kill -0 "$SIM_PID" 2>/dev/null || { cat "$OUT/mavlink-sim.log" >&2; echo "run.sh: the emulator's MAVLink mode did not start" >&2; exit 1; }
+      sleep 0.05
+    done
+    SIM_PORT_BASE="$(cat "$OUT/mavlink-sim.port")"
+  fi
+  BRIDGE_ARGS+=(--sim-port-base "${SIM_PORT_BASE:-4560}")
+  start bridge "$CORE_A" "$BIN/mavlink-bridge" "${PLANT_ARGS[@]}" "${BRIDGE_ARGS[@]}" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+fi
 PLANT_PID="${PIDS[-1]}"
 FIRST_AP=${#PIDS[@]}
 for ((i = 0; i < N; i++)); do
   if [ "$NCORES" = 2 ] && [ $(((i + 1) % 2)) = 1 ]; then c="$CORE_B"; else c="$CORE_A"; fi
   start "ap$i" "$c" "$BIN/autopilot" --airframe "$i" --airframes "$N" --prefix "$PREFIX" --mode "$MODE" \
     --wake "$WAKE" --cores "$NCORES" --core "$c" --fifo-priority "$AP_PRIORITY" --out "$OUT" \
-    --ver-sw "$VER_SW" --scenario "$SCENARIO_NAME" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
+    --ver-sw "$VER_SW" --scenario "$SCENARIO_NAME" ${AP_EXTRA[@]+"${AP_EXTRA[@]}"} ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 done
 # Real time: the plain-loop baseline also runs beside the flight, on the second core at the autopilots'
 # priority, so one wake-up baseline shares the flight's window of host noise (the one after the flight
@@ -323,7 +384,9 @@ if [ "$MODE" = realtime ] && [ "$BASELINES" = 1 ] && [ -x "$BIN/baseline-periodi
   start baseline-flight "$CORE_B" "$BIN/baseline-periodic" --duration "$IN_FLIGHT_S" --core "$CORE_B" \
     --priority "$AP_PRIORITY" --no-cyclictest --out "$OUT/baseline-periodic-in-flight.hlog" ${RT_ARGS[@]+"${RT_ARGS[@]}"}
 fi
-echo "run.sh: flying $N airframes ($MODE, wake $WAKE); plant pid $PLANT_PID; logs in $OUT" >&2
+WHAT="plant pid $PLANT_PID"
+[ "$PLANT_KIND" = mavlink ] && WHAT="MAVLink bridge pid $PLANT_PID${SIM_PID:+, simulator (plant mavlink-sim) pid $SIM_PID}"
+echo "run.sh: flying $N airframes ($MODE, wake $WAKE); $WHAT; logs in $OUT" >&2
 
 # Wait for the plant to end the run, sampling memory once a second.
 while kill -0 "$PLANT_PID" 2>/dev/null; do sample_rss; sleep 1 & wait $! 2>/dev/null || true; done
@@ -338,6 +401,10 @@ for _ in $(seq 50); do
   [ "$alive" = 0 ] && break
   sleep 0.1
 done
+# The emulator's MAVLink mode ends once the bridge has closed its links.
+if [ -n "$SIM_PID" ]; then
+  for _ in $(seq 50); do kill -0 "$SIM_PID" 2>/dev/null || break; sleep 0.1; done
+fi
 
 # 3. Latency: same-run baselines on the same cores, then the report (real time only, a whole run).
 if [ "$MODE" = realtime ] && [ "${EXIT[$PLANT_PID]}" = 0 ]; then

@@ -107,25 +107,35 @@ fn links_and_the_mavlink_emulator_allocate_nothing_after_start_up() {
         assert_eq!(n, 0, "lock-step (odometry {odometry}): {n} allocations in 2000 steps");
         assert_eq!(src.counters(0).steps_answered, 2200);
     }
-    // Real time: the simulator steps on its own, the source reports the newest states.
+    // Real time: the simulator steps on its own, the source reports each new state once; commands go
+    // out as they arrive (forward) and at a tick only when changed (advance).
     let (mut sim, mut src) = pair(false, false);
-    let step_rt = |sim: &mut MavlinkSim, src: &mut MavlinkSource| {
+    let mut fresh = 0u64;
+    let mut step_rt = |sim: &mut MavlinkSim, src: &mut MavlinkSource, k: u64| {
         sim.send_step();
         sim.service();
+        let _ = src.arrivals();
         let _ = src.poll(200_000);
-        let _ = (src.state(0), src.state(1));
-        src.advance(&u, 1);
+        if src.state(0).fresh {
+            fresh += 1;
+        }
+        let v = [Command {
+            col_rad: 0.001 * (k % 2) as f64,
+            ..Command::default()
+        }; 2];
+        src.forward(1, &v[1], src.step_index());
+        src.advance(&v, 1);
         sim.service();
         sim.step();
     };
-    for _ in 0..200 {
-        step_rt(&mut sim, &mut src);
+    for k in 0..200 {
+        step_rt(&mut sim, &mut src, k);
     }
     let n = counted(|| {
-        for _ in 0..2000 {
-            step_rt(&mut sim, &mut src);
+        for k in 0..2000 {
+            step_rt(&mut sim, &mut src, k);
         }
     });
     assert_eq!(n, 0, "real time: {n} allocations in 2000 steps");
-    assert!(src.state(0).fresh && src.counters(0).tx_messages > 2000);
+    assert!(fresh > 1000 && src.counters(0).tx_messages > 2000, "{fresh} fresh");
 }

@@ -1,7 +1,9 @@
 //! Real time through the MAVLink pair: the emulator's MAVLink mode free-running at 1 kHz on absolute
 //! deadlines in one thread, the bridge's `MavlinkSource` polled by a 1 kHz loop in another, the
 //! extended autopilot hovering two airframes on ODOMETRY states. The answers carry no lock-step flag,
-//! the simulator applies them as they come (zero-order hold), and the formation holds its hover.
+//! the simulator applies them as they come (zero-order hold), and the formation holds its hover. A
+//! state is reported fresh once (the step it is of is new): the autopilot steps on it once, and a tick
+//! without a new state keeps the last command.
 
 use autopilot::{Autopilot, AutopilotConfig, Law};
 use ipc_types::clock::{monotonic_ns, Periodic};
@@ -53,14 +55,20 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
         .collect();
     let mut timer = Periodic::new(1_000_000, monotonic_ns() + 1_000_000).unwrap();
     let (mut fresh_steps, mut steps) = (0u64, 0u64);
+    let mut u = [Command::default(); 2];
+    let mut last_t = [f64::NEG_INFINITY; 2];
+    let mut repeats = 0u64;
     let t_end = Instant::now() + Duration::from_secs(20);
     while !sim_thread.is_finished() && Instant::now() < t_end {
         timer.wait();
         let _ = src.poll(0);
-        let mut u = [Command::default(); 2];
         for i in 0..2 {
             let s = src.state(i);
             if s.fresh {
+                if s.t_s <= last_t[i] {
+                    repeats += 1;
+                }
+                last_t[i] = s.t_s;
                 let r = RefPoint {
                     p_ned: starts[i].into(),
                     v_ned: [0.0; 3],
@@ -90,4 +98,5 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
         println!("airframe {i}: hover error {err:.2e} m; sim {c:?}; link {l:?}");
     }
     assert!(fresh_steps * 2 >= steps, "fresh on {fresh_steps} of {steps} steps");
+    assert_eq!(repeats, 0, "a state was reported fresh twice");
 }

@@ -57,6 +57,9 @@ pub struct LinkCounters {
     pub time_not_increasing: u64,
     /// A reconnected simulator's clock had started again; the step count continued.
     pub clock_rebases: u64,
+    /// Step markers more than one loop period after the previous one (steps the simulator skipped, or
+    /// a simulator stepping at another rate).
+    pub marker_gaps: u64,
     /// Lock-step: answers whose `time_usec` did not echo the step waited for.
     pub stale_answers: u64,
     /// Lock-step: steps taken without this link's answer (it timed out).

@@ -23,7 +23,8 @@ use super::sim::{MavlinkSim, SimConfig, WaitOutcome, DEFAULT_BASE_PORT, DEFAULT_
 use crate::{Fleet, PlantConfig};
 use ipc_types::clock::{monotonic_ns, Periodic};
 use ipc_types::latency::{LatencyLogger, LoggerConfig};
-use ipc_types::process::{Classified, Exit};
+use ipc_types::process::{Classified, Exit, RtArgs};
+use ipc_types::rt;
 use ipc_types::{Plan, Reference};
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -56,9 +57,13 @@ pub struct SimArgs {
     /// Address to listen on.
     #[arg(long, default_value = "127.0.0.1")]
     pub bind: IpAddr,
-    /// Airframe i listens on base-port + i.
+    /// Airframe i listens on base-port + i; 0: the first free range of consecutive ports from a start
+    /// the process id picks (give --port-file to learn it).
     #[arg(long, default_value_t = DEFAULT_BASE_PORT)]
     pub base_port: u16,
+    /// Write the base port to this file once listening (for a bridge started after it).
+    #[arg(long)]
+    pub port_file: Option<PathBuf>,
     /// Also send ODOMETRY (float precision) every step.
     #[arg(long)]
     pub odometry: bool,
@@ -89,6 +94,8 @@ pub struct SimArgs {
     /// Folder for mavlink-sim-summary.json (and, in real time, mavlink-sim.hlog).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub rt: RtArgs,
 }
 
 /// `LAT,LON,ALT` (deg, deg, m).
@@ -205,10 +212,16 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
         signing,
         ..SimConfig::default()
     };
-    let mut sim = MavlinkSim::bind(Fleet::new(&cfg, &starts, dt_s), sim_cfg).map_err(|e| match e {
-        super::sim::SimError::Bind { .. } => SimRunError::Run(e.to_string()),
-        _ => SimRunError::Input(e.to_string()),
-    })?;
+    let fleet = Fleet::new(&cfg, &starts, dt_s);
+    let mut sim = bind(fleet, sim_cfg)?;
+    let base_port = sim.port(0);
+    if let Some(p) = &a.port_file {
+        // Written whole, then renamed, so a reader never sees half a number.
+        let tmp = p.with_extension("tmp");
+        std::fs::write(&tmp, format!("{base_port}\n"))
+            .and_then(|_| std::fs::rename(&tmp, p))
+            .map_err(|e| SimRunError::Run(format!("{}: {e}", p.display())))?;
+    }
     let latency = match (&a.out, a.mode) {
         (Some(d), SimMode::Realtime) => {
             std::fs::create_dir_all(d).map_err(|e| SimRunError::Run(format!("{}: {e}", d.display())))?;
@@ -226,8 +239,8 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
     eprintln!(
         "mavlink-sim: {n} airframes on {}:{}..{}, {:?}, {} Hz{}; waiting for the flight controllers",
         a.bind,
-        a.base_port,
-        usize::from(a.base_port) + n - 1,
+        base_port,
+        usize::from(base_port) + n - 1,
         a.mode,
         a.rate_hz,
         if a.signing_key.is_some() { ", signed" } else { "" }
@@ -249,6 +262,8 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
         }
     }
     let max_steps = (duration_s / dt_s).round() as u64;
+    let rt_report = rt::apply(&a.rt.options(a.mode == SimMode::Realtime, 80));
+    eprintln!("mavlink-sim: {rt_report}");
     let wall = Instant::now();
     let (mut timeouts, mut missed) = (0u64, 0u64);
     let end = match a.mode {
@@ -302,7 +317,13 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
             }
         }
     };
+    if end == "duration" {
+        // The last step's states, so flight controllers that end at the same step get them.
+        sim.send_step();
+        sim.idle_until_ns(monotonic_ns() + 20_000_000);
+    }
     let wall_time_s = wall.elapsed().as_secs_f64();
+    drop(rt_report);
     drop(sim.take_latency());
     let latency_log = match latency {
         Some(l) => Some(l.stop().map_err(|e| SimRunError::Run(e.to_string()))?.path),
@@ -335,4 +356,30 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
     }
     eprintln!("mavlink-sim: end ({end}) after {} steps, {:.3} s", f.step_index, f.t_s);
     Ok(summary)
+}
+
+/// Binds `a.base_port..+n`, or with base 0 the first free range of consecutive ports from a start
+/// between 20000 and 59999 that the process id picks (up to 50 tries, 97 ports apart).
+fn bind(fleet: Fleet, cfg: SimConfig) -> Result<MavlinkSim, SimRunError> {
+    let classify = |e: super::sim::SimError| match e {
+        super::sim::SimError::Bind { .. } => SimRunError::Run(e.to_string()),
+        _ => SimRunError::Input(e.to_string()),
+    };
+    if cfg.base_port != 0 {
+        return MavlinkSim::bind(fleet, cfg).map_err(classify);
+    }
+    let mut last = None;
+    for k in 0..50u32 {
+        let base = 20_000 + (std::process::id().wrapping_mul(7919).wrapping_add(k * 97) % 40_000) as u16;
+        let try_cfg = SimConfig {
+            base_port: base,
+            ..cfg.clone()
+        };
+        match MavlinkSim::bind(fleet.clone(), try_cfg) {
+            Ok(sim) => return Ok(sim),
+            Err(e @ super::sim::SimError::Bind { .. }) => last = Some(e),
+            Err(e) => return Err(classify(e)),
+        }
+    }
+    Err(classify(last.expect("at least one try")))
 }

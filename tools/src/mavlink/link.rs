@@ -5,7 +5,7 @@
 //!   blocking (a non-blocking `connect` checked on later calls) and retried every
 //!   [`LinkConfig::retry_every`] (100 ms) until the simulator accepts, also after a disconnect (PX4
 //!   must be restarted instead). On each connection: HEARTBEAT, then MAV_CMD_SET_MESSAGE_INTERVAL for
-//!   HIL_STATE_QUATERNION at the loop period.
+//!   HIL_STATE_QUATERNION at the loop period (and, with [`LinkConfig::ask_odometry`], for ODOMETRY).
 //! * **Heartbeat** at 1 Hz (`MAV_TYPE_HELICOPTER`, armed, own system id).
 //! * **State** from HIL_STATE_QUATERNION (quaternion, body rates, lat/lon/alt through
 //!   [`plant::mavlink::geo`] around the home, velocity) or, once the simulator sent an ODOMETRY on this
@@ -16,12 +16,17 @@
 //!   measured from it. After a reconnect the old marker and state are dropped; if the simulator's
 //!   clock started again (its first marker is not newer than the last before), the epoch moves so the
 //!   step count continues where it was (counted `clock_rebases`).
+//! * **Rate**: the simulator's step must be the loop period: consecutive markers more than one period
+//!   apart are counted (`marker_gaps`: steps the simulator skipped) and the smallest interval of the
+//!   connection is kept ([`FcLink::marker_interval_us`]); one that is not the period means the
+//!   simulator runs at another rate than the bridge (and its autopilots) were told.
 //! * **Step delivered**: the newest marker, with a state of the same time, or with the newest state once
 //!   [`STATE_GRACE`] passed without one (counted `steps_with_old_state`).
 //! * **Answer**: [`FcLink::answer`] sends HIL_ACTUATOR_CONTROLS (the command normalised by
 //!   [`plant::mavlink::actuators`], mode armed); in lock-step it answers each marker exactly once,
-//!   `time_usec` echoed and `flags` bit 0 set; in real time it sends on every call with the newest
-//!   marker's time and `flags` 0.
+//!   `time_usec` echoed and `flags` bit 0 set; in real time it sends with the newest marker's time and
+//!   `flags` 0. [`FcLink::forward`] (real time) sends a command as it arrives, with the simulator time
+//!   of the step it was computed from.
 //! * **Freshness**: a link without a state for longer than [`LinkConfig::state_timeout`] (default
 //!   [`DEFAULT_STATE_TIMEOUT`], 300 ms), or not connected, is stale (counted once per episode). In
 //!   lock-step the silence is counted from the later of the newest state and the last answer, since
@@ -31,7 +36,7 @@
 //! buffers fixed ([`plant::mavlink::stream`]).
 
 use plant::mavlink::actuators::{to_controls, FLAG_LOCKSTEP, MODE_ARMED};
-use plant::mavlink::codec::{self, Inbound, ID_HIL_STATE_QUATERNION};
+use plant::mavlink::codec::{self, Inbound, ID_HIL_STATE_QUATERNION, ID_ODOMETRY};
 use plant::mavlink::counters::LinkCounters;
 use plant::mavlink::geo::{Home, HomeError, LocalProjection};
 use plant::mavlink::quantise::{decode_hsq, decode_odometry};
@@ -69,6 +74,9 @@ pub struct LinkConfig {
     pub period_us: u64,
     pub state_timeout: Duration,
     pub retry_every: Duration,
+    /// Also ask for ODOMETRY at the loop period (it is taken in place of HIL_STATE_QUATERNION once it
+    /// comes, asked or not).
+    pub ask_odometry: bool,
 }
 
 impl LinkConfig {
@@ -85,6 +93,7 @@ impl LinkConfig {
             period_us,
             state_timeout: DEFAULT_STATE_TIMEOUT,
             retry_every: Duration::from_millis(100),
+            ask_odometry: false,
         }
     }
 }
@@ -154,7 +163,13 @@ pub struct FcLink {
     stale: bool,
     next_heartbeat: Instant,
     applied: Command,
+    /// The command last sent (real time: a tick sends only a changed one).
+    sent: Option<Command>,
     old_state_counted_for: Option<u64>,
+    /// Smallest interval between consecutive markers on this connection (µs).
+    marker_interval_us: Option<u64>,
+    /// Markers whose interval from the previous one was measured on this connection.
+    intervals_seen: u64,
 }
 
 impl FcLink {
@@ -191,7 +206,10 @@ impl FcLink {
             stale: true,
             next_heartbeat: now,
             applied: Command::default(),
+            sent: None,
             old_state_counted_for: None,
+            marker_interval_us: None,
+            intervals_seen: 0,
         })
     }
 
@@ -234,6 +252,17 @@ impl FcLink {
     /// The loop period (µs).
     pub fn period_us(&self) -> u64 {
         self.cfg.period_us
+    }
+
+    /// The link's host and port.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The smallest interval between two consecutive step markers of this connection (µs), once at
+    /// least `min_seen` were measured.
+    pub fn marker_interval_us(&self, min_seen: u64) -> Option<u64> {
+        self.marker_interval_us.filter(|_| self.intervals_seen >= min_seen)
     }
 
     /// Index (in loop periods from the epoch) of the step this link delivered: its newest marker once
@@ -401,6 +430,9 @@ impl FcLink {
         self.state_rx = None;
         self.answered_us = None;
         self.odometry_seen = false;
+        self.sent = None;
+        self.marker_interval_us = None;
+        self.intervals_seen = 0;
         self.next_heartbeat = now + Duration::from_secs(1);
         self.stream.send(&codec::heartbeat(true));
         let target = self.stream.peer_system().unwrap_or(0);
@@ -409,6 +441,13 @@ impl FcLink {
             ID_HIL_STATE_QUATERNION,
             self.cfg.period_us as f32,
         ));
+        if self.cfg.ask_odometry {
+            self.stream.send(&codec::set_message_interval(
+                target,
+                ID_ODOMETRY,
+                self.cfg.period_us as f32,
+            ));
+        }
     }
 
     fn receive(&mut self, now: Instant) {
@@ -423,11 +462,14 @@ impl FcLink {
             state,
             state_rx,
             odometry_seen,
+            marker_interval_us,
+            intervals_seen,
             ..
         } = self;
         let period = self.cfg.period_us as i64;
         let mut regressions = 0u64;
         let mut rebases = 0u64;
+        let mut gaps = 0u64;
         stream.receive(|m, _| match m {
             Inbound::HilSensor { time_usec, id: 0, .. } => {
                 if let Some((old, old_step)) = rebase_from.take() {
@@ -436,9 +478,17 @@ impl FcLink {
                         *epoch_us = Some(time_usec as i64 - (old_step as i64 + 1) * period);
                         rebases += 1;
                     }
-                } else if matches!(*marker_us, Some(t) if time_usec <= t) {
-                    regressions += 1;
-                    return;
+                } else if let Some(t) = *marker_us {
+                    if time_usec <= t {
+                        regressions += 1;
+                        return;
+                    }
+                    let d = time_usec - t;
+                    *marker_interval_us = Some(marker_interval_us.map_or(d, |m| m.min(d)));
+                    *intervals_seen += 1;
+                    if d > period as u64 {
+                        gaps += 1;
+                    }
                 }
                 let epoch = *epoch_us.get_or_insert(time_usec as i64);
                 *marker_us = Some(time_usec);
@@ -472,6 +522,7 @@ impl FcLink {
         });
         stream.counters.time_not_increasing += regressions;
         stream.counters.clock_rebases += rebases;
+        stream.counters.marker_gaps += gaps;
     }
 
     /// Sends the command (see the module doc). Lock-step: only if the newest marker is unanswered;
@@ -487,20 +538,45 @@ impl FcLink {
             }
             self.answered_us = self.marker_us;
         }
-        let sat = u.saturated(&self.cfg.limits);
         let flags = if lockstep { FLAG_LOCKSTEP } else { 0 };
+        let sent = self.send_controls(u, t, flags);
+        if sent && lockstep {
+            self.stream.counters.steps_answered += 1;
+            self.answered_at = Some(Instant::now());
+        }
+        sent
+    }
+
+    /// Real time: sends `u` unless it is the command last sent (the simulator holds the newest);
+    /// returns whether a message was sent.
+    pub fn answer_if_changed(&mut self, u: &Command) -> bool {
+        if self.sent == Some(u.saturated(&self.cfg.limits)) {
+            return false;
+        }
+        self.answer(u, false)
+    }
+
+    /// Real time: sends `u` at once with `time_usec`, the simulator time of the state it was computed
+    /// from (so the simulator can tell which of its steps it answers); returns whether a message was
+    /// sent.
+    pub fn forward(&mut self, u: &Command, time_usec: u64) -> bool {
+        if !self.is_connected() {
+            return false;
+        }
+        self.send_controls(u, time_usec, 0)
+    }
+
+    fn send_controls(&mut self, u: &Command, time_usec: u64, flags: u64) -> bool {
+        let sat = u.saturated(&self.cfg.limits);
         let sent = self.stream.send(&codec::actuator_controls(
-            t,
+            time_usec,
             &to_controls(&sat, &self.cfg.limits),
             MODE_ARMED,
             flags,
         ));
         if sent {
             self.applied = sat;
-            if lockstep {
-                self.stream.counters.steps_answered += 1;
-                self.answered_at = Some(Instant::now());
-            }
+            self.sent = Some(sat);
         }
         sent
     }

@@ -6,9 +6,15 @@
 //!   at step k as with the emulator. A stale link does not hold the others back; it reports its last
 //!   state with `fresh = false`. While no link delivers, or before the first step of every link,
 //!   [`StateSource::poll`] says `Waiting`. [`StateSource::advance`] answers each link's step once.
-//! * **Real time.** `advance` sends each link's command with the newest step's time (the simulator runs
-//!   free; `periods` is ignored), and `poll` reads what arrived and reports the newest state of each
-//!   link at once.
+//! * **Real time.** The simulator runs free and owns time. A state is reported once: `poll` reports the
+//!   newest state of each link, `fresh` only if it is of a step newer than the one reported before (so
+//!   the runtime never publishes a state twice as new; a period without a new state publishes
+//!   nothing for that airframe, counted by the runtime's `states_not_fresh`). [`MavlinkSource::arrivals`]
+//!   tells a pacer when the next step is in (`super::pacer::SimPacer`: the bridge's ticks are the
+//!   simulator's steps). `advance` sends a link's command only if it changed (the simulator holds the
+//!   newest; commands go out as they arrive through [`MavlinkSource::forward`]) and moves the step
+//!   index by `periods`, or to the newest step delivered if that is further. Before every link has
+//!   delivered a state, `poll` says `Waiting`.
 //! * **Time.** A state's `t_s` is its simulator time from the link's epoch: `k · dt_s` when it lies on
 //!   the loop grid (so lock-step time is bit-identical to the emulator's `k · dt`), else in µs.
 //! * **Waiting.** `poll(wait_ns)` services the links, then `ppoll`s their sockets for what is left of
@@ -33,7 +39,22 @@ pub struct MavlinkSource {
     /// Lock-step: the first step of every link has been seen.
     started: bool,
     states: Vec<SourceState>,
+    /// Real time: the link's step of the state last reported, per link.
+    reported: Vec<Option<u64>>,
+    /// Real time: the source's step index and the simulator time of the state last reported, per link.
+    reported_as: Vec<(u64, u64)>,
     pollfds: Vec<libc::pollfd>,
+}
+
+/// What arrived in real time since the last report (see [`MavlinkSource::arrivals`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Arrivals {
+    /// Links whose newest delivered step is newer than the one last reported.
+    pub new: usize,
+    /// Fresh links without a new step (the ones a pacer waits for).
+    pub waiting: usize,
+    /// The newest step delivered by any link.
+    pub newest_step: Option<u64>,
 }
 
 impl MavlinkSource {
@@ -59,6 +80,8 @@ impl MavlinkSource {
                 };
                 n
             ],
+            reported: vec![None; n],
+            reported_as: vec![(u64::MAX, 0); n],
             pollfds: Vec::with_capacity(n),
         })
     }
@@ -84,17 +107,83 @@ impl MavlinkSource {
         }
     }
 
+    /// Lock-step: takes link `i`'s state if it `delivered` the step.
     fn refresh(&mut self, i: usize, delivered: bool) {
         let l = &self.links[i];
         let s = &mut self.states[i];
         if let Some(ls) = l.state() {
-            if delivered || !self.lockstep {
+            if delivered {
                 s.state = ls.state;
                 s.t_s = Self::t_of(l, ls.time_usec);
             }
         }
         s.applied = l.applied();
-        s.fresh = l.is_fresh() && l.state().is_some() && (delivered || !self.lockstep);
+        s.fresh = l.is_fresh() && l.state().is_some() && delivered;
+    }
+
+    /// Real time: services the links (without waiting) and says what arrived since the last report.
+    pub fn arrivals(&mut self) -> Arrivals {
+        let now = Instant::now();
+        let mut a = Arrivals {
+            new: 0,
+            waiting: 0,
+            newest_step: None,
+        };
+        for (l, r) in self.links.iter_mut().zip(&self.reported) {
+            l.service(now);
+            let d = l.delivered_step(now);
+            if let Some(d) = d {
+                a.newest_step = Some(a.newest_step.map_or(d, |m| m.max(d)));
+            }
+            if matches!(d, Some(d) if r.is_none_or(|r| d > r)) {
+                a.new += 1;
+            } else if l.is_fresh() {
+                a.waiting += 1;
+            }
+        }
+        a
+    }
+
+    /// Real time: sends airframe `i`'s command `u`, computed from the state published at step index
+    /// `step`, to its simulator at once, with that state's simulator time.
+    pub fn forward(&mut self, i: usize, u: &Command, step: u64) {
+        let l = &mut self.links[i];
+        let t = match self.reported_as[i] {
+            (k, t) if k == step => t,
+            _ => match l.epoch_us() {
+                Some(e) => (e + (step * l.period_us()) as i64).max(0) as u64,
+                None => l.marker_us().unwrap_or(0),
+            },
+        };
+        l.forward(u, t);
+    }
+
+    /// Real time: true once every link delivered a first state.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// Waits at most `left_ns` (and at most 1 ms) for something to read on any link.
+    pub fn wait_links(&mut self, left_ns: u64) {
+        self.wait(left_ns);
+    }
+
+    fn refresh_realtime(&mut self, i: usize, now: Instant) {
+        let l = &mut self.links[i];
+        let d = l.delivered_step(now);
+        let s = &mut self.states[i];
+        s.applied = l.applied();
+        let new = matches!(d, Some(d) if self.reported[i].is_none_or(|r| d > r));
+        match (new, l.state()) {
+            (true, Some(ls)) => {
+                s.state = ls.state;
+                s.t_s = Self::t_of(l, ls.time_usec);
+                s.fresh = l.is_fresh();
+                self.reported[i] = d;
+                self.reported_as[i] = (self.step, ls.time_usec);
+            }
+            _ => s.fresh = false,
+        }
     }
 
     fn wait(&mut self, left_ns: u64) {
@@ -125,15 +214,21 @@ impl StateSource for MavlinkSource {
         self.states[i]
     }
 
-    fn advance(&mut self, commands: &[Command], _periods: u32) {
-        for (l, u) in self.links.iter_mut().zip(commands) {
-            l.answer(u, self.lockstep);
-        }
+    fn advance(&mut self, commands: &[Command], periods: u32) {
         if self.lockstep {
+            for (l, u) in self.links.iter_mut().zip(commands) {
+                l.answer(u, true);
+            }
             self.target = self.step + 1;
-        } else {
-            self.step += 1;
+            return;
         }
+        let now = Instant::now();
+        let mut newest = 0;
+        for (l, u) in self.links.iter_mut().zip(commands) {
+            l.answer_if_changed(u);
+            newest = newest.max(l.delivered_step(now).unwrap_or(0));
+        }
+        self.step = (self.step + u64::from(periods.max(1))).max(newest);
     }
 
     fn poll(&mut self, wait_ns: u64) -> Readiness {
@@ -145,8 +240,24 @@ impl StateSource for MavlinkSource {
                 l.service(now);
             }
             if !self.lockstep {
+                if !self.started {
+                    let mut missing = 0;
+                    for l in &mut self.links {
+                        if l.delivered_step(now).is_none() {
+                            missing += 1;
+                        }
+                    }
+                    if missing > 0 {
+                        if now >= deadline {
+                            return Readiness::Waiting { missing };
+                        }
+                        self.wait((deadline - now).as_nanos() as u64);
+                        continue;
+                    }
+                    self.started = true;
+                }
                 for i in 0..self.links.len() {
-                    self.refresh(i, true);
+                    self.refresh_realtime(i, now);
                 }
                 return Readiness::Ready;
             }
