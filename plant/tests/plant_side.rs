@@ -533,6 +533,38 @@ fn realtime_holds_then_trims_a_dead_autopilots_command() {
         .all(|m| m.1 >= 100_000 && m.1 < DT_NS));
 }
 
+/// Real time: the start barrier publishes the initial states once per period, however often the
+/// autopilots that started answer (one that starts 50 ms late gets about 50 of them, not one per
+/// answer of the others).
+#[test]
+fn realtime_start_barrier_publishes_once_per_period() {
+    let clock = ManualClock::default();
+    let late = Script {
+        connects_at_ns: 50 * MS,
+        ..Script::default()
+    };
+    let mut h = Harness::new(&clock, &[Script::default(), late]);
+    let mut cfg = config(2, RunMode::Realtime, 10);
+    cfg.tf_s = 1.0;
+    let mut side = PlantSide::new(LineSource::new(2), cfg);
+    let mut k = Kept::default();
+    let c2 = clock.clone();
+    let end = side.run_realtime(&mut h, &clock, &mut k, &never, |now| ScriptPacer {
+        clock: c2,
+        next_ns: (now / DT_NS + 2) * DT_NS,
+        index: 0,
+        late: vec![],
+    });
+    assert_eq!(end, EndReason::Duration);
+    assert_eq!(side.started_without(), 0, "the late autopilot answered");
+    // The early autopilot answers each state in 0.1 ms: about 51 barrier periods, 10 ticks, the end.
+    let received = h.aps[0].received;
+    assert!(
+        (55..=65).contains(&received),
+        "{received} states in the barrier and 10 ticks"
+    );
+}
+
 /// Real time: after a late tick the emulator integrates the missed periods, at most 5, and the
 /// misses are counted.
 #[test]

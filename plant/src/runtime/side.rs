@@ -284,15 +284,21 @@ impl<S: StateSource> PlantSide<S> {
         }
         // Start barrier: hold the airframes at their initial states (published every period) until
         // every autopilot has answered once, so none starts on trim because it was still loading.
+        // Published once per period: every command wakes the wait, and publishing on each wake-up fed
+        // the autopilots that had started many states per period, which starved one still starting.
         let barrier_start = clock.now_ns();
+        let mut publish_at = barrier_start;
         loop {
-            self.publish_states(ports, clock, 0);
-            if self.cfg.notify {
-                for i in 0..self.n {
-                    ports.notify(i);
+            if clock.now_ns() >= publish_at {
+                self.publish_states(ports, clock, 0);
+                if self.cfg.notify {
+                    for i in 0..self.n {
+                        ports.notify(i);
+                    }
                 }
+                publish_at = clock.now_ns() + self.dt_ns;
             }
-            ports.wait_commands_until(clock.now_ns() + self.dt_ns);
+            ports.wait_commands_until(publish_at);
             let now = clock.now_ns();
             for i in 0..self.n {
                 self.drain_commands(ports, tel, i, now, None, false);

@@ -330,10 +330,17 @@ pub fn run(side: &SideArgs, a: &BridgeArgs) -> Result<BridgeSummary, BridgeError
         };
         let period_ns = period_us * 1000;
         let pacer_src = src.clone();
+        // Real time: commands go to the simulator as they arrive once the runtime ticks (its pacer is
+        // made when the start barrier ends).
+        let forward = Rc::new(Cell::new(false));
+        let forward_on = forward.clone();
         Ok(Wiring {
             source: SharedSource(src.clone()),
-            ports: ForwardingPorts::new(ports, src, !lockstep),
-            make_pacer: move |now_ns| SimPacer::new(pacer_src, period_ns, now_ns + period_ns),
+            ports: ForwardingPorts::new(ports, src, forward),
+            make_pacer: move |now_ns| {
+                forward_on.set(true);
+                SimPacer::new(pacer_src, period_ns, now_ns + period_ns)
+            },
             stop: Box::new(move || watch.check()),
         })
     })

@@ -16,7 +16,7 @@ use ipc_types::samples::{ActuatorCommandSample, AirframeStateSample, StatusSampl
 use ipc_types::supervision::PeerState;
 use plant::runtime::AutopilotPorts;
 use plant::{Command, Readiness, SourceState, StateSource};
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::rc::Rc;
 
 /// The bridge's source, shared.
@@ -49,16 +49,17 @@ impl StateSource for SharedSource {
     }
 }
 
-/// `inner`'s ports; in real time (`forward`) every command taken is also sent to its simulator at once
-/// (see the module doc).
+/// `inner`'s ports, reading the links while it waits; once `forward` is set (real time, from the first tick: during the start barrier
+/// the simulator holds the airframes at their initial states too) every command taken is also sent
+/// to its simulator at once (see the module doc).
 pub struct ForwardingPorts<A> {
     pub inner: A,
     src: Rc<RefCell<MavlinkSource>>,
-    forward: bool,
+    forward: Rc<Cell<bool>>,
 }
 
 impl<A: AutopilotPorts> ForwardingPorts<A> {
-    pub fn new(inner: A, src: Rc<RefCell<MavlinkSource>>, forward: bool) -> Self {
+    pub fn new(inner: A, src: Rc<RefCell<MavlinkSource>>, forward: Rc<Cell<bool>>) -> Self {
         Self { inner, src, forward }
     }
 }
@@ -74,7 +75,7 @@ impl<A: AutopilotPorts> AutopilotPorts for ForwardingPorts<A> {
 
     fn receive_command(&mut self, i: usize) -> Option<ActuatorCommandSample> {
         let c = self.inner.receive_command(i)?;
-        if self.forward {
+        if self.forward.get() {
             self.src
                 .borrow_mut()
                 .forward(i, &Command::from_array(c.u_rad), c.step_index);
@@ -86,7 +87,10 @@ impl<A: AutopilotPorts> AutopilotPorts for ForwardingPorts<A> {
         self.inner.update_connections(i);
     }
 
+    /// Reads the links first, so what the simulator sends while the runtime waits for commands (the
+    /// start barrier, the latch window) does not pile up in the sockets.
     fn wait_commands_until(&mut self, until_ns: u64) {
+        self.src.borrow_mut().service();
         self.inner.wait_commands_until(until_ns);
     }
 

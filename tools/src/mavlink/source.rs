@@ -121,6 +121,16 @@ impl MavlinkSource {
         s.fresh = l.is_fresh() && l.state().is_some() && delivered;
     }
 
+    /// Services the links (connects, reads, heartbeats) without waiting and without reporting: what
+    /// arrived is kept for the next `poll` (a caller waiting for something else keeps the sockets
+    /// drained).
+    pub fn service(&mut self) {
+        let now = Instant::now();
+        for l in &mut self.links {
+            l.service(now);
+        }
+    }
+
     /// Real time: services the links (without waiting) and says what arrived since the last report.
     pub fn arrivals(&mut self) -> Arrivals {
         let now = Instant::now();
