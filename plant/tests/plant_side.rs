@@ -33,6 +33,8 @@ struct LineSource {
     waits_left: u32,
     polls_waiting: u32,
     stale_airframe: Option<usize>,
+    /// The steps at which `stale_airframe` has no fresh state (all if none).
+    stale_steps: Option<std::ops::Range<u64>>,
 }
 
 impl LineSource {
@@ -46,6 +48,7 @@ impl LineSource {
             waits_left: 0,
             polls_waiting: 0,
             stale_airframe: None,
+            stale_steps: None,
         }
     }
 }
@@ -65,7 +68,7 @@ impl StateSource for LineSource {
             state: State::at_rest(Vector3::new(self.x[i], 10.0 * i as f64, 0.0)),
             applied: self.applied[i],
             t_s: self.step as f64 * self.dt_s(),
-            fresh: self.stale_airframe != Some(i),
+            fresh: self.stale_airframe != Some(i) || self.stale_steps.as_ref().is_some_and(|r| !r.contains(&self.step)),
         }
     }
     fn advance(&mut self, commands: &[Command], periods: u32) {
@@ -640,4 +643,31 @@ fn an_airframe_without_fresh_states_is_not_published() {
         "{:?}",
         s.states_not_fresh
     );
+}
+
+/// Lock-step: an airframe without fresh states for 20 steps (a silent simulator link) is neither
+/// published nor waited for; the others step on at their pace, its command is held, and it is flown
+/// again once its states return (not declared dead, never re-sent an old state).
+#[test]
+fn lockstep_does_not_wait_for_an_airframe_without_fresh_states() {
+    let clock = ManualClock::default();
+    let mut h = Harness::new(&clock, &[Script::default(), Script::default()]);
+    let mut src = LineSource::new(2);
+    src.stale_airframe = Some(1);
+    src.stale_steps = Some(10..30);
+    let mut side = PlantSide::new(src, config(2, RunMode::Lockstep, 60));
+    let mut k = Kept::default();
+    let end = side.run_lockstep(&mut h, &clock, &mut k, &never);
+    assert_eq!(end, EndReason::Duration);
+    let s = side.summary(end, Default::default());
+    assert!(s.dead_autopilots.is_empty(), "{:?}", s.dead_autopilots);
+    assert_eq!(s.states_not_fresh, vec![0, 20]);
+    // Steps 0..60 were published, but 10..30 not for airframe 1.
+    assert_eq!(h.aps[1].received, 40);
+    assert_eq!(s.cmds_received, vec![60, 40]);
+    // Each step took one answer time (0.1 ms), none a re-send period (100 ms).
+    assert!(clock.now_ns() < 60 * MS / 10 + MS, "{} ns", clock.now_ns());
+    let ch = source_changes(&k, 1);
+    assert_eq!((ch[0].0, ch[0].1), (Applied::Fresh, Applied::Held), "{ch:?}");
+    assert_eq!(ch.last().map(|c| c.1), Some(Applied::Fresh), "{ch:?}");
 }

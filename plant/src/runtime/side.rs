@@ -8,7 +8,8 @@
 //! sequence accounting, the minimum separation and the flight records, and sends the heartbeats.
 //!
 //! * **Lock-step** ([`PlantSide::run_lockstep`]): step k is taken only once every live autopilot's
-//!   command for step k arrived. Each waiting round re-sends the step's state every 100 ms to an
+//!   command for step k arrived (an airframe without a fresh state at step k is not published and
+//!   not waited for). Each waiting round re-sends the step's state every 100 ms to an
 //!   autopilot that has not answered (a start-up history sample and a wake-up were each seen lost under
 //!   load). Plant time is `k · dt`, which is also the hold policy's clock; wall-clock time only bounds
 //!   the waits.
@@ -192,7 +193,11 @@ impl<S: StateSource> PlantSide<S> {
             }
             // Plant time in ns is the clock of the hold policy in lock-step mode.
             let sim_ns = k * self.dt_ns;
-            self.got.fill(false);
+            // An airframe the source had no fresh state for was not published: its autopilot has
+            // nothing to answer, so it is not waited for (its command is held, then trimmed).
+            for i in 0..self.n {
+                self.got[i] = !self.source.state(i).fresh;
+            }
             let wait_start = clock.now_ns();
             let mut resend_at = t.resend_ns;
             loop {
