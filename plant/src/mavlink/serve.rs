@@ -94,8 +94,91 @@ pub struct SimArgs {
     /// Folder for mavlink-sim-summary.json (and, in real time, mavlink-sim.hlog).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// A link fault for the robustness tests, `silence:I:FROM_S:FOR_S` (airframe I's link gets nothing
+    /// for FOR_S seconds of simulation time from FROM_S) or `disconnect:I:FROM_S:FOR_S` (its connection
+    /// is closed and a new one not accepted until then); repeatable.
+    #[arg(long, value_parser = parse_fault)]
+    pub fault: Vec<Fault>,
     #[command(flatten)]
     pub rt: RtArgs,
+}
+
+/// What a [`Fault`] does to its link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    Silence,
+    Disconnect,
+}
+
+/// A link fault over a span of simulation time (`--fault`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    pub kind: FaultKind,
+    pub airframe: usize,
+    pub from_s: f64,
+    pub for_s: f64,
+}
+
+impl Fault {
+    fn active(&self, t_s: f64) -> bool {
+        t_s >= self.from_s && t_s < self.from_s + self.for_s
+    }
+}
+
+/// `silence:I:FROM_S:FOR_S` or `disconnect:I:FROM_S:FOR_S`.
+pub fn parse_fault(s: &str) -> Result<Fault, String> {
+    let f: Vec<&str> = s.split(':').collect();
+    let kind = match f.first() {
+        Some(&"silence") => FaultKind::Silence,
+        Some(&"disconnect") => FaultKind::Disconnect,
+        _ => {
+            return Err(format!(
+                "{s:?}: expected silence:I:FROM_S:FOR_S or disconnect:I:FROM_S:FOR_S"
+            ))
+        }
+    };
+    let num = |i: usize| -> Result<f64, String> {
+        let v: f64 = f
+            .get(i)
+            .ok_or_else(|| format!("{s:?}: expected KIND:I:FROM_S:FOR_S"))?
+            .parse()
+            .map_err(|e| format!("{s:?}: {e}"))?;
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{s:?}: {v} must be finite and >= 0"))
+        }
+    };
+    if f.len() != 4 {
+        return Err(format!("{s:?}: expected KIND:I:FROM_S:FOR_S"));
+    }
+    let airframe = f[1].parse::<usize>().map_err(|e| format!("{s:?}: airframe {e}"))?;
+    Ok(Fault {
+        kind,
+        airframe,
+        from_s: num(2)?,
+        for_s: num(3)?,
+    })
+}
+
+/// Applies the faults at simulation time `t_s` (each on its transitions).
+fn apply_faults(sim: &mut MavlinkSim, faults: &[Fault], on: &mut [bool], t_s: f64) {
+    for (f, on) in faults.iter().zip(on.iter_mut()) {
+        let now = f.active(t_s);
+        if now != *on {
+            *on = now;
+            eprintln!(
+                "mavlink-sim: fault {:?} of airframe {} {} at {t_s:.3} s",
+                f.kind,
+                f.airframe,
+                if now { "begins" } else { "ends" }
+            );
+            match f.kind {
+                FaultKind::Silence => sim.set_silent(f.airframe, now),
+                FaultKind::Disconnect => sim.disconnect(f.airframe, now),
+            }
+        }
+    }
 }
 
 /// `LAT,LON,ALT` (deg, deg, m).
@@ -199,6 +282,13 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
         .map(|t| Vector3::from(t.sample(t.t0_s()).p_ned))
         .collect();
     let n = starts.len();
+    if let Some(f) = a.fault.iter().find(|f| f.airframe >= n) {
+        return Err(SimRunError::Input(format!(
+            "--fault: airframe {} of a plan of {n} airframes",
+            f.airframe
+        )));
+    }
+    let mut faults_on = vec![false; a.fault.len()];
     let sim_cfg = SimConfig {
         bind: a.bind,
         base_port: a.base_port,
@@ -268,6 +358,8 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
     let (mut timeouts, mut missed) = (0u64, 0u64);
     let end = match a.mode {
         SimMode::Lockstep => loop {
+            let t_s = sim.fleet().t_s;
+            apply_faults(&mut sim, &a.fault, &mut faults_on, t_s);
             sim.send_step();
             let outcome = loop {
                 match sim.wait_answers(Instant::now() + Duration::from_millis(50)) {
@@ -304,6 +396,8 @@ pub fn run(a: &SimArgs, stop: &dyn Fn() -> bool) -> Result<SimSummary, SimRunErr
                 missed += tick.missed;
                 sim.record_wake(tick.lateness_ns, tick.missed);
                 sim.step();
+                let t_s = sim.fleet().t_s;
+                apply_faults(&mut sim, &a.fault, &mut faults_on, t_s);
                 sim.send_step();
                 if stop() {
                     break "terminated";
@@ -382,4 +476,36 @@ fn bind(fleet: Fleet, cfg: SimConfig) -> Result<MavlinkSim, SimRunError> {
         }
     }
     Err(classify(last.expect("at least one try")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_parse_and_span_their_simulation_time() {
+        let f = parse_fault("silence:3:2.0:0.5").unwrap();
+        assert_eq!(
+            f,
+            Fault {
+                kind: FaultKind::Silence,
+                airframe: 3,
+                from_s: 2.0,
+                for_s: 0.5
+            }
+        );
+        assert!(!f.active(1.999) && f.active(2.0) && f.active(2.499) && !f.active(2.5));
+        assert_eq!(parse_fault("disconnect:0:1:1").unwrap().kind, FaultKind::Disconnect);
+        for bad in [
+            "pause:1:1:1",
+            "silence:1:1",
+            "silence:1:1:1:1",
+            "silence:x:1:1",
+            "silence:1:-1:1",
+            "silence:1:1:nan",
+        ] {
+            let e = parse_fault(bad).unwrap_err();
+            assert!(e.contains(bad), "{bad}: {e}");
+        }
+    }
 }

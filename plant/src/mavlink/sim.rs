@@ -160,6 +160,10 @@ struct SimLink {
     applied: Applied,
     /// Real time: the newest step time an answer was timed for.
     timed_us: u64,
+    /// A fault: nothing is sent on this link (and, in lock-step, it is not waited for).
+    silent: bool,
+    /// A fault: a flight controller connecting is not accepted (it waits in the listen backlog).
+    refusing: bool,
 }
 
 /// How a lock-step wait ended.
@@ -237,6 +241,8 @@ impl MavlinkSim {
                 lagging: false,
                 applied: Applied::None,
                 timed_us: 0,
+                silent: false,
+                refusing: false,
             });
         }
         let gps_every = ((1.0 / fleet.dt_s) / cfg.gps_rate_hz).round().max(1.0) as u64;
@@ -312,6 +318,22 @@ impl MavlinkSim {
         }
     }
 
+    /// A fault for the robustness tests: while `silent`, airframe `i`'s link gets nothing (no state,
+    /// no step marker, no heartbeat) and is not waited for; its airframe flies on the hold policy.
+    pub fn set_silent(&mut self, i: usize, silent: bool) {
+        self.links[i].silent = silent;
+    }
+
+    /// A fault for the robustness tests: closes airframe `i`'s connection and, while `refusing`, does
+    /// not accept a new one (the flight controller's connect waits in the listen backlog).
+    pub fn disconnect(&mut self, i: usize, refusing: bool) {
+        let l = &mut self.links[i];
+        if refusing && l.stream.is_connected() {
+            l.stream.detach();
+        }
+        l.refusing = refusing;
+    }
+
     /// `time_usec` of the current step.
     pub fn time_usec(&self) -> u64 {
         self.cfg.time_base_us + self.fleet.step_index * self.dt_us
@@ -335,6 +357,9 @@ impl MavlinkSim {
         let mut latency = self.latency.as_mut();
         for (i, link) in self.links.iter_mut().enumerate() {
             let limits = self.fleet.airframes[i].limits;
+            if link.refusing {
+                continue;
+            }
             if let Ok((s, _)) = link.listener.accept() {
                 // A new FC on this port replaces the old connection (the FC restarted).
                 if link.stream.attach(s).is_ok() {
@@ -348,6 +373,7 @@ impl MavlinkSim {
                 continue;
             }
             let mut ack: Option<(bool, u8)> = None;
+            let link_silent = link.silent;
             let SimLink {
                 stream,
                 hold,
@@ -419,11 +445,11 @@ impl MavlinkSim {
             });
             stream.counters.stale_answers += stale;
             stream.counters.answers_without_lockstep_flag += untagged;
-            if let Some((ok, comp)) = ack {
+            if let Some((ok, comp)) = ack.filter(|_| !link_silent) {
                 let peer = stream.peer_system().unwrap_or(0);
                 stream.send(&codec::ack_message_interval(ok, peer, comp));
             }
-            if beat {
+            if beat && !link_silent {
                 stream.send(&codec::heartbeat(false));
             }
             stream.flush();
@@ -440,7 +466,7 @@ impl MavlinkSim {
         }
         for (i, link) in self.links.iter_mut().enumerate() {
             link.answered = false;
-            if !link.stream.is_connected() {
+            if !link.stream.is_connected() || link.silent {
                 continue;
             }
             let a = &self.fleet.airframes[i];
@@ -466,7 +492,7 @@ impl MavlinkSim {
     pub fn answered_all(&self) -> bool {
         self.links
             .iter()
-            .all(|l| !l.stream.is_connected() || l.lagging || l.answered)
+            .all(|l| !l.stream.is_connected() || l.silent || l.lagging || l.answered)
     }
 
     /// Lock-step: services the connections until every FC answered the current step, an FC ran out of
@@ -480,7 +506,7 @@ impl MavlinkSim {
             let waited = self.step_sent_at.elapsed();
             let mut timed_out = false;
             for link in &mut self.links {
-                if !link.stream.is_connected() || link.lagging || link.answered {
+                if !link.stream.is_connected() || link.silent || link.lagging || link.answered {
                     continue;
                 }
                 let limit = if link.hold.rx_ns().is_some() {
