@@ -182,8 +182,9 @@ impl MavStream {
         self.tx_end = 0;
     }
 
-    /// Reads what arrived (up to [`RX_BUDGET_BYTES`]) and hands each accepted message to `f` with its
-    /// sender's component id. A closed or failed connection is detached. Returns the messages handed.
+    /// Reads what arrived (up to [`RX_BUDGET_BYTES`], until a read comes back short) and hands each
+    /// accepted message to `f` with its sender's component id. A closed or failed connection is
+    /// detached. Returns the messages handed.
     pub fn receive(&mut self, mut f: impl FnMut(Inbound, u8)) -> usize {
         let mut handed = 0;
         let mut budget = RX_BUDGET_BYTES;
@@ -212,6 +213,11 @@ impl MavStream {
             self.reader.commit(n);
             self.counters.rx_bytes += n as u64;
             handed += self.drain(&mut f);
+            // A short read emptied the socket: what comes later wakes the next poll (one read per
+            // burst instead of a second that would only say "would block").
+            if n < want {
+                return handed;
+            }
         }
     }
 

@@ -24,7 +24,7 @@
 use super::link::{LinkConfig, StateMsg, DEFAULT_STATE_TIMEOUT};
 use super::pacer::SimPacer;
 use super::shared::{ForwardingPorts, SharedSource};
-use super::source::MavlinkSource;
+use super::source::{MavlinkSource, TickStats};
 use ipc_types::mode::RunMode;
 use ipc_types::process::{BadArg, Classified, Exit};
 use ipc_types::summary::EndReason;
@@ -175,6 +175,8 @@ pub struct BridgeSummary {
     pub end_reason: EndReason,
     /// Why the bridge ended the run early, if it did.
     pub abort: Option<String>,
+    /// Real time: how the ticks came (on the simulator's steps).
+    pub ticks: TickStats,
     pub links: Vec<LinkSummary>,
 }
 
@@ -336,7 +338,7 @@ pub fn run(side: &SideArgs, a: &BridgeArgs) -> Result<BridgeSummary, BridgeError
         let forward_on = forward.clone();
         Ok(Wiring {
             source: SharedSource(src.clone()),
-            ports: ForwardingPorts::new(ports, src, forward),
+            ports: ForwardingPorts::new(ports, src, !lockstep, forward),
             make_pacer: move |now_ns| {
                 forward_on.set(true);
                 SimPacer::new(pacer_src, period_ns, now_ns + period_ns)
@@ -375,6 +377,7 @@ pub fn run(side: &SideArgs, a: &BridgeArgs) -> Result<BridgeSummary, BridgeError
         link_timeout_ms: a.link_timeout_ms,
         end_reason: finished.end,
         abort: abort.as_ref().map(|a| a.to_string()),
+        ticks: src.ticks,
         links,
     };
     if let Some(d) = &side.out {

@@ -3,9 +3,11 @@
 //! clock, so a tick on the bridge's clock would find zero or two new states as the two clocks' phases
 //! wander (a state published twice, or one lost). The pacer ticks when the simulator's next step is in:
 //! when every fresh link delivered a step newer than the one last reported, or [`SimPacer::gather_ns`]
-//! after the first did (a late link does not hold the others back), or, if none came, two periods
-//! after the last tick and then every period (so the runtime keeps supervising a silent simulator:
-//! heartbeats, dead autopilots, termination; those ticks publish nothing).
+//! after the first did (a late link does not hold the others back for long: a simulator sends its
+//! airframes one after another, 10 of them took up to 0.4 ms on the shared VM), or, if none came,
+//! [`SIMULATOR_SILENT_PERIODS`] periods after the last tick and every period after that (so the runtime
+//! keeps supervising a silent simulator: heartbeats, dead autopilots, termination; those ticks publish
+//! nothing). A simulator late by less than that is waited for: its late step is published, not lost.
 //!
 //! Its [`Tick`]: `deadline_ns` is one period after the last tick (the expected arrival; `lateness_ns`
 //! is how much later the step came), `missed` the simulator's steps that arrived in between and are
@@ -19,6 +21,9 @@ use plant::StateSource;
 use std::cell::RefCell;
 use std::rc::Rc;
 
+/// Periods without a new step after which the pacer ticks anyway.
+pub const SIMULATOR_SILENT_PERIODS: u64 = 5;
+
 /// Ticks on the simulator's steps (see the module doc).
 pub struct SimPacer {
     src: Rc<RefCell<MavlinkSource>>,
@@ -27,18 +32,21 @@ pub struct SimPacer {
     pub gather_ns: u64,
     index: u64,
     expected_ns: u64,
+    /// The last tick found no new step.
+    silent: bool,
 }
 
 impl SimPacer {
     /// A pacer over `src` whose simulator steps every `period_ns`; the first step is expected at
-    /// `start_ns`. The others are gathered for a fifth of a period.
+    /// `start_ns`. The others are gathered for half a period.
     pub fn new(src: Rc<RefCell<MavlinkSource>>, period_ns: u64, start_ns: u64) -> Self {
         Self {
             src,
             period_ns,
-            gather_ns: period_ns / 5,
+            gather_ns: period_ns / 2,
             index: 0,
             expected_ns: start_ns,
+            silent: false,
         }
     }
 }
@@ -46,7 +54,12 @@ impl SimPacer {
 impl Pacer for SimPacer {
     fn wait(&mut self) -> Tick {
         let expected = self.expected_ns;
-        let silent_at = expected + self.period_ns;
+        // Once silent, a tick every period.
+        let silent_at = if self.silent {
+            expected
+        } else {
+            expected + (SIMULATOR_SILENT_PERIODS - 1) * self.period_ns
+        };
         let mut first_new: Option<u64> = None;
         loop {
             let a = self.src.borrow_mut().arrivals();
@@ -56,11 +69,20 @@ impl Pacer for SimPacer {
             }
             let gathered = matches!(first_new, Some(t) if a.waiting == 0 || now >= t + self.gather_ns);
             if gathered || (first_new.is_none() && now >= silent_at) {
-                let step = self.src.borrow().step_index();
+                let mut src = self.src.borrow_mut();
+                let step = src.step_index();
                 let missed = match (first_new, a.newest_step) {
                     (Some(_), Some(n)) => n.saturating_sub(step + 1),
                     _ => 0,
                 };
+                let t = &mut src.ticks;
+                match first_new {
+                    None => t.silent += 1,
+                    Some(_) if a.waiting == 0 => t.complete += 1,
+                    Some(_) => t.gathered += 1,
+                }
+                t.skipped += missed;
+                drop(src);
                 let tick = Tick {
                     index: self.index,
                     deadline_ns: expected,
@@ -70,6 +92,7 @@ impl Pacer for SimPacer {
                 };
                 self.index += 1;
                 self.expected_ns = now + self.period_ns;
+                self.silent = first_new.is_none();
                 return tick;
             }
             let until = match first_new {

@@ -49,18 +49,25 @@ impl StateSource for SharedSource {
     }
 }
 
-/// `inner`'s ports, reading the links while it waits; once `forward` is set (real time, from the first tick: during the start barrier
-/// the simulator holds the airframes at their initial states too) every command taken is also sent
-/// to its simulator at once (see the module doc).
+/// `inner`'s ports. In real time (`realtime`) they read the links while the runtime waits for commands
+/// and, once `forward` is set (from the first tick: during the start barrier the simulator holds the
+/// airframes at their initial states too), send every command taken to its simulator at once (see
+/// the module doc). In lock-step they are `inner`'s: the simulator waits for the answers.
 pub struct ForwardingPorts<A> {
     pub inner: A,
     src: Rc<RefCell<MavlinkSource>>,
+    realtime: bool,
     forward: Rc<Cell<bool>>,
 }
 
 impl<A: AutopilotPorts> ForwardingPorts<A> {
-    pub fn new(inner: A, src: Rc<RefCell<MavlinkSource>>, forward: Rc<Cell<bool>>) -> Self {
-        Self { inner, src, forward }
+    pub fn new(inner: A, src: Rc<RefCell<MavlinkSource>>, realtime: bool, forward: Rc<Cell<bool>>) -> Self {
+        Self {
+            inner,
+            src,
+            realtime,
+            forward,
+        }
     }
 }
 
@@ -90,7 +97,9 @@ impl<A: AutopilotPorts> AutopilotPorts for ForwardingPorts<A> {
     /// Reads the links first, so what the simulator sends while the runtime waits for commands (the
     /// start barrier, the latch window) does not pile up in the sockets.
     fn wait_commands_until(&mut self, until_ns: u64) {
-        self.src.borrow_mut().service();
+        if self.realtime {
+            self.src.borrow_mut().service();
+        }
         self.inner.wait_commands_until(until_ns);
     }
 

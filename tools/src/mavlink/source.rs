@@ -18,7 +18,9 @@
 //! * **Time.** A state's `t_s` is its simulator time from the link's epoch: `k · dt_s` when it lies on
 //!   the loop grid (so lock-step time is bit-identical to the emulator's `k · dt`), else in µs.
 //! * **Waiting.** `poll(wait_ns)` services the links, then `ppoll`s their sockets for what is left of
-//!   `wait_ns` (at most 1 ms at a time, so connection retries and heartbeats keep their pace).
+//!   `wait_ns` (at most 1 ms at a time, so connection retries and heartbeats keep their pace). A round
+//!   services the links whose socket woke the wait, and every link once a millisecond ([`FULL_ROUND`]),
+//!   so a step costs one read per link rather than one per link and wake-up.
 //!
 //! After [`MavlinkSource::new`], `advance`, `poll` and `state` allocate nothing and take no lock.
 
@@ -27,6 +29,9 @@ use plant::mavlink::counters::LinkCounters;
 use plant::mavlink::stream::wait_any;
 use plant::{Command, Readiness, SourceState, State, StateSource};
 use std::time::{Duration, Instant};
+
+/// Every link is serviced at least this often (heartbeats, connection retries, freshness).
+pub const FULL_ROUND: Duration = Duration::from_millis(1);
 
 /// N links as one state source (see the module doc).
 pub struct MavlinkSource {
@@ -43,7 +48,27 @@ pub struct MavlinkSource {
     reported: Vec<Option<u64>>,
     /// Real time: the source's step index and the simulator time of the state last reported, per link.
     reported_as: Vec<(u64, u64)>,
+    /// Real time: the pacer's ticks.
+    pub ticks: TickStats,
     pollfds: Vec<libc::pollfd>,
+    /// The link of each entry of `pollfds`.
+    poll_links: Vec<usize>,
+    /// Links whose socket woke the last wait (serviced at the next round).
+    due: Vec<bool>,
+    next_full_round: Instant,
+}
+
+/// Real time: how the pacer's ticks came (kept by `super::pacer::SimPacer`, reported by the bridge).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct TickStats {
+    /// Ticks on a step every fresh link had delivered.
+    pub complete: u64,
+    /// Ticks after the gather time, some fresh link still without the step.
+    pub gathered: u64,
+    /// Ticks without any new step (a silent simulator).
+    pub silent: u64,
+    /// Steps that arrived and were superseded before a tick (not published).
+    pub skipped: u64,
 }
 
 /// What arrived in real time since the last report (see [`MavlinkSource::arrivals`]).
@@ -82,7 +107,11 @@ impl MavlinkSource {
             ],
             reported: vec![None; n],
             reported_as: vec![(u64::MAX, 0); n],
+            ticks: TickStats::default(),
             pollfds: Vec::with_capacity(n),
+            poll_links: Vec::with_capacity(n),
+            due: vec![true; n],
+            next_full_round: Instant::now(),
         })
     }
 
@@ -125,22 +154,35 @@ impl MavlinkSource {
     /// arrived is kept for the next `poll` (a caller waiting for something else keeps the sockets
     /// drained).
     pub fn service(&mut self) {
-        let now = Instant::now();
-        for l in &mut self.links {
-            l.service(now);
+        self.wait(0);
+        self.round(Instant::now());
+    }
+
+    /// Services the links that are due (see the module doc).
+    fn round(&mut self, now: Instant) {
+        let full = now >= self.next_full_round;
+        if full {
+            self.next_full_round = now + FULL_ROUND;
+        }
+        for (l, due) in self.links.iter_mut().zip(self.due.iter_mut()) {
+            if full || *due {
+                l.service(now);
+                *due = false;
+            }
         }
     }
 
     /// Real time: services the links (without waiting) and says what arrived since the last report.
     pub fn arrivals(&mut self) -> Arrivals {
+        self.wait(0);
         let now = Instant::now();
+        self.round(now);
         let mut a = Arrivals {
             new: 0,
             waiting: 0,
             newest_step: None,
         };
         for (l, r) in self.links.iter_mut().zip(&self.reported) {
-            l.service(now);
             let d = l.delivered_step(now);
             if let Some(d) = d {
                 a.newest_step = Some(a.newest_step.map_or(d, |m| m.max(d)));
@@ -196,14 +238,22 @@ impl MavlinkSource {
         }
     }
 
+    /// Waits up to `left_ns` (at most 1 ms) for a link's socket; marks the links it woke for due.
     fn wait(&mut self, left_ns: u64) {
         self.pollfds.clear();
-        for l in &self.links {
+        self.poll_links.clear();
+        for (i, l) in self.links.iter().enumerate() {
             if let Some(p) = l.pollfd() {
                 self.pollfds.push(p);
+                self.poll_links.push(i);
             }
         }
         wait_any(&mut self.pollfds, left_ns.min(1_000_000));
+        for (p, &i) in self.pollfds.iter().zip(&self.poll_links) {
+            if p.revents != 0 {
+                self.due[i] = true;
+            }
+        }
     }
 }
 
@@ -244,11 +294,11 @@ impl StateSource for MavlinkSource {
     fn poll(&mut self, wait_ns: u64) -> Readiness {
         let start = Instant::now();
         let deadline = start + Duration::from_nanos(wait_ns);
+        // Which sockets have something now (the loop's own waits mark them after).
+        self.wait(0);
         loop {
             let now = Instant::now();
-            for l in &mut self.links {
-                l.service(now);
-            }
+            self.round(now);
             if !self.lockstep {
                 if !self.started {
                     let mut missing = 0;
