@@ -244,3 +244,88 @@ pub fn start_stack(ps: &mut Processes, n: usize, prefix: &str, mode: &str, dir: 
     }
     p
 }
+
+/// `tools/run.sh ARGS --bin-dir <the test binaries>` (tests cannot build from inside cargo).
+pub fn run_sh(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(root().join("tools/run.sh"))
+        .args(args)
+        .arg("--bin-dir")
+        .arg(bin_dir())
+        .output()
+        .expect("run tools/run.sh")
+}
+
+/// Starts `n` autopilots of `prefix` in `mode` (output in `dir`, `extra` arguments each); returns the
+/// index of the first.
+pub fn start_autopilots(ps: &mut Processes, n: usize, prefix: &str, mode: &str, dir: &Path, extra: &[&str]) -> usize {
+    let mut first = None;
+    for i in 0..n {
+        let mut ap = Command::new(bin("autopilot"));
+        ap.args([
+            "--prefix",
+            prefix,
+            "--airframes",
+            &n.to_string(),
+            "--airframe",
+            &i.to_string(),
+        ])
+        .args(["--mode", mode, "--out"])
+        .arg(dir)
+        .args(extra);
+        let k = ps.start(&format!("ap{i}"), ap, dir);
+        first.get_or_insert(k);
+    }
+    first.expect("at least one autopilot")
+}
+
+/// Starts the emulator's MAVLink mode (`plant mavlink-sim`) flying `plan` on free loopback ports, with
+/// `extra` arguments, and waits until it listens; returns its index and base port.
+pub fn start_mavlink_sim(ps: &mut Processes, plan: &Path, mode: &str, dir: &Path, extra: &[&str]) -> (usize, u16) {
+    let port_file = dir.join("mavlink-sim.port");
+    let mut sim = Command::new(bin("plant"));
+    sim.args(["mavlink-sim", "--mode", mode, "--base-port", "0", "--plan"])
+        .arg(plan)
+        .arg("--port-file")
+        .arg(&port_file)
+        .arg("--out")
+        .arg(dir)
+        .args(extra);
+    let i = ps.start("mavlink-sim", sim, dir);
+    let start = Instant::now();
+    loop {
+        if let Some(p) = std::fs::read_to_string(&port_file)
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+        {
+            return (i, p);
+        }
+        if let Some(s) = ps.try_status(i) {
+            let log = std::fs::read_to_string(dir.join("mavlink-sim.log")).unwrap_or_default();
+            panic!("plant mavlink-sim exited ({s}) before listening:\n{log}");
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "plant mavlink-sim does not listen"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Starts `mavlink-bridge` for `n` airframes of `prefix` in `mode` against a simulator on loopback at
+/// `port_base` + i, with `extra` arguments; returns its index.
+pub fn start_bridge(
+    ps: &mut Processes,
+    n: usize,
+    prefix: &str,
+    mode: &str,
+    port_base: u16,
+    dir: &Path,
+    extra: &[&str],
+) -> usize {
+    let mut b = Command::new(bin("mavlink-bridge"));
+    b.args(["--prefix", prefix, "--airframes", &n.to_string(), "--mode", mode])
+        .args(["--sim-port-base", &port_base.to_string(), "--out"])
+        .arg(dir)
+        .args(extra);
+    ps.start("bridge", b, dir)
+}
