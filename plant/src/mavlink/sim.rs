@@ -55,6 +55,10 @@ pub const DEFAULT_BASE_PORT: u16 = 4560;
 pub const DEFAULT_SIM_SYSTEM_ID: u8 = 200;
 /// Real time: the steps whose send times are kept to time the answers (64 ms at 1 kHz).
 pub const SENT_RING: usize = 64;
+/// A flight controller replacing a live connection (it restarted) is accepted within this. A link
+/// without a connection asks its listener on every round; a connected one only this often, because
+/// accept(2) allocates a socket, file and dentry even when no connection is pending.
+pub const ACCEPT_EVERY: Duration = Duration::from_millis(20);
 
 /// How the simulator serves its flight controllers.
 #[derive(Debug, Clone)]
@@ -185,6 +189,8 @@ pub struct MavlinkSim {
     dt_us: u64,
     gps_every: u64,
     next_heartbeat: Instant,
+    /// When a connected link's listener is next asked for a new connection ([`ACCEPT_EVERY`]).
+    next_accept: Instant,
     pollfds: Vec<libc::pollfd>,
     step_sent_at: Instant,
     /// A step was sent and not yet taken.
@@ -256,6 +262,7 @@ impl MavlinkSim {
             dt_us,
             gps_every,
             next_heartbeat: Instant::now(),
+            next_accept: Instant::now(),
             step_sent_at: Instant::now(),
             step_in_flight: false,
             sent: [(u64::MAX, 0); SENT_RING],
@@ -347,6 +354,10 @@ impl MavlinkSim {
         if beat {
             self.next_heartbeat = now + Duration::from_secs(1);
         }
+        let accept_live = now >= self.next_accept;
+        if accept_live {
+            self.next_accept = now + ACCEPT_EVERY;
+        }
         let t_us = self.time_usec();
         let sim_ns = self.fleet.step_index * self.dt_us * 1000;
         let lockstep = self.cfg.lockstep;
@@ -360,7 +371,12 @@ impl MavlinkSim {
             if link.refusing {
                 continue;
             }
-            if let Ok((s, _)) = link.listener.accept() {
+            let accepted = if link.stream.is_connected() && !accept_live {
+                None
+            } else {
+                link.listener.accept().ok()
+            };
+            if let Some((s, _)) = accepted {
                 // A new FC on this port replaces the old connection (the FC restarted).
                 if link.stream.attach(s).is_ok() {
                     // Mid-step it did not get this step's messages: not waited for until the next.
