@@ -14,9 +14,10 @@ use std::path::{Path, PathBuf};
 pub enum Law {
     /// The paper's law (eq. 19-30) with E6-E12 applied.
     Paper,
-    /// The paper's law plus a finite-time disturbance observer on the velocity dynamics, the reference
-    /// acceleration fed forward outside the eq. 25 filter, and the attitude resolved at the inner
-    /// rate (see [`crate::observer`] and [`crate::outer::OuterLoop::refresh`]). Default.
+    /// The paper's law plus a disturbance observer on the velocity dynamics, the reference
+    /// acceleration fed forward outside the eq. 25 filter, the attitude resolved at the inner
+    /// rate and fed forward with its exact derivatives (see [`crate::observer`],
+    /// [`crate::outer::OuterLoop::refresh`] and [`crate::flatness`]). Default.
     #[default]
     Extended,
     /// Eq. 23, 24 and 26 exactly as printed (E6), to show that they fail. Eq. 24's `sqrt(UᵀU/Z_col)`
@@ -103,11 +104,9 @@ impl Gains {
 
     /// The extended law's gains: the tuned set with k1V = 1. The regularised `sig½` (ε = 1 cm,
     /// small-signal gain `k1V/√ε = 10 /s`) lets the position loop be stronger for large errors
-    /// without the limit cycle the exact `sig½` has; measured on paper10 in lock-step: final error
-    /// 0.000 m instead of 1.9 m with k1V = 0.3, worst error on the way 6.8 m instead of 12.2 m, case
-    /// A/B errors unchanged. (The paper's law, unregularised, reaches 6.5e-3 m on case A with
-    /// k1V = 0.5: it keeps the tuned set.) k3V stays 0.3: larger values push the cyclic demand past
-    /// its limit in the initial transient.
+    /// without the limit cycle the exact `sig½` has (the paper's law, unregularised, keeps the tuned
+    /// set). k3V stays 0.3: larger values push the cyclic demand past its limit in the initial
+    /// transient. Figures: docs/tracking.md, "Why the defaults".
     pub fn extended() -> Self {
         let mut g = Self::tuned();
         g.outer.k1v = 1.0;
@@ -270,18 +269,28 @@ pub struct AutopilotConfig {
     pub limits: ActuatorLimits,
     /// ε of the regularised `sig½` in the attitude surface (E11).
     pub sig_eps: f64,
-    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) on
-    /// `[e_P (m), e_V (m/s)]` in eq. 22-23. The exact `sig½` has infinite gain at zero, which no loop
-    /// with the filters' and the sampling's delays can close: the paper's law limit-cycles at about
-    /// 8 Hz (cyclic std 0.04 rad in hover). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s
-    /// on e_V with k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays
-    /// finite-time down to the ε-layer and exponential inside it. Measured on case B (extended law, all else default): 7.2e-5 m instead of 3.7e-4 m with ε = 0,
-    /// attitude error 0.003 instead of 0.020 rad.
+    /// Extended law: ε of the regularised `sig½` (E11's form `e/sqrt(|e| + ε)`) and `sign`
+    /// (`e/(|e| + ε)`) on `[e_P (m), e_V (m/s)]` in eq. 22-23. A `k4V sign(e_V)` jumps at every zero
+    /// crossing of `e_V`, which a servo flies as command reversals; the exact `sig½` has infinite
+    /// gain at zero, which no loop with the filters' and the sampling's delays can close (the
+    /// paper's law limit-cycles). With the defaults (ε = 1 cm on e_P with k1V = 1, 1 mm/s on e_V with
+    /// k3V = 0.3) the small-signal gains are 10 /s and 9.5 /s; convergence stays finite-time down to
+    /// the ε-layer and exponential inside it. Figures: docs/tracking.md, "Why the defaults".
     pub outer_sig_eps: [f64; 2],
     /// Extended law: bound on the norm of the reference acceleration fed forward (m/s²). The
-    /// default, 6 m/s², is above what a plan inside ±25° of tilt needs (4.6 m/s² horizontally)
-    /// and below the abrupt stops a plan can hide between its last node and `t_f`.
+    /// default, 12 m/s², is above what a plan inside its bounds asks for at its nodes (with
+    /// 25° of tilt and thrust up to 2 g, `|g e3 + R e3 T|` ≤ 11.5 m/s²; paper10's flight plan
+    /// climbs away at 8.2 m/s²) and below the abrupt stops a minimum-time plan hides between its
+    /// last node and `t_f` (19-25 m/s² on paper10's). The former 6 m/s² cut paper10's flight
+    /// plan's take-off and made airframes 1, 2 and 8 lag by 0.31-0.43 m (docs/tracking.md).
     pub max_ref_accel_m_s2: f64,
+    /// Extended law: feed the attitude that the reference's acceleration asks for forward with its
+    /// exact rate and acceleration (differential flatness, from the reference's jerk and snap,
+    /// [`crate::flatness`]), so that the attitude filter of eq. 27 acts on the feedback part only.
+    pub flat_feed_forward: bool,
+    /// Natural frequency (rad/s) of the critically damped reference model through which the inner
+    /// loop follows the feed-forward attitude (`InnerLoop::follow`).
+    pub ff_model_rad_s: f64,
     /// Largest commanded tilt of the thrust axis from vertical (rad); a safety limit, not a tuning
     /// knob. The resolved laws limit the tilt of the specific force and keep its vertical part.
     pub max_tilt_cmd_rad: f64,
@@ -311,17 +320,18 @@ impl AutopilotConfig {
             } else {
                 Filters::default()
             },
-            observer_v: ObserverGains {
-                l1: 3.4,
-                l2: 40.0,
-                l3: 5.0,
-                l4: 400.0,
+            observer_v: ObserverGains::default(),
+            potential: if extended {
+                PotentialParams::default()
+            } else {
+                PotentialParams::table2()
             },
-            potential: PotentialParams::default(),
             limits: ActuatorLimits::default(),
             sig_eps: 1e-3,
             outer_sig_eps: if extended { [1e-2, 1e-3] } else { [0.0, 0.0] },
-            max_ref_accel_m_s2: 6.0,
+            max_ref_accel_m_s2: 12.0,
+            flat_feed_forward: extended,
+            ff_model_rad_s: 50.0,
             max_tilt_cmd_rad: 45f64.to_radians(),
             integral_limit: 200.0,
         }
@@ -419,7 +429,7 @@ impl AutopilotConfig {
             return Err(("filters.l".into(), f.l, "must be finite and >= 0"));
         }
         for (name, o) in [("observer_v", &self.observer_v)] {
-            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4)] {
+            for (k, v) in [("l1", o.l1), ("l2", o.l2), ("l3", o.l3), ("l4", o.l4), ("l5", o.l5)] {
                 if !(v.is_finite() && v >= 0.0) {
                     return Err((format!("{name}.{k}"), v, "must be finite and >= 0"));
                 }
@@ -455,6 +465,16 @@ impl AutopilotConfig {
                 "max_ref_accel_m_s2".into(),
                 self.max_ref_accel_m_s2,
                 "must be finite and > 0",
+            ));
+        }
+        if !(self.ff_model_rad_s.is_finite()
+            && self.ff_model_rad_s > 0.0
+            && self.ff_model_rad_s * self.rates.inner_dt_s() <= 0.5)
+        {
+            return Err((
+                "ff_model_rad_s".into(),
+                self.ff_model_rad_s,
+                "must be > 0 and at most half the inner rate (rad/s per Hz)",
             ));
         }
         if !(self.integral_limit.is_finite() && self.integral_limit > 0.0) {

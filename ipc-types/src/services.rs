@@ -45,6 +45,10 @@ use std::time::{Duration, Instant};
 pub const MAX_AIRFRAMES: usize = 64;
 /// Extra ports on every service beyond what N airframes need: monitors, loggers, a bridge.
 pub const SPARE_PORTS: usize = 4;
+/// Samples a state or command subscriber keeps (at 1 kHz: 64 ms). A reader that stalls for up to that
+/// long (a host stall on these VMs is 4-10 ms, rarely 30-100 ms) loses nothing: the autopilot steps
+/// through the states it missed, the plant latches the newest command and counts every one.
+pub const SAMPLE_BUFFER: usize = 64;
 /// Longest accepted run prefix.
 pub const MAX_PREFIX_LEN: usize = 48;
 
@@ -306,9 +310,10 @@ impl StackServices {
     }
 
     /// `af<I>/state`: one publisher (plant) plus a spare, subscribed by every autopilot (its own state and
-    /// the neighbours' positions). Subscribers keep at most 8 samples (an autopilot catches up on up to
-    /// 8 ms of states after a stall) and overwrite the oldest, so a reader never blocks the plant. A history of 1 gives an autopilot that
-    /// connects after the plant published (lock-step step 0) the state it must answer.
+    /// the neighbours' positions). Subscribers keep at most [`SAMPLE_BUFFER`] samples (an autopilot
+    /// catches up on up to 64 ms of states at 1 kHz after a stall) and overwrite the oldest, so a reader
+    /// never blocks the plant. A history of 1 gives an autopilot that connects after the plant
+    /// published (lock-step step 0) the state it must answer.
     pub fn state(&self, node: &Node<ipc::Service>, i: usize) -> Result<PubSub<AirframeStateSample>, ServiceError> {
         self.check_airframe(i)?;
         let (full, sn) = self.service_name(&format!("af{i}/state"))?;
@@ -317,7 +322,7 @@ impl StackServices {
             .max_publishers(2)
             .max_subscribers(self.n + SPARE_PORTS)
             .max_nodes(self.nodes())
-            .subscriber_max_buffer_size(8)
+            .subscriber_max_buffer_size(SAMPLE_BUFFER)
             .subscriber_max_borrowed_samples(2)
             .history_size(1)
             .enable_safe_overflow(true)
@@ -337,7 +342,7 @@ impl StackServices {
             .max_publishers(2)
             .max_subscribers(SPARE_PORTS)
             .max_nodes(2 * SPARE_PORTS)
-            .subscriber_max_buffer_size(4)
+            .subscriber_max_buffer_size(SAMPLE_BUFFER)
             .subscriber_max_borrowed_samples(2)
             .history_size(0)
             .enable_safe_overflow(true)

@@ -69,17 +69,22 @@ pub struct SourceChange {
     pub cmd_age_ms: f64,
 }
 
-/// Tracking of one airframe over the whole flight: the position error `‖P_d − P‖`.
+/// Tracking of one window of a flight (`autopilot::tracking::TrackingStats` accumulates it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct TrackingSummary {
-    /// Largest position error (m).
-    pub max_pos_err_m: f64,
-    /// Plant time of the largest error (s).
-    pub max_pos_err_t_s: f64,
-    /// RMS position error (m).
-    pub rms_pos_err_m: f64,
-    /// Control steps the figures cover.
+    /// Start of the window (s): the first sample's time for the whole flight, the transient's end
+    /// for `autopilot::tracking::TrackingStats::after_transient`.
+    pub from_s: f64,
+    /// Finite samples in the window.
     pub samples: u64,
+    /// Largest position error `‖P_d − P‖` (m).
+    pub max_pos_err_m: f64,
+    /// When it occurred (s); the first such time if it occurred more than once.
+    pub max_pos_err_t_s: f64,
+    /// RMS of `‖P_d − P‖` over the samples (m).
+    pub rms_pos_err_m: f64,
+    /// Largest `|Θ_d − Θ|` per axis `[φ, θ, ψ]` (rad), yaw error wrapped to (−π, π].
+    pub max_att_err_rad: [f64; 3],
 }
 
 /// `plant-summary.json`.
@@ -97,15 +102,20 @@ pub struct PlantSummary {
     pub plant_time_s: f64,
     pub wall_time_s: f64,
     pub formation_reached_at_s: Option<f64>,
-    /// Distance of each airframe to its goal at the end (m).
+    /// Distance of each airframe to its goal at the end (m; `null` in the file, NaN here, for a state
+    /// that is not finite: a diverged airframe).
+    #[serde(with = "non_finite_as_null")]
     pub final_pos_err_m: Vec<f64>,
+    #[serde(with = "non_finite_as_null")]
     pub final_p_ned_m: Vec<[f64; 3]>,
     /// Each airframe's final state (P, V, Θ, Ω) as the hex bits of the 12 `f64`s: equal strings mean
     /// bit-identical runs.
     pub final_state_bits: Vec<String>,
-    pub min_separation_m: f64,
-    pub min_separation_pair: [usize; 2],
-    pub min_separation_t_s: f64,
+    /// Smallest distance between two airframes over the run (m), the pair and when (s); `None` with
+    /// fewer than two airframes or before the first step.
+    pub min_separation_m: Option<f64>,
+    pub min_separation_pair: Option<[usize; 2]>,
+    pub min_separation_t_s: Option<f64>,
     pub deadline_misses: u64,
     /// Lock-step: commands for another step than the one waited for (skipped).
     pub stale_commands_ignored: u64,
@@ -125,6 +135,9 @@ pub struct PlantSummary {
     pub flight_log_dropped: u64,
     pub latency_log: Option<PathBuf>,
     pub latency_records_dropped: Option<u64>,
+    /// Record files not written to the end, and why (the process exits 1 when there are any).
+    #[serde(default)]
+    pub output_failures: Vec<OutputFailure>,
     /// The hold policy: `[stale after, trim after]` (ms).
     pub hold_policy_ms: [f64; 2],
 }
@@ -162,10 +175,39 @@ pub struct AutopilotSummary {
     pub neighbour_wait_timeouts: u64,
     /// Distance to the goal at the last state (m).
     pub final_pos_err_m: Option<f64>,
+    /// Tracking over the whole flight.
     pub tracking: TrackingSummary,
+    /// Tracking after the transient (from `tracking_after.from_s`), if the flight lasted that long.
+    pub tracking_after: Option<TrackingSummary>,
     pub wall_time_s: f64,
     pub latency_records_dropped: Option<u64>,
     pub flight_log_dropped: u64,
+    /// Record files not written to the end, and why (the process exits 1 when there are any).
+    #[serde(default)]
+    pub output_failures: Vec<OutputFailure>,
+}
+
+/// A record file its writer gave up on (a failing disk, a closed pipe), or an output that could
+/// not be closed: what was written before stays, the summary says which file and why.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OutputFailure {
+    pub path: PathBuf,
+    pub reason: String,
+}
+
+impl OutputFailure {
+    /// The files a record writer gave up on, and an error closing the outputs (named `outputs`).
+    pub fn collect(failed: &[(PathBuf, String)], finish_error: Option<String>) -> Vec<OutputFailure> {
+        let files = failed.iter().map(|(path, reason)| OutputFailure {
+            path: path.clone(),
+            reason: reason.clone(),
+        });
+        let closing = finish_error.map(|reason| OutputFailure {
+            path: "outputs".into(),
+            reason,
+        });
+        files.chain(closing).collect()
+    }
 }
 
 /// One process of a run, as `tools/run.sh` saw it (`processes.tsv`).
@@ -249,6 +291,52 @@ pub struct RunSummary {
     pub files: Vec<PathBuf>,
 }
 
+/// JSON has no NaN or infinity (serde_json writes `null` and refuses to read it back as a number):
+/// a non-finite value is written as `null` and read back as NaN, so a summary with a diverged
+/// airframe still reads.
+mod non_finite_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Values made of `f64`s, each of which may be non-finite.
+    pub trait Floats: Sized {
+        type Wire: Serialize + for<'de> Deserialize<'de>;
+        fn to_wire(&self) -> Self::Wire;
+        fn from_wire(w: Self::Wire) -> Self;
+    }
+
+    fn opt(x: f64) -> Option<f64> {
+        x.is_finite().then_some(x)
+    }
+
+    impl Floats for Vec<f64> {
+        type Wire = Vec<Option<f64>>;
+        fn to_wire(&self) -> Self::Wire {
+            self.iter().map(|x| opt(*x)).collect()
+        }
+        fn from_wire(w: Self::Wire) -> Self {
+            w.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect()
+        }
+    }
+
+    impl Floats for Vec<[f64; 3]> {
+        type Wire = Vec<[Option<f64>; 3]>;
+        fn to_wire(&self) -> Self::Wire {
+            self.iter().map(|p| p.map(opt)).collect()
+        }
+        fn from_wire(w: Self::Wire) -> Self {
+            w.into_iter().map(|p| p.map(|x| x.unwrap_or(f64::NAN))).collect()
+        }
+    }
+
+    pub fn serialize<T: Floats, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        v.to_wire().serialize(s)
+    }
+
+    pub fn deserialize<'de, T: Floats, D: Deserializer<'de>>(d: D) -> Result<T, D::Error> {
+        T::Wire::deserialize(d).map(T::from_wire)
+    }
+}
+
 /// Why a summary file could not be read or written.
 #[derive(Debug)]
 pub enum SummaryFileError {
@@ -307,6 +395,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_non_finite_final_state_reads_back_as_nan() {
+        #[derive(Serialize, Deserialize)]
+        struct T {
+            #[serde(with = "super::non_finite_as_null")]
+            e: Vec<f64>,
+            #[serde(with = "super::non_finite_as_null")]
+            p: Vec<[f64; 3]>,
+        }
+        let t = T {
+            e: vec![1e-5, f64::NAN, f64::INFINITY],
+            p: vec![[1.0, f64::NAN, -2.0]],
+        };
+        let text = serde_json::to_string(&t).unwrap();
+        assert_eq!(text, r#"{"e":[0.00001,null,null],"p":[[1.0,null,-2.0]]}"#);
+        let back: T = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.e[0], 1e-5);
+        assert!(back.e[1].is_nan() && back.e[2].is_nan() && back.p[0][1].is_nan());
+    }
+
+    #[test]
     fn end_reasons_keep_their_spelling() {
         assert_eq!(
             serde_json::to_string(&EndReason::FormationReached).unwrap(),
@@ -342,9 +450,14 @@ mod tests {
             neighbour_wait_timeouts: 0,
             final_pos_err_m: Some(1e-5),
             tracking: TrackingSummary::default(),
+            tracking_after: None,
             wall_time_s: 0.1,
             latency_records_dropped: Some(0),
             flight_log_dropped: 0,
+            output_failures: vec![OutputFailure {
+                path: "ap0.ulg".into(),
+                reason: "No space left on device".into(),
+            }],
         };
         write(&p, &s).unwrap();
         assert_eq!(read::<AutopilotSummary>(&p).unwrap(), s);

@@ -10,7 +10,7 @@ use ipc_types::clock::{monotonic_ns, Periodic};
 use ipc_types::RefPoint;
 use nalgebra::Vector3;
 use plant::mavlink::sim::{MavlinkSim, SimConfig};
-use plant::{Command, Fleet, HeliParams, PlantConfig, StateSource};
+use plant::{Command, Disturbance, Fleet, HeliParams, PlantConfig, StateSource, Uncertainty};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -26,7 +26,14 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
         odometry: true,
         ..SimConfig::default()
     };
-    let mut sim = MavlinkSim::bind(Fleet::new(&PlantConfig::default(), &starts, 1e-3), cfg).unwrap();
+    // The paper's 30 % parameter bias and section IV disturbance: off trim, so every step's command
+    // differs from the last and is sent (a hover at exact trim gives exactly zero commands, unchanged).
+    let plant = PlantConfig {
+        uncertainty: Uncertainty::uniform(0.3),
+        disturbance: Disturbance::paper(0.05),
+        ..PlantConfig::default()
+    };
+    let mut sim = MavlinkSim::bind(Fleet::new(&plant, &starts, 1e-3), cfg).unwrap();
     let ports = [sim.port(0), sim.port(1)];
     let stop = Arc::new(AtomicBool::new(false));
     let stop_sim = stop.clone();
@@ -54,7 +61,8 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
         .map(|_| Autopilot::new(&AutopilotConfig::for_law(Law::Extended), HeliParams::table1()))
         .collect();
     let mut timer = Periodic::new(1_000_000, monotonic_ns() + 1_000_000).unwrap();
-    let (mut fresh_steps, mut steps) = (0u64, 0u64);
+    // States reported fresh, per link.
+    let mut fresh = [0u64; 2];
     let mut u = [Command::default(); 2];
     let mut last_t = [f64::NEG_INFINITY; 2];
     let mut repeats = 0u64;
@@ -69,19 +77,17 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
                     repeats += 1;
                 }
                 last_t[i] = s.t_s;
+                fresh[i] += 1;
                 let r = RefPoint {
                     p_ned: starts[i].into(),
                     v_ned: [0.0; 3],
                     a_ned: [0.0; 3],
                     yaw_rad: 0.0,
+                    ..RefPoint::default()
                 };
                 u[i] = aps[i].step(&s.state, &r, &[src.state(1 - i).state.p_ned]);
             }
         }
-        if src.state(0).fresh && src.state(1).fresh {
-            fresh_steps += 1;
-        }
-        steps += 1;
         src.advance(&u, 1);
     }
     stop.store(true, Ordering::Relaxed);
@@ -97,6 +103,14 @@ fn a_free_running_emulator_is_flown_through_the_links_in_real_time() {
         assert_eq!(l.steps_answered, 0, "no lock-step answers in real time");
         println!("airframe {i}: hover error {err:.2e} m; sim {c:?}; link {l:?}");
     }
-    assert!(fresh_steps * 2 >= steps, "fresh on {fresh_steps} of {steps} steps");
+    // Each link reported at most one fresh state per simulator step (none invented), and most steps'
+    // (per link, not both on the same tick: the two threads' phases wander on a loaded host).
+    let sim_steps = sim.fleet().step_index;
+    for f in fresh {
+        assert!(
+            f <= sim_steps && f * 2 >= sim_steps,
+            "fresh {fresh:?} of {sim_steps} steps"
+        );
+    }
     assert_eq!(repeats, 0, "a state was reported fresh twice");
 }

@@ -428,9 +428,9 @@ impl<S: StateSource> PlantSide<S> {
                         .collect::<String>()
                 })
                 .collect(),
-            min_separation_m: self.min_sep.0,
-            min_separation_pair: [self.min_sep.1, self.min_sep.2],
-            min_separation_t_s: self.min_sep.3,
+            min_separation_m: self.min_sep.0.is_finite().then_some(self.min_sep.0),
+            min_separation_pair: self.min_sep.0.is_finite().then_some([self.min_sep.1, self.min_sep.2]),
+            min_separation_t_s: self.min_sep.0.is_finite().then_some(self.min_sep.3),
             deadline_misses: self.deadline_misses,
             stale_commands_ignored: self.stale_cmds,
             held_command_episodes: self.held_episodes,
@@ -445,6 +445,7 @@ impl<S: StateSource> PlantSide<S> {
             flight_log_dropped: meta.flight_log_dropped,
             latency_log: meta.latency_log,
             latency_records_dropped: meta.latency_records_dropped,
+            output_failures: Vec::new(),
             hold_policy_ms: [
                 self.cfg.policy.stale_after_ns as f64 * 1e-6,
                 self.cfg.policy.hold_max_ns as f64 * 1e-6,
