@@ -48,6 +48,8 @@ pub struct MavlinkSource {
     reported: Vec<Option<u64>>,
     /// Real time: the source's step index and the simulator time of the state last reported, per link.
     reported_as: Vec<(u64, u64)>,
+    /// Real time: the time from the link's epoch of the state last reported, per link.
+    reported_rel_us: Vec<i64>,
     /// Real time: the pacer's ticks.
     pub ticks: TickStats,
     pollfds: Vec<libc::pollfd>,
@@ -107,6 +109,7 @@ impl MavlinkSource {
             ],
             reported: vec![None; n],
             reported_as: vec![(u64::MAX, 0); n],
+            reported_rel_us: vec![i64::MIN; n],
             ticks: TickStats::default(),
             pollfds: Vec::with_capacity(n),
             poll_links: Vec::with_capacity(n),
@@ -182,12 +185,12 @@ impl MavlinkSource {
             waiting: 0,
             newest_step: None,
         };
-        for (l, r) in self.links.iter_mut().zip(&self.reported) {
+        for (i, l) in self.links.iter_mut().enumerate() {
             let d = l.delivered_step(now);
             if let Some(d) = d {
                 a.newest_step = Some(a.newest_step.map_or(d, |m| m.max(d)));
             }
-            if matches!(d, Some(d) if r.is_none_or(|r| d > r)) {
+            if Self::is_new(self.reported[i], self.reported_rel_us[i], d, l) {
                 a.new += 1;
             } else if l.is_fresh() {
                 a.waiting += 1;
@@ -220,12 +223,22 @@ impl MavlinkSource {
         self.wait(left_ns);
     }
 
+    /// Real time: a link's state is new when its delivered step `d` is newer than the step reported
+    /// last and the state itself is newer than the one reported last (`reported_rel_us`, its time from
+    /// the link's epoch, which a clock restart continues). A state can arrive before its step marker
+    /// (the reader caught the simulator mid-burst) and is then reported at the older marker's step;
+    /// when that marker comes, the state is not new again.
+    fn is_new(reported: Option<u64>, reported_rel_us: i64, d: Option<u64>, l: &FcLink) -> bool {
+        matches!(d, Some(d) if reported.is_none_or(|r| d > r))
+            && matches!((l.state(), l.epoch_us()), (Some(s), Some(e)) if s.time_usec as i64 - e > reported_rel_us)
+    }
+
     fn refresh_realtime(&mut self, i: usize, now: Instant) {
         let l = &mut self.links[i];
         let d = l.delivered_step(now);
         let s = &mut self.states[i];
         s.applied = l.applied();
-        let new = matches!(d, Some(d) if self.reported[i].is_none_or(|r| d > r));
+        let new = Self::is_new(self.reported[i], self.reported_rel_us[i], d, l);
         match (new, l.state()) {
             (true, Some(ls)) => {
                 s.state = ls.state;
@@ -233,6 +246,7 @@ impl MavlinkSource {
                 s.fresh = l.is_fresh();
                 self.reported[i] = d;
                 self.reported_as[i] = (self.step, ls.time_usec);
+                self.reported_rel_us[i] = ls.time_usec as i64 - l.epoch_us().unwrap_or(0);
             }
             _ => s.fresh = false,
         }
