@@ -32,6 +32,16 @@ fn cases() -> Vec<(&'static str, Vec<&'static str>, &'static str)> {
             "/nonexistent/report.md",
         ),
         ("bench-steps", vec!["--no-such-option"], "--no-such-option"),
+        (
+            "mavlink-bridge",
+            vec!["--prefix", "x", "--airframes", "2", "--link-timeout-ms", "0"],
+            "--link-timeout-ms = 0",
+        ),
+        (
+            "plant",
+            vec!["mavlink-sim", "--plan", "/nonexistent/plan.json"],
+            "/nonexistent/plan.json",
+        ),
     ]
 }
 

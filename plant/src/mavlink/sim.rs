@@ -26,7 +26,11 @@
 //! flies on the held-then-trim command and a reconnecting FC gets the current step.
 //!
 //! **Real time** (`lockstep = false`): the caller steps on its own clock; the newest command of each FC
-//! is applied (zero-order hold) whatever its `time_usec`.
+//! is applied (zero-order hold) whatever its `time_usec`. With a latency recorder
+//! ([`MavlinkSim::set_latency`]) the first command of an FC whose `time_usec` is that of one of the
+//! last [`SENT_RING`] steps records `sense_to_actuate`: the wall time from sending that step to
+//! receiving the answer, so the whole loop behind the link (the bridge, the autopilot) is measured
+//! where the airframe is.
 //!
 //! Simulation time on the wire is `time_usec = time_base_us + k · dt_us` (the base keeps it nonzero:
 //! PX4 reads a zero timestamp as "never").
@@ -40,6 +44,7 @@ use super::sensors::SensorModel;
 use super::signing::SigningKey;
 use super::stream::{wait_any, MavStream, StreamConfig};
 use crate::{Command, Fleet};
+use ipc_types::latency::{MetricId, Recorder};
 use ipc_types::supervision::{Applied, CommandHold, HoldPolicy};
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener};
 use std::time::{Duration, Instant};
@@ -48,6 +53,12 @@ use std::time::{Duration, Instant};
 pub const DEFAULT_BASE_PORT: u16 = 4560;
 /// The simulator's own system id (a flight controller of airframe i is typically 1 + i).
 pub const DEFAULT_SIM_SYSTEM_ID: u8 = 200;
+/// Real time: the steps whose send times are kept to time the answers (64 ms at 1 kHz).
+pub const SENT_RING: usize = 64;
+/// A flight controller replacing a live connection (it restarted) is accepted within this. A link
+/// without a connection asks its listener on every round; a connected one only this often, because
+/// accept(2) allocates a socket, file and dentry even when no connection is pending.
+pub const ACCEPT_EVERY: Duration = Duration::from_millis(20);
 
 /// How the simulator serves its flight controllers.
 #[derive(Debug, Clone)]
@@ -151,6 +162,12 @@ struct SimLink {
     /// Lock-step: missed a step's deadline and not answered in time since.
     lagging: bool,
     applied: Applied,
+    /// Real time: the newest step time an answer was timed for.
+    timed_us: u64,
+    /// A fault: nothing is sent on this link (and, in lock-step, it is not waited for).
+    silent: bool,
+    /// A fault: a flight controller connecting is not accepted (it waits in the listen backlog).
+    refusing: bool,
 }
 
 /// How a lock-step wait ended.
@@ -172,10 +189,15 @@ pub struct MavlinkSim {
     dt_us: u64,
     gps_every: u64,
     next_heartbeat: Instant,
+    /// When a connected link's listener is next asked for a new connection ([`ACCEPT_EVERY`]).
+    next_accept: Instant,
     pollfds: Vec<libc::pollfd>,
     step_sent_at: Instant,
     /// A step was sent and not yet taken.
     step_in_flight: bool,
+    /// Real time: `(time_usec, CLOCK_MONOTONIC ns)` of the last steps sent, by step index modulo the size.
+    sent: [(u64, u64); SENT_RING],
+    latency: Option<Recorder>,
 }
 
 impl MavlinkSim {
@@ -224,6 +246,9 @@ impl MavlinkSim {
                 answered: false,
                 lagging: false,
                 applied: Applied::None,
+                timed_us: 0,
+                silent: false,
+                refusing: false,
             });
         }
         let gps_every = ((1.0 / fleet.dt_s) / cfg.gps_rate_hz).round().max(1.0) as u64;
@@ -237,8 +262,11 @@ impl MavlinkSim {
             dt_us,
             gps_every,
             next_heartbeat: Instant::now(),
+            next_accept: Instant::now(),
             step_sent_at: Instant::now(),
             step_in_flight: false,
+            sent: [(u64::MAX, 0); SENT_RING],
+            latency: None,
         })
     }
 
@@ -272,6 +300,47 @@ impl MavlinkSim {
         self.links[i].applied
     }
 
+    /// Real time: records `sense_to_actuate` (see the module doc) and the loop's wake-up lateness
+    /// ([`Self::record_wake`]) into `rec`.
+    pub fn set_latency(&mut self, rec: Recorder) {
+        self.latency = Some(rec);
+    }
+
+    /// Gives the latency recorder back (to close its log).
+    pub fn take_latency(&mut self) -> Option<Recorder> {
+        self.latency.take()
+    }
+
+    /// Real time: the caller's loop woke `lateness_ns` after its deadline, having missed `missed`.
+    pub fn record_wake(&mut self, lateness_ns: u64, missed: u64) {
+        if let Some(r) = &mut self.latency {
+            r.record(MetricId::PlantWakeLateness, lateness_ns);
+            if missed > 0 {
+                r.record_n(
+                    MetricId::DeadlineMiss,
+                    lateness_ns,
+                    missed.min(u64::from(u32::MAX)) as u32,
+                );
+            }
+        }
+    }
+
+    /// A fault for the robustness tests: while `silent`, airframe `i`'s link gets nothing (no state,
+    /// no step marker, no heartbeat) and is not waited for; its airframe flies on the hold policy.
+    pub fn set_silent(&mut self, i: usize, silent: bool) {
+        self.links[i].silent = silent;
+    }
+
+    /// A fault for the robustness tests: closes airframe `i`'s connection and, while `refusing`, does
+    /// not accept a new one (the flight controller's connect waits in the listen backlog).
+    pub fn disconnect(&mut self, i: usize, refusing: bool) {
+        let l = &mut self.links[i];
+        if refusing && l.stream.is_connected() {
+            l.stream.detach();
+        }
+        l.refusing = refusing;
+    }
+
     /// `time_usec` of the current step.
     pub fn time_usec(&self) -> u64 {
         self.cfg.time_base_us + self.fleet.step_index * self.dt_us
@@ -285,14 +354,29 @@ impl MavlinkSim {
         if beat {
             self.next_heartbeat = now + Duration::from_secs(1);
         }
+        let accept_live = now >= self.next_accept;
+        if accept_live {
+            self.next_accept = now + ACCEPT_EVERY;
+        }
         let t_us = self.time_usec();
         let sim_ns = self.fleet.step_index * self.dt_us * 1000;
         let lockstep = self.cfg.lockstep;
         let dt_us = self.dt_us;
         let in_flight = self.step_in_flight;
+        let base_us = self.cfg.time_base_us;
+        let sent = &self.sent;
+        let mut latency = self.latency.as_mut();
         for (i, link) in self.links.iter_mut().enumerate() {
             let limits = self.fleet.airframes[i].limits;
-            if let Ok((s, _)) = link.listener.accept() {
+            if link.refusing {
+                continue;
+            }
+            let accepted = if link.stream.is_connected() && !accept_live {
+                None
+            } else {
+                link.listener.accept().ok()
+            };
+            if let Some((s, _)) = accepted {
                 // A new FC on this port replaces the old connection (the FC restarted).
                 if link.stream.attach(s).is_ok() {
                     // Mid-step it did not get this step's messages: not waited for until the next.
@@ -305,6 +389,7 @@ impl MavlinkSim {
                 continue;
             }
             let mut ack: Option<(bool, u8)> = None;
+            let link_silent = link.silent;
             let SimLink {
                 stream,
                 hold,
@@ -312,6 +397,7 @@ impl MavlinkSim {
                 lagging,
                 hsq_every,
                 odometry_every,
+                timed_us,
                 ..
             } = link;
             let mut stale = 0u64;
@@ -329,6 +415,14 @@ impl MavlinkSim {
                     if lockstep && time_usec != t_us {
                         stale += 1;
                         return;
+                    }
+                    if let Some(r) = latency.as_mut() {
+                        let k = time_usec.wrapping_sub(base_us) / dt_us;
+                        let (t, at_ns) = sent[(k % SENT_RING as u64) as usize];
+                        if t == time_usec && time_usec > *timed_us {
+                            *timed_us = time_usec;
+                            r.record(MetricId::SenseToActuate, mono_ns().saturating_sub(at_ns));
+                        }
                     }
                     let u = actuators::from_controls(&controls, &limits);
                     hold.latch(
@@ -367,11 +461,11 @@ impl MavlinkSim {
             });
             stream.counters.stale_answers += stale;
             stream.counters.answers_without_lockstep_flag += untagged;
-            if let Some((ok, comp)) = ack {
+            if let Some((ok, comp)) = ack.filter(|_| !link_silent) {
                 let peer = stream.peer_system().unwrap_or(0);
                 stream.send(&codec::ack_message_interval(ok, peer, comp));
             }
-            if beat {
+            if beat && !link_silent {
                 stream.send(&codec::heartbeat(false));
             }
             stream.flush();
@@ -383,9 +477,12 @@ impl MavlinkSim {
         let t_us = self.time_usec();
         let k = self.fleet.step_index;
         let gps_due = k.is_multiple_of(self.gps_every);
+        if self.latency.is_some() {
+            self.sent[(k % SENT_RING as u64) as usize] = (t_us, mono_ns());
+        }
         for (i, link) in self.links.iter_mut().enumerate() {
             link.answered = false;
-            if !link.stream.is_connected() {
+            if !link.stream.is_connected() || link.silent {
                 continue;
             }
             let a = &self.fleet.airframes[i];
@@ -411,7 +508,7 @@ impl MavlinkSim {
     pub fn answered_all(&self) -> bool {
         self.links
             .iter()
-            .all(|l| !l.stream.is_connected() || l.lagging || l.answered)
+            .all(|l| !l.stream.is_connected() || l.silent || l.lagging || l.answered)
     }
 
     /// Lock-step: services the connections until every FC answered the current step, an FC ran out of
@@ -425,7 +522,7 @@ impl MavlinkSim {
             let waited = self.step_sent_at.elapsed();
             let mut timed_out = false;
             for link in &mut self.links {
-                if !link.stream.is_connected() || link.lagging || link.answered {
+                if !link.stream.is_connected() || link.silent || link.lagging || link.answered {
                     continue;
                 }
                 let limit = if link.hold.rx_ns().is_some() {

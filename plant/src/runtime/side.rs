@@ -8,7 +8,8 @@
 //! sequence accounting, the minimum separation and the flight records, and sends the heartbeats.
 //!
 //! * **Lock-step** ([`PlantSide::run_lockstep`]): step k is taken only once every live autopilot's
-//!   command for step k arrived. Each waiting round re-sends the step's state every 100 ms to an
+//!   command for step k arrived (an airframe without a fresh state at step k is not published and
+//!   not waited for). Each waiting round re-sends the step's state every 100 ms to an
 //!   autopilot that has not answered (a start-up history sample and a wake-up were each seen lost under
 //!   load). Plant time is `k · dt`, which is also the hold policy's clock; wall-clock time only bounds
 //!   the waits.
@@ -192,7 +193,11 @@ impl<S: StateSource> PlantSide<S> {
             }
             // Plant time in ns is the clock of the hold policy in lock-step mode.
             let sim_ns = k * self.dt_ns;
-            self.got.fill(false);
+            // An airframe the source had no fresh state for was not published: its autopilot has
+            // nothing to answer, so it is not waited for (its command is held, then trimmed).
+            for i in 0..self.n {
+                self.got[i] = !self.source.state(i).fresh;
+            }
             let wait_start = clock.now_ns();
             let mut resend_at = t.resend_ns;
             loop {
@@ -284,19 +289,21 @@ impl<S: StateSource> PlantSide<S> {
         }
         // Start barrier: hold the airframes at their initial states (published every period) until
         // every autopilot has answered once, so none starts on trim because it was still loading.
+        // Published once per period: every command wakes the wait, and publishing on each wake-up fed
+        // the autopilots that had started many states per period, which starved one still starting.
         let barrier_start = clock.now_ns();
+        let mut publish_at = barrier_start;
         loop {
-            self.publish_states(ports, clock, 0);
-            if self.cfg.notify {
-                for i in 0..self.n {
-                    ports.notify(i);
+            if clock.now_ns() >= publish_at {
+                self.publish_states(ports, clock, 0);
+                if self.cfg.notify {
+                    for i in 0..self.n {
+                        ports.notify(i);
+                    }
                 }
+                publish_at = clock.now_ns() + self.dt_ns;
             }
-            // One publish per period: wait the whole period (a command wakes the wait early).
-            let until = clock.now_ns() + self.dt_ns;
-            while clock.now_ns() < until {
-                ports.wait_commands_until(until);
-            }
+            ports.wait_commands_until(publish_at);
             let now = clock.now_ns();
             for i in 0..self.n {
                 self.drain_commands(ports, tel, i, now, None, false);
