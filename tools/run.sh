@@ -178,6 +178,17 @@ if [ -n "$PLAN_FILE" ]; then
   fi
 fi
 
+# The plant's and the autopilots' configuration files are read and checked before anything starts
+# (a bad field ends the run here with the process's message naming file, field and value, status 2).
+if [ -n "$PLANT_CONFIG" ]; then
+  "$BIN/plant" --prefix check --airframes 1 ${RATE_HZ:+--rate-hz "$RATE_HZ"} --config "$PLANT_CONFIG" --check >/dev/null \
+    || { echo "run.sh: --plant-config '$PLANT_CONFIG' cannot be used; nothing was started" >&2; exit 2; }
+fi
+if [ -n "$AP_CONFIG" ]; then
+  "$BIN/autopilot" --airframe 0 --airframes 1 --config "$AP_CONFIG" --check >/dev/null \
+    || { echo "run.sh: --ap-config '$AP_CONFIG' cannot be used; nothing was started" >&2; exit 2; }
+fi
+
 PIDS=()      # every process we started, by PID
 NAMES=()
 CORESOF=()
@@ -185,6 +196,7 @@ declare -A PEAK=() LAST=() EXIT=() STOPPED=()
 STOPPING=0
 INTERRUPTED=0
 FINISHED=0
+ANY_DIED=0
 PLANT_PID=""
 N=0
 
@@ -256,6 +268,7 @@ finish_run() {
       "${EXIT[$pid]}" "${STOPPED[$pid]:-0}" >>"$OUT/processes.tsv"
     # A process that ended on its own with a failure, or was killed by someone else, is named.
     if [ "${EXIT[$pid]}" != 0 ] && [ "${STOPPED[$pid]:-0}" = 0 ]; then
+      ANY_DIED=1
       echo "run.sh: ${NAMES[$i]} (pid $pid) died: $(how "${EXIT[$pid]}")" >&2
     fi
   done
@@ -266,7 +279,8 @@ finish_run() {
   echo "run.sh: left behind: $left processes; $(grep services "$OUT/left-behind.tsv" | cut -f2) iceoryx2 services, $(grep nodes "$OUT/left-behind.tsv" | cut -f2) nodes of prefix $PREFIX" >&2
   if [ "$N" -ge 1 ] && [ -x "$BIN/flight-report" ]; then
     REPORT_ARGS=("$OUT" --airframes "$N")
-    [ "$INTERRUPTED" = 1 ] || [ "${EXIT[${PLANT_PID:-x}]:-0}" != 0 ] && REPORT_ARGS+=(--allow-incomplete)
+    # Logs of a process that died (or of a run stopped early) end where it stopped: report what is there.
+    [ "$INTERRUPTED" = 1 ] || [ "$ANY_DIED" = 1 ] || [ "${EXIT[${PLANT_PID:-x}]:-0}" != 0 ] && REPORT_ARGS+=(--allow-incomplete)
     "$BIN/flight-report" "${REPORT_ARGS[@]}" >"$OUT/flight-report.log" 2>&1 \
       || echo "run.sh: flight-report failed: $(tail -1 "$OUT/flight-report.log")" >&2
   fi

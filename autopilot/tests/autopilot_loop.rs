@@ -309,6 +309,33 @@ fn the_loop_exits_on_the_end_flag_and_on_a_dead_plant() {
         "held level until the plant was found gone: {}",
         s.degraded_steps
     );
+    // The plant found dead right after its last state, before that state is stale: the loop still
+    // holds level (from 20 ms on) before it exits.
+    let clock = ManualClock::default();
+    let script: Vec<_> = (0..5).map(|k| (k * MS + 100_000, 0, state(0, k, k * MS))).collect();
+    let mut plant = ScriptPlant::new(&clock, 1, script);
+    plant.dead_at = 5 * MS;
+    let mut lp = hover_loop(1, false);
+    let mut pacer = Ticks {
+        clock: clock.clone(),
+        next_ns: MS,
+    };
+    assert_eq!(
+        lp.run_timer(&mut plant, &clock, &mut pacer, &mut tel, &|| false),
+        AutopilotEnd::PlantGone
+    );
+    let s = lp.summary(
+        AutopilotEnd::PlantGone,
+        ipc_types::mode::RunMode::Realtime,
+        "timer",
+        0.0,
+    );
+    assert_eq!(
+        (s.degraded_episodes, s.degraded_steps),
+        (1, 1),
+        "one level command, then the exit"
+    );
+    assert!(plant.commands.last().unwrap().flags & CMD_FLAG_HOLD_LEVEL != 0);
     // Event wake ends the same way.
     let clock = ManualClock::default();
     let mut plant = ScriptPlant::new(&clock, 1, vec![(MS, 0, state(0, 0, 0))]);

@@ -290,8 +290,12 @@ where
         ..
     } = tel;
     drop((records, events, latency));
-    let written = outputs.finish().map_err(|e| HostError::Output(e.to_string()))?;
-    drain.finish().map_err(|e| HostError::Output(e.to_string()))?;
+    // The summary is written whatever the outputs did; a failed output makes the exit status 1.
+    let (written, finish_err) = match outputs.finish() {
+        Ok(w) => (w, None),
+        Err(e) => (Default::default(), Some(e.to_string())),
+    };
+    let drain_err = drain.finish().err().map(|e| format!("plant-events.csv: {e}"));
     let meta = RunMeta {
         rt: rt_text,
         prefix: a.prefix.prefix.clone(),
@@ -301,7 +305,12 @@ where
         latency_log: written.latency_log,
         latency_records_dropped: written.latency_records_dropped,
     };
-    let s = side.summary(end, meta);
+    let mut s = side.summary(end, meta);
+    let closing = [finish_err, drain_err]
+        .into_iter()
+        .flatten()
+        .reduce(|a, b| format!("{a}; {b}"));
+    s.output_failures = summary::OutputFailure::collect(&written.records.failed, closing);
     if let Some(p) = out("plant-summary.json") {
         summary::write(&p, &s).map_err(|e| HostError::Output(e.to_string()))?;
     }
@@ -319,6 +328,9 @@ where
     // Ports, services and the node drop here, removing their shared-memory files.
     drop(ports);
     drop(node);
+    if let Some(f) = s.output_failures.first() {
+        return Err(HostError::Output(format!("{}: {}", f.path.display(), f.reason)));
+    }
     Ok(Finished { end, summary: s, side })
 }
 

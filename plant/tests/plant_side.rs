@@ -643,6 +643,9 @@ fn an_airframe_without_fresh_states_is_not_published() {
         "{:?}",
         s.states_not_fresh
     );
+    // The end reaches it all the same.
+    side.finish(&mut h, &clock);
+    assert_eq!(h.ends, vec![true, true]);
 }
 
 /// Lock-step: an airframe without fresh states for 20 steps (a silent simulator link) is neither

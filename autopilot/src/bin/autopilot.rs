@@ -86,6 +86,9 @@ struct Args {
     scenario: String,
     #[command(flatten)]
     rt: RtArgs,
+    /// Check the arguments and the configuration, then exit (0 good, 2 bad) without starting.
+    #[arg(long)]
+    check: bool,
 }
 
 /// Why the autopilot process stopped with an error.
@@ -150,6 +153,10 @@ fn run(a: Args) -> Result<(), ApError> {
         Some(p) => AutopilotConfig::load(p).map_err(ApError::Config)?,
         None => AutopilotConfig::default(),
     };
+    Autopilot::try_new(&cfg, HeliParams::table1()).map_err(|e| arg("config", e.field.clone(), e.to_string()))?;
+    if a.check {
+        return Ok(());
+    }
     let tag = format!("autopilot {me}");
     shutdown::install().map_err(|e| ApError::Service(e.to_string()))?;
     let node = services::create_node(&services::autopilot_node_name(&a.prefix.prefix, me))

@@ -143,7 +143,7 @@ impl<R: Reference> AutopilotLoop<R> {
             if stop() {
                 return AutopilotEnd::Terminated;
             }
-            if ports.plant() == PeerState::Dead {
+            if self.plant_gone(ports) {
                 return AutopilotEnd::PlantGone;
             }
         }
@@ -173,10 +173,18 @@ impl<R: Reference> AutopilotLoop<R> {
             if stop() {
                 return AutopilotEnd::Terminated;
             }
-            if ports.plant() == PeerState::Dead {
+            if self.plant_gone(ports) {
                 return AutopilotEnd::PlantGone;
             }
         }
+    }
+
+    /// The plant is gone and this autopilot may exit: in real time only once its state is stale and
+    /// it holds level (a listing that finds the plant dead within the stale timeout, before the hold,
+    /// waits for it: the last commands the plant's successor or a watcher sees are level ones); in
+    /// lock-step at once (no time passes without the plant).
+    fn plant_gone(&self, ports: &impl PlantPorts) -> bool {
+        ports.plant() == PeerState::Dead && (self.lockstep || self.last.is_none() || self.degraded)
     }
 
     /// One wake-up: step the new states, or hold level on a stale one (when `hold_when_stale`).

@@ -49,6 +49,9 @@ struct EmulatorArgs {
     /// HIL_ACTUATOR_CONTROLS carries them (the MAVLink path's quantisation, around PX4 SITL's home).
     #[arg(long, value_enum)]
     quantise: Option<StateMessage>,
+    /// Check the arguments and the configuration, then exit (0 good, 2 bad) without starting.
+    #[arg(long)]
+    check: bool,
 }
 
 /// The emulator's MAVLink mode.
@@ -89,6 +92,9 @@ fn emulator(a: &EmulatorArgs) -> Result<(), HostError> {
         Some(p) => PlantConfig::load(p).map_err(|e| HostError::Input(e.to_string()))?,
         None => PlantConfig::default(),
     };
+    if a.check {
+        return Ok(());
+    }
     let period_ns = (a.side.dt_s() * 1e9).round() as u64;
     match a.quantise {
         None => host::run("plant", &a.side, |f, ports| {

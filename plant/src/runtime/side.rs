@@ -359,7 +359,7 @@ impl<S: StateSource> PlantSide<S> {
                 }
             }
             let k = self.source.step_index();
-            if k / HEARTBEAT_EVERY_STEPS != (k - u64::from(periods)) / HEARTBEAT_EVERY_STEPS {
+            if k / HEARTBEAT_EVERY_STEPS != k.saturating_sub(u64::from(periods)) / HEARTBEAT_EVERY_STEPS {
                 self.send_status(ports, clock, StatusMode::Running);
             }
             tel.metric(MetricId::PlantStep, clock.now_ns().saturating_sub(t0), 1);
@@ -389,9 +389,16 @@ impl<S: StateSource> PlantSide<S> {
     }
 
     /// Ends the run on the autopilots' side: the last states with `STATE_FLAG_END` (woken as usual),
-    /// and a `Stopping` heartbeat.
+    /// and a `Stopping` heartbeat. Every airframe gets its end, also one whose source has no fresh
+    /// state (a silent link): its last known state, flagged, so its autopilot stops now rather than
+    /// when it finds the plant gone.
     pub fn finish(&mut self, ports: &mut impl AutopilotPorts, clock: &impl Clock) {
-        self.publish_states(ports, clock, STATE_FLAG_END);
+        let t_sample_ns = clock.now_ns();
+        for i in 0..self.n {
+            let s = self.state_sample(clock, i, t_sample_ns, self.state_seq, STATE_FLAG_END);
+            ports.publish_state(i, &s);
+        }
+        self.state_seq += 1;
         for i in 0..self.n {
             ports.notify(i);
         }

@@ -163,8 +163,10 @@ pub struct FcLink {
     stale: bool,
     next_heartbeat: Instant,
     applied: Command,
-    /// The command last sent (real time: a tick sends only a changed one).
+    /// The command last sent.
     sent: Option<Command>,
+    /// Real time: a command went out since the last tick (forwarded as it arrived).
+    sent_since_tick: bool,
     old_state_counted_for: Option<u64>,
     /// Smallest interval between consecutive markers on this connection (µs).
     marker_interval_us: Option<u64>,
@@ -207,6 +209,7 @@ impl FcLink {
             next_heartbeat: now,
             applied: Command::default(),
             sent: None,
+            sent_since_tick: false,
             old_state_counted_for: None,
             marker_interval_us: None,
             intervals_seen: 0,
@@ -431,6 +434,7 @@ impl FcLink {
         self.answered_us = None;
         self.odometry_seen = false;
         self.sent = None;
+        self.sent_since_tick = false;
         self.marker_interval_us = None;
         self.intervals_seen = 0;
         self.next_heartbeat = now + Duration::from_secs(1);
@@ -547,13 +551,14 @@ impl FcLink {
         sent
     }
 
-    /// Real time: sends `u` unless it is the command last sent (the simulator holds the newest);
-    /// returns whether a message was sent.
-    pub fn answer_if_changed(&mut self, u: &Command) -> bool {
-        if self.sent == Some(u.saturated(&self.cfg.limits)) {
-            return false;
-        }
-        self.answer(u, false)
+    /// Real time, at each tick: sends `u` unless a command went out since the previous tick (forwarded
+    /// as it arrived), so the simulator gets HIL_ACTUATOR_CONTROLS every period as PX4 sends them,
+    /// also when the command does not change (a held or trim command, an exact hover); returns
+    /// whether a message was sent.
+    pub fn answer_each_period(&mut self, u: &Command) -> bool {
+        let sent = !self.sent_since_tick && self.answer(u, false);
+        self.sent_since_tick = false;
+        sent
     }
 
     /// Real time: sends `u` at once with `time_usec`, the simulator time of the state it was computed
@@ -577,6 +582,7 @@ impl FcLink {
         if sent {
             self.applied = sat;
             self.sent = Some(sat);
+            self.sent_since_tick = true;
         }
         sent
     }

@@ -8,8 +8,9 @@
 //! command it has. The runtime latches a command between ticks and hands it to the source at the next
 //! tick, which for the bridge is the simulator's next step, after the simulator has already integrated
 //! it with the older command. Forwarding at once gives the simulator the command computed from step k
-//! before it integrates step k → k+1, as the emulator's real-time loop applies it; the tick then sends
-//! only a changed command (the hold policy's trim).
+//! before it integrates step k → k+1, as the emulator's real-time loop applies it; the tick sends the
+//! latched command only where nothing was forwarded since the last tick (a held or trim command), so
+//! every link carries one command per period at least, as PX4's does.
 
 use super::source::MavlinkSource;
 use ipc_types::samples::{ActuatorCommandSample, AirframeStateSample, StatusSample};

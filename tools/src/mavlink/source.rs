@@ -299,7 +299,7 @@ impl StateSource for MavlinkSource {
         let now = Instant::now();
         let mut newest = 0;
         for (l, u) in self.links.iter_mut().zip(commands) {
-            l.answer_if_changed(u);
+            l.answer_each_period(u);
             newest = newest.max(l.delivered_step(now).unwrap_or(0));
         }
         self.step = (self.step + u64::from(periods.max(1))).max(newest);
