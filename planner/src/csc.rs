@@ -1,10 +1,10 @@
 //! Assembly of the subproblems' sparse matrices from triplets in linear time.
 //!
-//! clarabel's `CscMatrix::new_from_triplets` orders the triplets by a comparison sort through an
-//! index permutation; on paper10 that sort took 6 % of the whole solve (each subproblem's
-//! constraint matrix has about 10⁵ entries). Two stable counting sorts (by row, then by column)
-//! give the same column-major order in O(nnz + m + n), and repeated entries are summed in the
-//! order they were given, as clarabel does, so the matrix is the same to the bit.
+//! Written here because clarabel's `CscMatrix::new_from_triplets` orders the triplets by a
+//! comparison sort through an index permutation, a visible share of a solve (docs/planner.md,
+//! "Profile"). Two stable counting sorts (by row, then by column) give the same column-major order
+//! in O(nnz + m + n), and repeated entries are summed in the order they were given, as clarabel
+//! does, so the matrix is the same to the bit.
 
 use clarabel::algebra::CscMatrix;
 

@@ -15,12 +15,9 @@ use crate::transcription::{NodeValues, Transcription};
 ///
 /// Why this shape and not a smooth polynomial: it is the minimum-time profile of a double
 /// integrator under a speed and an acceleration bound, which is what the critical airframe of a
-/// minimum-time problem flies, so the guess starts close in time to the optimum. The smooth
-/// scaling `3s² − 2s³` used before, stretched to `1.5 d / v` so that its peak speed is `v`, made
-/// the guess 45 % slower than the optimum on generated scenarios (60 s against 41.3 s at N = 40):
-/// the first subproblem then moved every airframe 18-38 m along its path, pairs outside the
-/// working set's band collided at the step, and the first round was solved 6 times over
-/// (docs/planner.md, "The initial guess's time scaling").
+/// minimum-time problem flies, so the guess starts close in time to the optimum, and the first
+/// step moves the airframes less (fewer outside pairs collide at it; docs/planner.md, "The
+/// initial guess's time scaling").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scaling {
     /// Fraction of the time spent accelerating (and decelerating), in `(0, 1/2]`.

@@ -4,12 +4,12 @@
 //!
 //! Pipeline ([`solve()`]): an RRT initial guess ([`rrt`], [`guess`]) or a straight-line one; the Gauss
 //! pseudospectral transcription ([`lg`], [`transcription`]); one of two SQP methods on clarabel
-//! ([`Method`]): `convex` ([`scp`], the default), whose subproblems keep eq. 4's dynamics and bounds
-//! exact as cones in thrust-vector controls and linearise only the separation, or `nlp` ([`sqp`]),
-//! the paper's Euler-angle controls with QP subproblems and a line search; the dense-grid check and
-//! refinement between the nodes ([`refine`]; the convex method re-solves only the airframes a
-//! round concerns, [`scp_round`]); the result as an [`ipc_types::Plan`] with a
-//! [`Summary`] and an explicit [`Status`].
+//! ([`Method`]): `convex` ([`convex`], the default), whose subproblems keep eq. 4's dynamics and
+//! bounds exact as cones in thrust-vector controls and linearise only the separation, or `nlp`
+//! ([`nlp`]), the paper's Euler-angle controls with QP subproblems and a line search; the
+//! dense-grid check and refinement between the nodes ([`refine`]; the convex method re-solves only
+//! the airframes a round concerns, [`convex::rounds`]); the result as an [`ipc_types::Plan`] with
+//! a [`Summary`] and an explicit [`Status`].
 //!
 //! The convex method holds ψ = 0 and a slightly inner tilt set, so its t_f is up to ~2 % above the
 //! paper's problem (paper10, K = 20: 26.44 s at the nodes against 26.06 s); it is 10× faster and
@@ -23,18 +23,18 @@
 //! ```
 
 pub mod bench;
+pub mod convex;
 pub mod csc;
 pub mod guess;
+pub mod iteration_log;
 pub mod lg;
 pub mod model;
+pub mod nlp;
 pub mod prng;
 pub mod refine;
 pub mod rrt;
 pub mod scenario;
-pub mod scp;
-pub mod scp_round;
 pub mod solve;
-pub mod sqp;
 pub mod status;
 pub mod transcription;
 

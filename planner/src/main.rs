@@ -7,14 +7,32 @@
 //! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5] [--strict-rounds]`: Table-4-style
 //!   medians.
 //!
-//! Exit status: 0 converged, 2 solved without a plan (infeasible, iteration limit, numerical
-//! failure, unsafe between nodes), 1 bad input or I/O error.
+//! Exit status (the project's table): 0 converged (the plan written where `--out` asks), 1 solved
+//! without a plan (infeasible, iteration limit, numerical failure, unsafe between nodes) or a
+//! failure at run time (a plan or scenario file that cannot be written, `--publish`), 2 bad input
+//! or usage (a malformed or invalid scenario, a bad option; clap's usage errors are 2 too).
 
 use clap::{Parser, Subcommand, ValueEnum};
-use planner::sqp::IterationRecord;
+use planner::iteration_log::IterationRecord;
 use planner::{Guess, Method, Options, Scenario, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// Exit status of a converged solve, and of `gen` and `bench` that ran.
+const EXIT_OK: u8 = 0;
+/// Exit status of a solve without a plan, or of a failure at run time.
+const EXIT_FAILURE: u8 = 1;
+/// Exit status of bad input or usage.
+const EXIT_USAGE: u8 = 2;
+
+/// The exit status of a solve that could not run: bad input (the scenario with its overrides, K)
+/// or a failure at run time (a trajectory that is not finite).
+fn solve_error_status(e: &planner::SolveError) -> u8 {
+    match e {
+        planner::SolveError::Scenario(_) | planner::SolveError::Lg(_) => EXIT_USAGE,
+        planner::SolveError::Trajectory { .. } => EXIT_FAILURE,
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -155,24 +173,24 @@ fn main() -> ExitCode {
                     "error: --airframes = {airframes}: must be in 1..={}",
                     planner::scenario::MAX_AIRFRAMES
                 );
-                return ExitCode::from(1);
+                return ExitCode::from(EXIT_USAGE);
             }
             let scn = Scenario::generated(airframes, seed, k);
             if let Err(e) = scn.validate(std::path::Path::new("<generated>")) {
                 eprintln!("error: {e}");
-                return ExitCode::from(1);
+                return ExitCode::from(EXIT_USAGE);
             }
             let text = scn.to_toml();
             match out {
                 Some(p) => {
                     if let Err(e) = std::fs::write(&p, text) {
                         eprintln!("error: {}: {e}", p.display());
-                        return ExitCode::from(1);
+                        return ExitCode::from(EXIT_FAILURE);
                     }
                 }
                 None => print!("{text}"),
             }
-            ExitCode::SUCCESS
+            ExitCode::from(EXIT_OK)
         }
         Cmd::Solve {
             scenario,
@@ -191,7 +209,7 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(1);
+                    return ExitCode::from(EXIT_USAGE);
                 }
             };
             let opts = Options {
@@ -212,7 +230,7 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {}: {e}", scenario.display());
-                    return ExitCode::from(1);
+                    return ExitCode::from(solve_error_status(&e));
                 }
             };
             if json {
@@ -227,7 +245,7 @@ fn main() -> ExitCode {
                 (Some(plan), Some(path)) => {
                     if let Err(e) = plan.write(path) {
                         eprintln!("error: {e}");
-                        return ExitCode::from(1);
+                        return ExitCode::from(EXIT_FAILURE);
                     }
                 }
                 (None, Some(path)) => eprintln!("no plan written to {}: status {}", path.display(), sol.summary.status),
@@ -236,13 +254,13 @@ fn main() -> ExitCode {
             if let (Some(prefix), Some(plan)) = (&publish, &sol.plan) {
                 if let Err(e) = publish_and_serve(prefix, plan) {
                     eprintln!("error: --publish {prefix}: {e}");
-                    return ExitCode::from(1);
+                    return ExitCode::from(EXIT_FAILURE);
                 }
             }
             if sol.summary.status == Status::Converged {
-                ExitCode::SUCCESS
+                ExitCode::from(EXIT_OK)
             } else {
-                ExitCode::from(2)
+                ExitCode::from(EXIT_FAILURE)
             }
         }
         Cmd::Bench {
@@ -256,7 +274,7 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(1);
+                    return ExitCode::from(EXIT_USAGE);
                 }
             };
             println!(
@@ -286,10 +304,10 @@ fn main() -> ExitCode {
                 },
             );
             match res {
-                Ok(_) => ExitCode::SUCCESS,
+                Ok(_) => ExitCode::from(EXIT_OK),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(1)
+                    ExitCode::from(solve_error_status(&e))
                 }
             }
         }

@@ -39,10 +39,10 @@ impl Guess {
 /// Which NLP and iteration solve the transcription.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// The SQP on the convex reformulation with thrust-vector controls ([`crate::scp`]): convex cone
+    /// The SQP on the convex reformulation with thrust-vector controls ([`crate::convex`]): convex cone
     /// subproblems, separation linearised. The default.
     Convex,
-    /// The SQP on the Euler-angle NLP of [`crate::transcription`] ([`crate::sqp`]): the paper's
+    /// The SQP on the Euler-angle NLP of [`crate::transcription`] ([`crate::nlp`]): the paper's
     /// controls as they are, QP subproblems with a convexified Hessian and a line search.
     Nlp,
 }
@@ -184,8 +184,7 @@ impl Default for RrtSettings {
 /// Planning inside tighter limits than the hard ones, so the autopilot has room to correct errors,
 /// and a small weight on control rates against bang-bang switching. With the `convex` method a
 /// flight plan also arrives level (hover thrust at t_f), so the reference acceleration does not
-/// jump to zero at the goal (lock-step paper10: largest tracking error 0.43 m instead of 1.6 m). The comparison figures use the
-/// paper's problem as is (no margin).
+/// jump to zero at the goal. The comparison figures use the paper's problem as is (no margin).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightMargin {
     /// Tilt limit `|φ|, |θ|` (deg), below the hard `angle_deg`.
@@ -203,12 +202,9 @@ pub struct FlightMargin {
 
 impl Default for FlightMargin {
     /// Documented defaults for flight: 20° tilt (5° under the hard limit), 8 m/s per axis (2 m/s
-    /// under), 1 m of extra separation (the lock-step flights track within 1.6 m, mostly along the
-    /// path) and a control-rate weight of 1e-2. Measured on paper10 with the convex method and the
-    /// lock-step flight of `tools sim --plan`: the weight costs 1 % of t_f (33.07 s against
-    /// 32.73 s) and cuts the largest tracking error from 3.5 m (weight 1e-3) to 1.6 m, with the
-    /// smallest separation in flight 9.4 m. Without it the dense-grid refinement of paper10 does not
-    /// settle in 10 rounds. (With the `nlp` method the weight converges poorly.)
+    /// under), 1 m of extra separation (more than the lock-step flights' tracking error) and a
+    /// control-rate weight of 1e-2, which costs about 1 % of t_f on paper10 and keeps its
+    /// dense-grid refinement settling (the measurements are in docs/planner.md, "Flight margin").
     fn default() -> Self {
         Self {
             tilt_deg: 20.0,

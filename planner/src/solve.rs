@@ -1,15 +1,15 @@
 //! The top-level solve: scenario → initial guess (RRT or straight) → GPM NLP → SQP → dense-grid
 //! check and refinement (E20) → [`ipc_types::Plan`] plus a [`Summary`].
 
+use crate::convex::{self, ConvexSettings};
 use crate::guess;
+use crate::iteration_log::IterationRecord;
 use crate::lg::{LegendreGauss, LgError};
 use crate::model::{acceleration, G};
+use crate::nlp::{self, Nlp, NlpSettings};
 use crate::refine::{dense_check, DenseReport, BOUND_TOL};
 use crate::rrt;
 use crate::scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
-use crate::scp::{self, ScpSettings};
-use crate::scp_round;
-use crate::sqp::{self, IterationRecord, Nlp, SqpSettings};
 use crate::status::Status;
 use crate::transcription::{Limits, Transcription};
 use ipc_types::{Plan, Trajectory, TrajectoryData, TrajectoryError};
@@ -22,10 +22,10 @@ pub const SEPARATION_MARGIN_M: f64 = 1e-3;
 
 /// Rounds of a flight plan (the round on the nodes, then the first refinement rounds) that may end
 /// at their first feasible step, like every round of the paper's problem; later ones run to
-/// convergence. With provisional rounds throughout, the rate term keeps positions sliding by about
-/// a metre per step, each provisional iterate shows the dense check a new near-miss, and 2 of the
-/// sweep's 60 flight plans ran into `max_refinements`; strict rounds from the sixth on settle them
-/// (docs/planner.md, "Rounds that end at their first feasible step").
+/// convergence. With provisional rounds throughout, the rate term keeps positions sliding from
+/// step to step, each provisional iterate shows the dense check a new near-miss, and the rounds
+/// need not settle; strict late rounds settle them (docs/planner.md, "Rounds that end at their
+/// first feasible step").
 pub const PROVISIONAL_FLIGHT_ROUNDS: usize = 5;
 
 /// Overrides of the scenario's settings for one solve.
@@ -45,12 +45,12 @@ pub struct Options {
     pub on_iteration: Option<fn(&IterationRecord)>,
     /// End every round of the convex method at convergence. By default every round of the paper's
     /// problem, and the first [`PROVISIONAL_FLIGHT_ROUNDS`] of a flight plan, end at their first
-    /// feasible step ([`crate::scp::ScpSettings::provisional`]), so the first round's `t_f` is that
+    /// feasible step ([`crate::convex::ConvexSettings::provisional`]), so the first round's `t_f` is that
     /// step's, an upper bound of the nodes-only optimum; strict rounds give the optimum itself,
     /// comparable with another GPM solver.
     pub strict_rounds: bool,
     /// Re-solve the whole subproblem after every step that brings outside pairs below the
-    /// separation: no repairs by partial rounds ([`crate::scp::ScpSettings::repair_max_fraction`]).
+    /// separation: no repairs by partial rounds ([`crate::convex::ConvexSettings::repair_max_fraction`]).
     pub no_repair: bool,
 }
 
@@ -97,10 +97,10 @@ pub struct Summary {
     pub refinements: usize,
     /// Refinement constraints added.
     pub refinement_points: usize,
-    /// Refinement rounds that solved only the airframes they concern ([`crate::scp_round`]).
+    /// Refinement rounds that solved only the airframes they concern ([`crate::convex::rounds`]).
     pub partial_rounds: usize,
     /// Steps whose few outside-pair violations a partial round repaired instead of a re-solve
-    /// ([`crate::scp::ScpSettings::repair_max_fraction`]).
+    /// ([`crate::convex::ConvexSettings::repair_max_fraction`]).
     pub repairs: usize,
     /// Seconds inside clarabel.
     pub qp_s: f64,
@@ -399,11 +399,11 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     };
     summary.rrt_s = t_guess.elapsed().as_secs_f64();
     let t_nlp = Instant::now();
-    let settings = SqpSettings {
+    let settings = NlpSettings {
         max_iterations: scn.solver.max_iterations,
         tol_feas: scn.solver.tol_feas,
         tol_step: scn.solver.tol_step,
-        ..SqpSettings::default()
+        ..NlpSettings::default()
     };
     let mut cb = opts.on_iteration.map(|f| move |r: &IterationRecord| f(r));
     let mut refinements = 0;
@@ -411,7 +411,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     let mut round: Option<Vec<usize>> = None;
     let mut report: Option<DenseReport>;
     let mut trajs;
-    // How many rounds may end at their first feasible step (ScpSettings::provisional): every round of
+    // How many rounds may end at their first feasible step (ConvexSettings::provisional): every round of
     // the paper's problem, a flight plan's first PROVISIONAL_FLIGHT_ROUNDS, none with --strict-rounds.
     // One that the dense check finds clean is confirmed by a strict round before the plan leaves.
     let provisional_rounds = match (opts.strict_rounds, rate == 0.0) {
@@ -422,7 +422,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     let mut confirm = false;
     let mut provisional;
     loop {
-        let remaining = SqpSettings {
+        let remaining = NlpSettings {
             // At least one: a round starts only with iterations left (below).
             max_iterations: settings.max_iterations.saturating_sub(summary.iterations),
             ..settings
@@ -432,24 +432,24 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         let (x_new, status, conflicts, iterations, qp_s, eval_s) = match method {
             Method::Nlp => {
                 provisional = false;
-                let r = sqp::solve(&mut tr, &x, &remaining, log);
+                let r = nlp::solve(&mut tr, &x, &remaining, log);
                 (r.x, r.status, r.conflicts, r.iterations, r.qp_s, r.eval_s)
             }
             Method::Convex => {
-                let st = ScpSettings {
+                let st = ConvexSettings {
                     max_iterations: remaining.max_iterations,
                     tol_feas: scn.solver.tol_feas.min(1e-4),
                     provisional: !confirm && refinements < provisional_rounds,
                     repair_max_fraction: if opts.no_repair {
                         0.0
                     } else {
-                        ScpSettings::default().repair_max_fraction
+                        ConvexSettings::default().repair_max_fraction
                     },
-                    ..ScpSettings::default()
+                    ..ConvexSettings::default()
                 };
                 let r = match &round {
-                    Some(touched) => scp_round::solve_round(&tr, &x, touched, &st, log),
-                    None => scp::solve(&tr, &x, &st, log),
+                    Some(touched) => convex::solve_round(&tr, &x, touched, &st, log),
+                    None => convex::solve(&tr, &x, &st, log),
                 };
                 if r.airframes_solved < tr.airframes() {
                     summary.partial_rounds += 1;
@@ -476,7 +476,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                 tr.select_working_set(&x);
                 tr.max_node_violation(&x, sep_plan)
             }
-            Method::Convex => scp::max_node_violation(&tr, &x, sep_plan),
+            Method::Convex => convex::max_node_violation(&tr, &x, sep_plan),
         };
         let t_dense = Instant::now();
         trajs = trajectories(&tr, &x)?;
@@ -506,7 +506,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         }
         summary.dense_max_control_excess = report.as_ref().map(|r| r.max_control_excess).unwrap_or(f64::NAN);
         let pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
-        let mut touched: Vec<usize> = pts.iter().flat_map(scp_round::point_airframes).flatten().collect();
+        let mut touched: Vec<usize> = pts.iter().flat_map(convex::point_airframes).flatten().collect();
         touched.sort_unstable();
         touched.dedup();
         round = Some(touched);

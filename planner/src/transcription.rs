@@ -28,7 +28,7 @@
 
 use crate::lg::LegendreGauss;
 use crate::model::{ThrustAxis, G};
-use crate::sqp::{Nlp, Triplets};
+use crate::nlp::{Nlp, Triplets};
 
 /// Variables per node: P (3), W (3), Θ (3), T̂ (1).
 pub const NV: usize = 10;

@@ -1,4 +1,4 @@
-//! The SQP on the convex reformulation (`planner::scp`, the default method): a known optimum,
+//! The SQP on the convex reformulation (`planner::convex`, the default method): a known optimum,
 //! paper10 against the independent GPM reference, the restriction it makes, and its errors.
 
 use ipc_types::Reference;
@@ -60,7 +60,7 @@ fn vertical_climb_reaches_the_analytic_minimum_time() {
 }
 
 /// paper10 at K = 20. The convex method holds ψ = 0 and uses the tilt square (module doc of
-/// `planner::scp`), a restriction of the paper's control set, so its t_f lies above the
+/// `planner::convex`), a restriction of the paper's control set, so its t_f lies above the
 /// independent IPOPT value of the Euler-angle NLP (26.06 s) but within 2 %.
 #[test]
 fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
@@ -81,7 +81,7 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
         assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
         assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
         assert!(s.max_node_violation <= 1e-5, "{}", s.text());
-        // The last refinement rounds concern few airframes and solve only those (scp_round), so
+        // The last refinement rounds concern few airframes and solve only those (convex::rounds), so
         // the checks here and below cover plans merged from partial rounds.
         assert!(s.partial_rounds >= 1, "{guess:?}: {}", s.text());
         let plan = sol.plan.unwrap();

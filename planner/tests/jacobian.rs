@@ -1,8 +1,8 @@
 //! The analytic sparse Jacobians of the transcription match central finite differences.
 
 use planner::lg::LegendreGauss;
+use planner::nlp::{Nlp, Triplets};
 use planner::prng::SplitMix64;
-use planner::sqp::{Nlp, Triplets};
 use planner::transcription::{Limits, PointConstraint, Transcription};
 
 fn problem() -> (Transcription, Vec<f64>) {

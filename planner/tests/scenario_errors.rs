@@ -127,7 +127,8 @@ fn cli_rejects_a_bad_scenario_without_panic_or_plan() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    // Bad input exits 2 (the project's table: 1 is a solve without a plan or a run-time failure).
+    assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
         err.contains("airframes[8].start[0]") && !err.contains("panicked"),
         "{err}"
@@ -137,7 +138,18 @@ fn cli_rejects_a_bad_scenario_without_panic_or_plan() {
         .args(["solve", "--scenario", d.join("none.toml").to_str().unwrap()])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
+    // A bad option: clap's usage error, and an out-of-range value the adapter rejects.
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["solve", "--scenario", scn.to_str().unwrap(), "--guess", "ipopt"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["gen", "--airframes", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]

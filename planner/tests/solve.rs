@@ -147,7 +147,8 @@ fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
         ])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    // Solved without a plan: exit 1 (2 is bad input or usage).
+    assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["status"], "infeasible");
     assert!(!plan.exists());
@@ -155,7 +156,7 @@ fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
 }
 
 #[test]
-fn sqp_detects_infeasibility_the_presolve_misses() {
+fn both_methods_detect_infeasibility_the_presolve_misses() {
     // Two airframes; t_f capped between the presolve bound and the true optimum.
     let text = "separation_m = 5.0\nk = 10\n[bounds]\nxy_m = 300.0\nalt_max_m = 300.0\nspeed_m_s = 10.0\nangle_deg = 25.0\n\
                 thrust_min_m_s2 = -19.62\nthrust_max_m_s2 = 0.0\n[solver]\nguess = \"straight\"\ntf_max_s = 5.95\n\

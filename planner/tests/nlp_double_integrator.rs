@@ -4,7 +4,7 @@
 //! same time scaling as the planner (W = sV, Û = σu, objective σ = (t_f/2)²).
 
 use planner::lg::LegendreGauss;
-use planner::sqp::{self, Nlp, SqpSettings, Triplets};
+use planner::nlp::{self, Nlp, NlpSettings, Triplets};
 use planner::Status;
 
 struct DoubleIntegrator {
@@ -153,12 +153,12 @@ fn solve(k: usize, d: f64, v: f64, a: f64) -> (Status, f64) {
         x0[3 * kk] = 0.5 * d * (1.0 + p.lg.tau[kk]);
     }
     x0[3 * k] = 25.0;
-    let r = sqp::solve(
+    let r = nlp::solve(
         &mut p,
         &x0,
-        &SqpSettings {
+        &NlpSettings {
             max_iterations: 200,
-            ..SqpSettings::default()
+            ..NlpSettings::default()
         },
         None,
     );
@@ -188,7 +188,7 @@ fn unreachable_time_bound_is_infeasible() {
     let n = p.n();
     p.ub[n - 1] = 0.5625;
     let x0 = vec![0.0; n];
-    let r = sqp::solve(&mut p, &x0, &SqpSettings::default(), None);
+    let r = nlp::solve(&mut p, &x0, &NlpSettings::default(), None);
     assert_eq!(r.status, Status::Infeasible, "conflicts {:?}", r.conflicts);
     assert!(!r.conflicts.is_empty());
 }

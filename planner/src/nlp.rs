@@ -1,4 +1,4 @@
-//! A line-search SQP for `min f(x)` s.t. `c_E(x) = 0`, `c_I(x) ≥ 0`, `l ≤ x ≤ u`, with convex QP
+//! The `nlp` method: a line-search SQP for `min f(x)` s.t. `c_E(x) = 0`, `c_I(x) ≥ 0`, `l ≤ x ≤ u`, with convex QP
 //! subproblems solved by clarabel and an ℓ1 exact-penalty merit function
 //! `φ(x) = f(x) + ν (‖c_E‖₁ + ‖min(0, c_I)‖₁)` with Armijo backtracking.
 //!
@@ -7,6 +7,7 @@
 //! for several iterations the point is a stationary point of the violation and the problem is
 //! declared infeasible.
 
+use crate::iteration_log::IterationRecord;
 use crate::status::Status;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use std::time::Instant;
@@ -96,7 +97,7 @@ pub trait Nlp {
 
 /// SQP settings.
 #[derive(Debug, Clone, Copy)]
-pub struct SqpSettings {
+pub struct NlpSettings {
     /// Iteration limit.
     pub max_iterations: usize,
     /// Feasibility tolerance (∞-norm of the constraint violation).
@@ -111,7 +112,7 @@ pub struct SqpSettings {
     pub elastic_penalty: f64,
 }
 
-impl Default for SqpSettings {
+impl Default for NlpSettings {
     fn default() -> Self {
         Self {
             max_iterations: 200,
@@ -124,81 +125,9 @@ impl Default for SqpSettings {
     }
 }
 
-/// One line of the iteration log (IPOPT-like).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IterationRecord {
-    /// Iteration number.
-    pub iter: usize,
-    /// Objective at the start of the iteration.
-    pub objective: f64,
-    /// Constraint violation (∞-norm) at the start of the iteration.
-    pub inf_pr: f64,
-    /// Scaled ∞-norm of the QP step.
-    pub step: f64,
-    /// Accepted step length.
-    pub alpha: f64,
-    /// Line-search trials.
-    pub ls: usize,
-    /// Interior-point iterations of the QP.
-    pub qp_iterations: u32,
-    /// Inequalities in the working set.
-    pub working: usize,
-    /// Whether the QP was solved in elastic mode.
-    pub elastic: bool,
-    /// Penalty parameter ν of the merit function.
-    pub penalty: f64,
-    /// Proximal strength δ of the Hessian this iteration.
-    pub delta: f64,
-    /// Seconds since the SQP started.
-    pub elapsed_s: f64,
-    /// Written by the convex method ([`crate::scp`]), whose columns mean other things: see
-    /// [`IterationRecord::HEADER_CONVEX`].
-    pub convex: bool,
-}
-
-impl IterationRecord {
-    /// Header of the log.
-    pub const HEADER: &'static str =
-        "iter    objective    inf_pr     ||d||      alpha   ls  qp_it  work   penalty     delta   elapsed";
-
-    /// Header of the convex method's log: σ = (t_f/2)² of the step, largest separation slack (m),
-    /// largest position change (m), 1 if the step was accepted (0: re-solved with `added` outside
-    /// pairs), interior-point iterations, separation rows, slack penalty, proximal strength.
-    pub const HEADER_CONVEX: &'static str =
-        "iter         sigma   slack_m    dpos_m    accept add qp_it  seprw   penalty      prox   elapsed";
-
-    /// The header that fits this record.
-    pub fn header(&self) -> &'static str {
-        if self.convex {
-            Self::HEADER_CONVEX
-        } else {
-            Self::HEADER
-        }
-    }
-
-    /// One log line.
-    pub fn line(&self) -> String {
-        format!(
-            "{:4}{} {:12.6e} {:9.2e} {:9.2e} {:9.2e} {:3} {:5} {:6} {:9.2e} {:9.2e} {:8.3}s",
-            self.iter,
-            if self.elastic { "e" } else { " " },
-            self.objective,
-            self.inf_pr,
-            self.step,
-            self.alpha,
-            self.ls,
-            self.qp_iterations,
-            self.working,
-            self.penalty,
-            self.delta,
-            self.elapsed_s
-        )
-    }
-}
-
 /// What the SQP returns.
 #[derive(Debug, Clone)]
-pub struct SqpResult {
+pub struct NlpResult {
     /// Final iterate.
     pub x: Vec<f64>,
     /// Outcome: `Converged`, `Infeasible`, `IterationLimit` or `NumericalFailure`.
@@ -411,8 +340,8 @@ fn solve_qp(
     })
 }
 
-/// Clarabel's sparse LDLᵀ. QDLDL; faer's supernodal solver (feature `faer-sparse`) measured no
-/// faster on these KKT systems (paper10, K = 20: 10 ms per interior-point iteration either way).
+/// Clarabel's sparse LDLᵀ: QDLDL (faer's supernodal solver was no faster on these KKT systems,
+/// docs/planner.md).
 const QP_METHOD: &str = "qdldl";
 
 fn project(x: &mut [f64], lb: &[f64], ub: &[f64]) {
@@ -441,9 +370,9 @@ fn conflicts<P: Nlp>(nlp: &P, ev: &Eval) -> Vec<String> {
 pub fn solve<P: Nlp>(
     nlp: &mut P,
     x0: &[f64],
-    s: &SqpSettings,
+    s: &NlpSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
-) -> SqpResult {
+) -> NlpResult {
     let start = Instant::now();
     let n = nlp.n();
     let lb = nlp.lower().to_vec();
@@ -469,7 +398,7 @@ pub fn solve<P: Nlp>(
     let (mut jeq, mut jin, mut h) = (Triplets::default(), Triplets::default(), Triplets::default());
     let mut elastic_stall = 0;
     let mut failures = 0;
-    let finish = |x: Vec<f64>, status, it, ev: &Eval, lam_eq: Vec<f64>, conf, qp_s, eval_s| SqpResult {
+    let finish = |x: Vec<f64>, status, it, ev: &Eval, lam_eq: Vec<f64>, conf, qp_s, eval_s| NlpResult {
         x,
         status,
         iterations: it,

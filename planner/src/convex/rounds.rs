@@ -1,20 +1,19 @@
-//! A refinement round (E20) of the convex method that re-solves only the airframes it concerns.
+//! Rounds of the convex method that solve only the airframes they concern (refinement rounds, E20,
+//! and repairs of steps that crowd few airframes), and the driver of the iteration that runs them.
 //!
 //! # Why
-//! A round adds point constraints to some airframes, yet every subproblem of [`scp::solve`] is a
-//! cold-started cone program over all of them. The late rounds touch few: paper10 at K = 20 four
-//! and one of ten, generated N = 40 eleven, three and one of forty. The airframes are coupled
-//! only through the common `σ` and the separation rows, so a round solves the airframes its new
-//! points are on and holds the others, which enter the subproblem as fixed points to keep
-//! `s_min` from ([`Keepout`]): their positions at the nodes where a pair is within the working
-//! set's band, and at the refinement separation points of a solved and a held airframe.
+//! A round adds point constraints to some airframes, and the airframes are coupled only through
+//! the common `σ` and the separation rows. So a round solves the airframes its new points are on
+//! and holds the others, which enter the subproblem as fixed points to keep `s_min` from
+//! ([`Keepout`]): their positions at the nodes where a pair is within the working set's band, and
+//! at the refinement separation points of a solved and a held airframe.
 //!
 //! # Why the held airframes stay feasible
 //! A round only adds constraints, so its `σ` is bounded below by the current one (imposed as
 //! `t_f ≥` the current `t_f`). A held airframe keeps `P` and `W` at the nodes (its path in `τ`, and
 //! its distance to every other held airframe, are unchanged) and takes `F̂ = D W − σ g e3` at the
 //! new `σ`, which keeps eq. 17 and both end-point equations exact. With `Δσ ≥ 0` every convex
-//! constraint of [`scp`] only loosens: `W² ≤ v² σ`; `‖F̂ − Δσ g e3‖ ≤ ‖F̂‖ + Δσ g ≤ 2g σ`; the
+//! constraint of the program only loosens: `W² ≤ v² σ`; `‖F̂ − Δσ g e3‖ ≤ ‖F̂‖ + Δσ g ≤ 2g σ`; the
 //! tilt rows `|F̂_x|, |F̂_y| ≤ tan α (−F̂_z)`; the hover end `F̂(1) = −σ g e3`; the control-rate term
 //! (differences of `F̂`) does not change. The merged iterate is checked against every node
 //! constraint of the whole program all the same (the separation of solved from held airframes
@@ -23,23 +22,21 @@
 //! every round sees a solved airframe too close to a held one and adds a separation point.
 //!
 //! What it gives up: a held airframe in contact with a solved one does not move aside for it, so
-//! a round may end at a slightly different local optimum (over 60 generated problems, `t_f` within
-//! 1.8e-6 relative of whole rounds). A flight plan's objective also weighs the control rates, and
-//! a whole round may trade `σ` down against them; a partial round keeps `σ` at or above its
-//! current value, as the held airframes need, so its `t_f` can end a little higher or lower (over
-//! the 60 generated flight plans, −1.3e-4 to +9.1e-5 relative, with 21 % less solve time).
-//!
-//! [`scp::solve`]: crate::scp::solve
-//! [`scp`]: crate::scp
+//! a round may end at a slightly different local optimum. A flight plan's objective also weighs
+//! the control rates, and a whole round may trade `σ` down against them; a partial round keeps `σ`
+//! at or above its current value, as the held airframes need.
 
+use super::feasibility::max_node_violation;
+use super::iteration::{ConvexResult, ConvexSettings, Iteration};
+use super::layout::hold_at_sigma;
+use super::separation::Keepout;
+use crate::iteration_log::IterationRecord;
 use crate::scenario::dist;
-use crate::scp::{self, Keepout, ScpResult, ScpSettings};
-use crate::sqp::IterationRecord;
 use crate::status::Status;
 use crate::transcription::{Limits, PointConstraint, Transcription, NV};
 
-/// Largest node-constraint violation ([`scp::max_node_violation`]) a merged round may have; the
-/// rounds over all airframes end at 1e-8 to 5e-7.
+/// Largest node-constraint violation ([`max_node_violation`]) a merged round may have; the rounds
+/// over all airframes end at 1e-8 to 5e-7.
 const HELD_TOL: f64 = 1e-6;
 
 /// The airframes a point constraint is on.
@@ -85,8 +82,8 @@ fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) 
             i: solved,
             node: None,
             basis: basis.clone(),
-            // Summed as scp's own rows sum the interpolant (start term apart): `Transcription::
-            // pos_at`'s order moves the point by an ulp, which changes the N = 20 round's path.
+            // Summed as the separation rows sum the interpolant (start term apart), so that the
+            // keep-out and the row agree to the bit (`Transcription::pos_at` sums in another order).
             p: {
                 let mut q = [0.0; 3];
                 for (c, qc) in q.iter_mut().enumerate() {
@@ -113,6 +110,29 @@ fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstrai
     Some(out)
 }
 
+/// Runs the iteration on `tr` from the transcription variables `x0`, repairing steps that crowd
+/// few airframes ([`ConvexSettings::repair_max_fraction`]).
+pub fn solve(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ConvexSettings,
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ConvexResult {
+    drive(tr, x0, s, &[], log, true)
+}
+
+/// [`solve`] with separation rows to fixed points besides those between the airframes, without
+/// repairs.
+pub fn solve_with(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ConvexSettings,
+    keepouts: &[Keepout],
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ConvexResult {
+    drive(tr, x0, s, keepouts, log, false)
+}
+
 /// Runs a refinement round of the convex method on `tr` from `x0` (the previous round's solution),
 /// solving the airframes in `touched` (those the round's new points are on) and holding the
 /// others; over all airframes when `touched` holds every one, or when the partial round fails
@@ -121,26 +141,56 @@ pub fn solve_round(
     tr: &Transcription,
     x0: &[f64],
     touched: &[usize],
-    s: &ScpSettings,
+    s: &ConvexSettings,
     log: Option<&mut dyn FnMut(&IterationRecord)>,
-) -> ScpResult {
+) -> ConvexResult {
     round(tr, x0, touched, s, log, true)
 }
 
-/// [`solve_round`], whose whole-program fallback may or may not repair steps itself
-/// ([`ScpSettings::repair_max_fraction`]): the SCP's own repair of a step is such a round, and
-/// its fallback does not repair, so repairs do not nest.
-pub(crate) fn round(
+/// The iteration, with repairs when `repair`: a step that asks for one gets a round over its
+/// airframes from the step (whose own whole-program fallback does not repair, so repairs do not
+/// nest), within the iterations the step left.
+fn drive(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ConvexSettings,
+    keepouts: &[Keepout],
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
+) -> ConvexResult {
+    let mut it = Iteration::new(tr, x0, s, keepouts);
+    while let Some(rep) = it.run(
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        repair,
+    ) {
+        let r = round(
+            tr,
+            &rep.step,
+            &rep.airframes,
+            &ConvexSettings {
+                max_iterations: it.iterations_left(),
+                ..*s
+            },
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            false,
+        );
+        it.repaired(r);
+    }
+    it.finish()
+}
+
+/// [`solve_round`], whose whole-program fallback repairs steps only when `repair`.
+fn round(
     tr: &Transcription,
     x0: &[f64],
     touched: &[usize],
-    s: &ScpSettings,
+    s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     repair: bool,
-) -> ScpResult {
+) -> ConvexResult {
     let na = tr.airframes();
     if touched.is_empty() || (0..na).all(|i| touched.contains(&i)) {
-        return scp::iterate(tr, x0, s, &[], log, repair);
+        return drive(tr, x0, s, &[], log, repair);
     }
     let part = match partial(
         tr,
@@ -156,17 +206,17 @@ pub(crate) fn round(
     let left = s.max_iterations.saturating_sub(part.iterations);
     if left == 0 {
         // Out of iterations: the round ends where it began (`part.x` is the partial program's).
-        return ScpResult {
+        return ConvexResult {
             x: x0.to_vec(),
             status: Status::IterationLimit,
             conflicts: Vec::new(),
             ..part
         };
     }
-    let mut full = scp::iterate(
+    let mut full = drive(
         tr,
         x0,
-        &ScpSettings {
+        &ConvexSettings {
             max_iterations: left,
             ..*s
         },
@@ -188,9 +238,9 @@ fn partial(
     tr: &Transcription,
     x0: &[f64],
     touched: &[usize],
-    s: &ScpSettings,
+    s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
-) -> Result<ScpResult, ScpResult> {
+) -> Result<ConvexResult, ConvexResult> {
     let na = tr.airframes();
     let kk = tr.lg.k;
     let mut solve = vec![false; na];
@@ -238,22 +288,22 @@ fn partial(
                 f(rec)
             }
         };
-        scp::solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
+        solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
     };
     if r.status != Status::Converged {
         return Err(r);
     }
-    let mut x = scp::hold_at_sigma(tr, x0, r.x[sub.isig()]);
+    let mut x = hold_at_sigma(tr, x0, r.x[sub.isig()]);
     for (a, &i) in ids.iter().enumerate() {
         copy(&r.x, &sub, a, &mut x, tr, i);
     }
     // The argument above, checked on the merged iterate: it also covers the node separation of
     // the solved airframes from the held ones beyond the keep-outs' band, and the linearised lower
     // thrust bound of a scenario with `thrust_max < 0`, which the argument does not.
-    if scp::max_node_violation(tr, &x, tr.sep) > HELD_TOL {
+    if max_node_violation(tr, &x, tr.sep) > HELD_TOL {
         return Err(r);
     }
-    Ok(ScpResult {
+    Ok(ConvexResult {
         x,
         airframes_solved: ids.len(),
         ..r
@@ -272,7 +322,7 @@ mod tests {
     }
 
     fn four_with_rate(rate_weight: f64) -> Transcription {
-        let lim = crate::scp::tests::limits();
+        let lim = crate::convex::tests::limits();
         Transcription::new(
             LegendreGauss::new(11).unwrap(),
             vec![
@@ -299,7 +349,7 @@ mod tests {
 
     fn solved_from(tr: Transcription) -> (Transcription, Vec<f64>) {
         let x0 = crate::guess::straight(&tr, 10.0, 8.0);
-        let r = scp::solve(&tr, &x0, &ScpSettings::default(), None);
+        let r = solve(&tr, &x0, &ConvexSettings::default(), None);
         assert_eq!(r.status, Status::Converged);
         (tr, r.x)
     }
@@ -324,13 +374,13 @@ mod tests {
     fn held_airframes_stay_feasible_only_when_sigma_rises() {
         let (tr, x) = solved();
         let sig = x[tr.isig()];
-        assert!(scp::max_node_violation(&tr, &x, tr.sep) < 1e-6);
-        let up = scp::hold_at_sigma(&tr, &x, 1.1 * sig);
+        assert!(max_node_violation(&tr, &x, tr.sep) < 1e-6);
+        let up = hold_at_sigma(&tr, &x, 1.1 * sig);
         assert!((up[tr.isig()] - 1.1 * sig).abs() < 1e-12 * sig);
-        let v_up = scp::max_node_violation(&tr, &up, tr.sep);
+        let v_up = max_node_violation(&tr, &up, tr.sep);
         assert!(v_up < 1e-6, "held at 1.1 σ: violation {v_up}");
-        let down = scp::hold_at_sigma(&tr, &x, 0.9 * sig);
-        let v_down = scp::max_node_violation(&tr, &down, tr.sep);
+        let down = hold_at_sigma(&tr, &x, 0.9 * sig);
+        let v_down = max_node_violation(&tr, &down, tr.sep);
         assert!(v_down > 1e-2, "held at 0.9 σ: violation only {v_down}");
     }
 
@@ -341,10 +391,10 @@ mod tests {
     fn a_partial_round_matches_the_full_round() {
         let (mut tr, x) = solved();
         speed_point(&mut tr);
-        let s = ScpSettings::default();
+        let s = ConvexSettings::default();
         let part = solve_round(&tr, &x, &[3], &s, None);
         assert_eq!(part.airframes_solved, 1);
-        let full = scp::solve(&tr, &x, &s, None);
+        let full = solve(&tr, &x, &s, None);
         assert_eq!(part.status, Status::Converged);
         assert_eq!(full.status, Status::Converged);
         let (tp, tfull) = (tr.tf(&part.x), tr.tf(&full.x));
@@ -357,7 +407,7 @@ mod tests {
             (tp - tfull).abs() < 1e-7 * tfull,
             "partial t_f {tp} against full {tfull}"
         );
-        let v = scp::max_node_violation(&tr, &part.x, tr.sep);
+        let v = max_node_violation(&tr, &part.x, tr.sep);
         assert!(v < 1e-6, "partial round: node violation {v}");
     }
 
@@ -371,11 +421,11 @@ mod tests {
         tr.level_at_end = true;
         let (mut tr, x) = solved_from(tr);
         speed_point(&mut tr);
-        let s = ScpSettings::default();
+        let s = ConvexSettings::default();
         let part = solve_round(&tr, &x, &[3], &s, None);
         assert_eq!(part.status, Status::Converged);
         assert_eq!(part.airframes_solved, 1);
-        let v = scp::max_node_violation(&tr, &part.x, tr.sep);
+        let v = max_node_violation(&tr, &part.x, tr.sep);
         assert!(v < 1e-6, "partial flight round: node violation {v}");
         assert!(
             tr.tf(&part.x) >= tr.tf(&x),
@@ -384,7 +434,7 @@ mod tests {
             tr.tf(&x)
         );
         // F̂, the control the rate term weighs.
-        let thrust = |x: &[f64], i: usize, k: usize| scp::f_hat(&tr, x, i, k);
+        let thrust = |x: &[f64], i: usize, k: usize| crate::convex::layout::f_hat(&tr, x, i, k);
         for i in 0..3 {
             for k in 0..tr.lg.k {
                 for c in 0..6 {
@@ -407,7 +457,7 @@ mod tests {
                 }
             }
         }
-        let full = scp::solve(&tr, &x, &s, None);
+        let full = solve(&tr, &x, &s, None);
         assert_eq!(full.status, Status::Converged);
         let (tp, tfull) = (tr.tf(&part.x), tr.tf(&full.x));
         assert!(
@@ -427,7 +477,7 @@ mod tests {
     #[test]
     fn keepouts_are_the_held_positions_near_a_solved_airframe() {
         let (tr, x) = solved();
-        let band = ScpSettings::default().band_m;
+        let band = ConvexSettings::default().band_m;
         let ko = keepouts(&tr, &x, &[Some(0), None, None, None], band);
         let p = |i: usize, k: usize| tr.node_pos(&x, i, k);
         let mut want = Vec::new();
@@ -455,17 +505,17 @@ mod tests {
             LegendreGauss::new(11).unwrap(),
             vec![[-40.0, 0.0, -10.0]],
             vec![[40.0, 0.0, -10.0]],
-            crate::scp::tests::limits(),
+            crate::convex::tests::limits(),
             5.0,
             0.0,
         );
         let x0 = crate::guess::straight(&tr, 10.0, 8.0);
-        let s = ScpSettings::default();
+        let s = ConvexSettings::default();
         let at = |x: &[f64], b: &[f64]| tr.pos_at(x, 0, b);
         let node = tr.lg.state_basis(tr.lg.tau[5]);
         let tau = 0.5 * (tr.lg.tau[6] + tr.lg.tau[7]);
         let between = tr.lg.state_basis(tau);
-        let free = scp::solve(&tr, &x0, &s, None);
+        let free = solve(&tr, &x0, &s, None);
         assert_eq!(free.status, Status::Converged);
         let (p_node, p_between) = (at(&free.x, &node), at(&free.x, &between));
         let near = |q: [f64; 3]| [q[0], q[1] + 1.0, q[2]];
@@ -484,7 +534,7 @@ mod tests {
                 p: near(p_between),
             },
         ];
-        let held = scp::solve_with(&tr, &x0, &s, &ko, None);
+        let held = solve_with(&tr, &x0, &s, &ko, None);
         assert_eq!(held.status, Status::Converged);
         for (k, b) in [(0, &node), (1, &between)] {
             let d = dist(at(&held.x, b), ko[k].p);

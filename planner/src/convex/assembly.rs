@@ -1,0 +1,380 @@
+//! One subproblem of the convex method: the convex constraints of eq. 4-8 (E15-E17) exact as cones
+//! in the thrust-vector controls, the separation rows linearised at the iterate, the refinement
+//! points (E20) on the interpolants of eq. 13-14, and the objective `σ / σ̄` with a proximal term.
+
+use super::layout::{column_scale, Layout, Where};
+use super::separation::{Partner, SepRow};
+use crate::model::G;
+use crate::transcription::{norm, PointConstraint, Transcription};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::SupportedConeT;
+
+/// Strength of the proximal term (per squared typical magnitude of each variable). Without it the
+/// subproblem is an SOCP whose minimiser is not unique for the airframes that do not set `t_f`, and
+/// clarabel stalls on it; 1e-5 keeps it strictly convex while moving `t_f` by less than 1e-6.
+pub(super) const PROXIMAL: f64 = 1e-5;
+
+/// Sparse rows of `A z + s = b` grouped by cone, assembled once per subproblem.
+#[derive(Default)]
+struct Rows {
+    r: Vec<usize>,
+    c: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Rows {
+    fn m(&self) -> usize {
+        self.b.len()
+    }
+    /// Appends one row `Σ a_c z_c (+ s) = b`.
+    fn row(&mut self, entries: &[(usize, f64)], b: f64) {
+        let r = self.b.len();
+        for &(c, v) in entries {
+            if v != 0.0 {
+                self.r.push(r);
+                self.c.push(c);
+                self.v.push(v);
+            }
+        }
+        self.b.push(b);
+    }
+    /// Opens or extends a run of `m` rows of the cone `kind`.
+    fn cone(&mut self, kind: ConeKind, m: usize) {
+        use SupportedConeT::*;
+        match (kind, self.cones.last_mut()) {
+            (ConeKind::Zero, Some(ZeroConeT(n))) => *n += m,
+            (ConeKind::NonNeg, Some(NonnegativeConeT(n))) => *n += m,
+            (ConeKind::Zero, _) => self.cones.push(ZeroConeT(m)),
+            (ConeKind::NonNeg, _) => self.cones.push(NonnegativeConeT(m)),
+            (ConeKind::Soc, _) => self.cones.push(SecondOrderConeT(m)),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum ConeKind {
+    Zero,
+    NonNeg,
+    Soc,
+}
+
+/// The subproblem at the iterate `zb` with separation rows `seps`. Slack `e_r ≥ 0` of row `r` is
+/// variable `n + r`.
+pub(super) struct Subproblem {
+    /// Quadratic objective (upper triangle).
+    pub(super) p: CscMatrix<f64>,
+    /// Linear objective.
+    pub(super) q: Vec<f64>,
+    /// Constraint matrix of `A z + s = b`, `s` in `cones`.
+    pub(super) a: CscMatrix<f64>,
+    /// Right-hand side.
+    pub(super) b: Vec<f64>,
+    /// Cones of the rows of `A`, in order.
+    pub(super) cones: Vec<SupportedConeT<f64>>,
+}
+
+pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], penalty: f64) -> Subproblem {
+    let lim = &tr.limits;
+    let (na, kk) = (lay.na, lay.k);
+    let n = lay.n();
+    let ns = seps.len();
+    let nt = n + ns;
+    let isig = lay.isig();
+    let sig_ref = zb[isig].max(1e-6);
+    let d = &tr.lg.d;
+    let w = &tr.lg.w;
+    let mut rw = Rows::default();
+    let mut e: Vec<(usize, f64)> = Vec::with_capacity(kk + 2);
+    let end_basis = if tr.level_at_end {
+        tr.lg.control_basis(1.0)
+    } else {
+        Vec::new()
+    };
+    // Equalities: collocation (eq. 17), quadrature end point (eq. 15-16), initial attitude (E17).
+    let zero_start = rw.m();
+    for i in 0..na {
+        for k in 0..kk {
+            for c in 0..3 {
+                e.clear();
+                for m in 1..=kk {
+                    e.push((lay.iz(i, m - 1, c), d[k][m]));
+                }
+                e.push((lay.iz(i, k, 3 + c), -1.0));
+                rw.row(&e, -d[k][0] * tr.starts[i][c]);
+            }
+            for c in 0..3 {
+                e.clear();
+                for m in 1..=kk {
+                    e.push((lay.iz(i, m - 1, 3 + c), d[k][m]));
+                }
+                e.push((lay.iz(i, k, 6 + c), -1.0));
+                if c == 2 {
+                    e.push((isig, -G));
+                }
+                rw.row(&e, 0.0);
+            }
+        }
+        for c in 0..3 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 3 + c), w[k]));
+            }
+            rw.row(&e, tr.goals[i][c] - tr.starts[i][c]);
+        }
+        for c in 0..3 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 6 + c), w[k]));
+            }
+            if c == 2 {
+                e.push((isig, G * w.iter().sum::<f64>()));
+            }
+            rw.row(&e, 0.0);
+        }
+        for c in 0..2 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 6 + c), tr.theta0_basis()[k]));
+            }
+            rw.row(&e, 0.0);
+        }
+        if tr.level_at_end {
+            // F̂(τ = 1) = −σ g e3: hover thrust at t_f, the reference acceleration ends at zero.
+            for c in 0..3 {
+                e.clear();
+                for k in 0..kk {
+                    e.push((lay.iz(i, k, 6 + c), end_basis[k]));
+                }
+                if c == 2 {
+                    e.push((isig, G));
+                }
+                rw.row(&e, 0.0);
+            }
+        }
+    }
+    rw.cone(ConeKind::Zero, rw.m() - zero_start);
+    // Linear inequalities `A z ≤ b`.
+    let nn_start = rw.m();
+    let tan_a = lim.tilt.tan();
+    for i in 0..na {
+        for k in 0..kk {
+            let (px, py, pz) = (lay.iz(i, k, 0), lay.iz(i, k, 1), lay.iz(i, k, 2));
+            rw.row(&[(px, 1.0)], lim.xy);
+            rw.row(&[(px, -1.0)], lim.xy);
+            rw.row(&[(py, 1.0)], lim.xy);
+            rw.row(&[(py, -1.0)], lim.xy);
+            rw.row(&[(pz, 1.0)], 0.0);
+            rw.row(&[(pz, -1.0)], lim.alt_max);
+            let (fx, fy, fz) = (lay.iz(i, k, 6), lay.iz(i, k, 7), lay.iz(i, k, 8));
+            for (f, s) in [(fx, 1.0), (fx, -1.0), (fy, 1.0), (fy, -1.0)] {
+                rw.row(&[(f, s), (fz, tan_a)], 0.0);
+            }
+            if lim.thrust_max < 0.0 {
+                // ‖F̂‖ ≥ |T_max| σ is nonconvex: linearised like the separation (an inner half-space).
+                let fb = [zb[fx], zb[fy], zb[fz]];
+                let nb = norm(fb).max(1e-9);
+                rw.row(
+                    &[
+                        (fx, fb[0] / nb),
+                        (fy, fb[1] / nb),
+                        (fz, fb[2] / nb),
+                        (isig, -lim.thrust_max.abs()),
+                    ],
+                    0.0,
+                );
+            }
+        }
+    }
+    rw.row(&[(isig, -1.0)], -(0.5 * lim.tf_min).powi(2));
+    rw.row(&[(isig, 1.0)], (0.5 * lim.tf_max).powi(2));
+    for (r, s) in seps.iter().enumerate() {
+        // −n̂ᵀ(P_i − P_j) − e ≤ −s_min (or −n̂ᵀ(P_i − p) for a fixed point p), with the start
+        // positions of a basis row and the fixed point moved to b.
+        e.clear();
+        let mut rhs = -tr.sep;
+        match (&s.at, s.j) {
+            (Where::Node(k), Partner::Airframe(j)) => {
+                for c in 0..3 {
+                    e.push((lay.iz(s.i, *k, c), -s.n[c]));
+                    e.push((lay.iz(j, *k, c), s.n[c]));
+                }
+            }
+            (Where::Basis(bs), Partner::Airframe(j)) => {
+                for c in 0..3 {
+                    rhs += s.n[c] * bs[0] * (tr.starts[s.i][c] - tr.starts[j][c]);
+                    for m in 1..bs.len() {
+                        e.push((lay.iz(s.i, m - 1, c), -s.n[c] * bs[m]));
+                        e.push((lay.iz(j, m - 1, c), s.n[c] * bs[m]));
+                    }
+                }
+            }
+            (Where::Node(k), Partner::Fixed(p)) => {
+                for c in 0..3 {
+                    rhs -= s.n[c] * p[c];
+                    e.push((lay.iz(s.i, *k, c), -s.n[c]));
+                }
+            }
+            (Where::Basis(bs), Partner::Fixed(p)) => {
+                for c in 0..3 {
+                    rhs += s.n[c] * (bs[0] * tr.starts[s.i][c] - p[c]);
+                    for m in 1..bs.len() {
+                        e.push((lay.iz(s.i, m - 1, c), -s.n[c] * bs[m]));
+                    }
+                }
+            }
+        }
+        e.push((n + r, -1.0));
+        rw.row(&e, rhs);
+        rw.row(&[(n + r, -1.0)], 0.0);
+    }
+    let mut socs: Vec<PointCone> = Vec::new();
+    for pc in &tr.extra {
+        match pc {
+            PointConstraint::State {
+                i,
+                comp,
+                basis,
+                upper,
+                limit,
+                ..
+            } if *comp < 3 => {
+                e.clear();
+                let sgn = if *upper { 1.0 } else { -1.0 };
+                for m in 1..basis.len() {
+                    e.push((lay.iz(*i, m - 1, *comp), sgn * basis[m]));
+                }
+                rw.row(&e, sgn * (limit - basis[0] * tr.starts[*i][*comp]));
+            }
+            PointConstraint::State {
+                i, comp, basis, limit, ..
+            } => socs.push(PointCone::Speed {
+                i: *i,
+                c: *comp - 3,
+                basis: basis.clone(),
+                v: limit.abs(),
+            }),
+            PointConstraint::Control { i, comp, basis, .. } => match comp {
+                0 | 1 => {
+                    // Tilt at τ* on the F̂ interpolant (ψ ≡ 0).
+                    for s in [1.0, -1.0] {
+                        e.clear();
+                        for k in 0..kk {
+                            e.push((lay.iz(*i, k, 6 + comp), s * basis[k]));
+                            e.push((lay.iz(*i, k, 8), tan_a * basis[k]));
+                        }
+                        rw.row(&e, 0.0);
+                    }
+                }
+                3 => socs.push(PointCone::Thrust {
+                    i: *i,
+                    basis: basis.clone(),
+                }),
+                // ψ is identically zero in this formulation.
+                _ => {}
+            },
+            // Separation points are linearised by the caller into `seps`.
+            PointConstraint::Separation { .. } => {}
+        }
+    }
+    rw.cone(ConeKind::NonNeg, rw.m() - nn_start);
+    // Second-order cones, `s = b − A z`.
+    let s_ref = sig_ref.sqrt();
+    let speed_cone = |rw: &mut Rows, v: f64, wrow: &[(usize, f64)]| {
+        // 2 y c ≥ W² with y = v² σ / (2c), c ≈ y at the reference: ‖(W, (y − c)/√2)‖ ≤ (y + c)/√2.
+        let cc = v * s_ref / 2f64.sqrt();
+        let a = v * v / (2.0 * cc * 2f64.sqrt());
+        rw.row(&[(isig, -a)], cc / 2f64.sqrt());
+        let neg: Vec<(usize, f64)> = wrow.iter().map(|&(j, x)| (j, -x)).collect();
+        rw.row(&neg, 0.0);
+        rw.row(&[(isig, -a)], -cc / 2f64.sqrt());
+        rw.cone(ConeKind::Soc, 3);
+    };
+    let thrust_cone = |rw: &mut Rows, f: [Vec<(usize, f64)>; 3]| {
+        rw.row(&[(isig, -lim.thrust_min.abs())], 0.0);
+        for fc in f {
+            let neg: Vec<(usize, f64)> = fc.iter().map(|&(j, x)| (j, -x)).collect();
+            rw.row(&neg, 0.0);
+        }
+        rw.cone(ConeKind::Soc, 4);
+    };
+    for i in 0..na {
+        for k in 0..kk {
+            for c in 0..3 {
+                speed_cone(&mut rw, lim.speed, &[(lay.iz(i, k, 3 + c), 1.0)]);
+            }
+            thrust_cone(
+                &mut rw,
+                [
+                    vec![(lay.iz(i, k, 6), 1.0)],
+                    vec![(lay.iz(i, k, 7), 1.0)],
+                    vec![(lay.iz(i, k, 8), 1.0)],
+                ],
+            );
+        }
+    }
+    for pcn in socs {
+        match pcn {
+            PointCone::Speed { i, c, basis, v } => {
+                // W at the start is zero (rest), so only the LG nodes enter.
+                let wrow: Vec<(usize, f64)> = (1..basis.len()).map(|m| (lay.iz(i, m - 1, 3 + c), basis[m])).collect();
+                speed_cone(&mut rw, v, &wrow);
+            }
+            PointCone::Thrust { i, basis } => {
+                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(i, k, 6 + c), basis[k])).collect::<Vec<_>>());
+                thrust_cone(&mut rw, f);
+            }
+        }
+    }
+    // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
+    let mut q = vec![0.0; nt];
+    q[isig] = 1.0 / sig_ref;
+    for r in 0..ns {
+        q[n + r] = penalty;
+    }
+    let (mut pr, mut pcol, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    // Proximal term δ Σ ((z − z̄)/scale)²: makes the subproblem strictly convex, so its solution is
+    // unique and the interior-point method converges fast, without changing the fixed points.
+    let delta = PROXIMAL;
+    for (j, scj) in column_scale(tr, lay, sig_ref, n).iter().enumerate() {
+        let h = 2.0 * delta / (scj * scj);
+        pr.push(j);
+        pcol.push(j);
+        pv.push(h);
+        q[j] -= h * zb[j];
+    }
+    if tr.rate_weight > 0.0 {
+        let wgt = 2.0 * tr.rate_weight / (sig_ref * G).powi(2);
+        for i in 0..na {
+            for k in 0..kk - 1 {
+                for c in 6..9 {
+                    let (a, b) = (lay.iz(i, k, c), lay.iz(i, k + 1, c));
+                    pr.extend([a, b, a]);
+                    pcol.extend([a, b, b]);
+                    pv.extend([wgt, wgt, -wgt]);
+                }
+            }
+        }
+    }
+    Subproblem {
+        p: crate::csc::from_triplets(nt, nt, pr, pcol, pv),
+        q,
+        a: crate::csc::from_triplets(rw.m(), nt, rw.r, rw.c, rw.v),
+        b: rw.b,
+        cones: rw.cones,
+    }
+}
+
+enum PointCone {
+    Speed {
+        i: usize,
+        c: usize,
+        basis: Vec<f64>,
+        v: f64,
+    },
+    Thrust {
+        i: usize,
+        basis: Vec<f64>,
+    },
+}

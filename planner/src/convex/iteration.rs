@@ -1,0 +1,359 @@
+//! The sequence of subproblems of one convex program (the convex-concave procedure of the module
+//! doc): linearise the separation at the iterate, solve, accept or re-solve, until a feasible step
+//! no longer lowers `σ`.
+//!
+//! A step that brings node pairs from outside the working set below `s_min` is not accepted: it is
+//! re-solved with those pairs in the set, or, where they concern few airframes and the caller
+//! allows it, handed back as a [`Repair`] for a partial round over them ([`super::rounds`], which
+//! drives this iteration). The iteration itself never starts another.
+
+use super::assembly::{build, PROXIMAL};
+use super::feasibility::infeasibility_report;
+use super::layout::{column_scale, distance, from_transcription, to_transcription, Layout, Where, NZ};
+use super::separation::{Keepout, SepRow};
+use super::subproblem::{solve_sub, SubFail};
+use crate::iteration_log::IterationRecord;
+use crate::status::Status;
+use crate::transcription::{PointConstraint, Transcription};
+use std::time::Instant;
+
+/// A linearised separation row with more margin than this (m) at a step does not bind.
+const SEP_ACTIVE_M: f64 = 1e-3;
+
+/// Settings of the convex method's iteration.
+#[derive(Debug, Clone, Copy)]
+pub struct ConvexSettings {
+    /// Iteration limit (subproblems solved, re-solves and repairs included).
+    pub max_iterations: usize,
+    /// Feasibility tolerance on separation (m) and the node constraints.
+    pub tol_feas: f64,
+    /// Converged when the relative change of `σ` in one step is below this (1e-6 is about 5e-7 of
+    /// `t_f`): where two airframes keep contact the iteration converges only linearly, each step
+    /// sliding the pair a little along its linearised row, and a tighter tolerance buys
+    /// subproblems, not `t_f` (docs/planner.md) ...
+    pub tol_obj: f64,
+    /// ... and no position moved more than this (m).
+    pub tol_step_m: f64,
+    /// Initial ℓ1 penalty on separation slacks (per metre, relative to the scaled objective).
+    pub slack_penalty: f64,
+    /// Node pairs closer than `s_min + band` (m) enter the subproblem.
+    pub band_m: f64,
+    /// End at the first accepted feasible step even if it does not meet the convergence test (a
+    /// provisional end, [`ConvexResult::provisional`]). The planner's rounds do: where the dense
+    /// check then adds points, the subproblem that would have confirmed σ is the next round's first
+    /// one anyway; where it adds none, the planner confirms with a strict round ([`crate::solve()`]).
+    pub provisional: bool,
+    /// A step whose outside-pair violations (see `band_m`) involve at most this fraction of the
+    /// airframes is repaired by a partial round over those airframes, the others held at the step
+    /// ([`super::rounds`]), instead of re-solving the whole subproblem; 0 always re-solves. A
+    /// repair over few airframes costs a fraction of a whole coupled re-solve; over most of them,
+    /// at the step's crowded positions, it costs more (docs/planner.md).
+    pub repair_max_fraction: f64,
+}
+
+impl Default for ConvexSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tol_feas: 1e-6,
+            tol_obj: 1e-6,
+            tol_step_m: 1e-3,
+            slack_penalty: 10.0,
+            band_m: 3.0,
+            provisional: false,
+            repair_max_fraction: 0.5,
+        }
+    }
+}
+
+/// What the iteration returns.
+#[derive(Debug, Clone)]
+pub struct ConvexResult {
+    /// Final iterate in the layout of [`Transcription`] (`Θ, T̂` recovered from `F̂`).
+    pub x: Vec<f64>,
+    /// `Converged`, `Infeasible`, `IterationLimit` or `NumericalFailure`.
+    pub status: Status,
+    /// Subproblems solved.
+    pub iterations: usize,
+    /// Constraints that conflict (for `Infeasible`).
+    pub conflicts: Vec<String>,
+    /// Seconds in clarabel.
+    pub qp_s: f64,
+    /// Seconds assembling the subproblems.
+    pub eval_s: f64,
+    /// Airframes the iteration solved (fewer than all in a partial round, [`super::rounds`]).
+    pub airframes_solved: usize,
+    /// The iteration ended at a feasible step that did not meet the convergence test
+    /// ([`ConvexSettings::provisional`]).
+    pub provisional: bool,
+    /// Steps repaired by a partial round instead of a re-solve
+    /// ([`ConvexSettings::repair_max_fraction`]).
+    pub repairs: usize,
+}
+
+/// A step to repair by a partial round: its iterate and the airframes of its violated pairs.
+#[derive(Debug, Clone)]
+pub(super) struct Repair {
+    /// The step, in the layout of [`Transcription`].
+    pub(super) step: Vec<f64>,
+    /// Airframes of the outside pairs the step brought below `s_min` (some, not all).
+    pub(super) airframes: Vec<usize>,
+}
+
+/// The iteration's state between subproblems.
+pub(super) struct Iteration<'a> {
+    tr: &'a Transcription,
+    s: ConvexSettings,
+    keepouts: &'a [Keepout],
+    lay: Layout,
+    start: Instant,
+    /// The iterate.
+    zb: Vec<f64>,
+    penalty: f64,
+    /// Node pairs forced into the working set after a step violated them.
+    forced: Vec<bool>,
+    iterations: usize,
+    status: Status,
+    conflicts: Vec<String>,
+    last_slack: f64,
+    provisional: bool,
+    repairs: usize,
+    qp_s: f64,
+    eval_s: f64,
+    /// Set when the iteration has ended.
+    finished: bool,
+}
+
+impl<'a> Iteration<'a> {
+    /// The iteration on `tr` from the transcription variables `x0`, with separation rows to the
+    /// fixed points `keepouts` besides those between the airframes.
+    pub(super) fn new(tr: &'a Transcription, x0: &[f64], s: &ConvexSettings, keepouts: &'a [Keepout]) -> Self {
+        let lay = Layout {
+            na: tr.airframes(),
+            k: tr.lg.k,
+        };
+        let npairs = lay.na * lay.na.saturating_sub(1) / 2;
+        Self {
+            tr,
+            s: *s,
+            keepouts,
+            start: Instant::now(),
+            zb: from_transcription(tr, x0, &lay),
+            penalty: s.slack_penalty,
+            forced: vec![false; npairs * lay.k],
+            lay,
+            iterations: 0,
+            status: Status::IterationLimit,
+            conflicts: Vec::new(),
+            last_slack: f64::INFINITY,
+            provisional: false,
+            repairs: 0,
+            qp_s: 0.0,
+            eval_s: 0.0,
+            finished: false,
+        }
+    }
+
+    /// Subproblems left in the budget.
+    pub(super) fn iterations_left(&self) -> usize {
+        self.s.max_iterations - self.iterations
+    }
+
+    /// Solves subproblems until the iteration ends (`None`) or, when `repairable`, a step asks for
+    /// a repair over few airframes (`Some`): then the caller runs the repair and reports it with
+    /// [`Iteration::repaired`] before running on.
+    pub(super) fn run(
+        &mut self,
+        mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+        repairable: bool,
+    ) -> Option<Repair> {
+        let (tr, lay) = (self.tr, &self.lay);
+        let n = lay.n();
+        let isig = lay.isig();
+        while !self.finished && self.iterations < self.s.max_iterations {
+            let s = &self.s;
+            let zb = &self.zb;
+            let t_eval = Instant::now();
+            let mut seps = Vec::new();
+            let mut p = 0;
+            for i in 0..lay.na {
+                for j in i + 1..lay.na {
+                    for k in 0..lay.k {
+                        let (row, dn) = SepRow::linearised(tr, zb, lay, i, j, Where::Node(k));
+                        if dn < tr.sep + s.band_m || self.forced[p * lay.k + k] {
+                            seps.push(row);
+                        }
+                    }
+                    p += 1;
+                }
+            }
+            for pc in &tr.extra {
+                if let PointConstraint::Separation { i, j, basis, .. } = pc {
+                    seps.push(SepRow::linearised(tr, zb, lay, *i, *j, Where::Basis(basis)).0);
+                }
+            }
+            seps.extend(self.keepouts.iter().map(|ko| SepRow::keepout(tr, zb, lay, ko)));
+            let sp = build(tr, lay, zb, &seps, self.penalty);
+            self.eval_s += t_eval.elapsed().as_secs_f64();
+            let t_qp = Instant::now();
+            let col = column_scale(tr, lay, zb[isig].max(1e-6), n + seps.len());
+            let out = solve_sub(&sp, &col, n);
+            self.qp_s += t_qp.elapsed().as_secs_f64();
+            self.iterations += 1;
+            let out = match out {
+                Ok(o) => o,
+                Err(SubFail::Infeasible) => {
+                    self.status = Status::Infeasible;
+                    self.conflicts = infeasibility_report(tr);
+                    self.finished = true;
+                    break;
+                }
+                Err(SubFail::Numerical) => {
+                    self.status = Status::NumericalFailure;
+                    self.finished = true;
+                    break;
+                }
+            };
+            // Outside pairs the step took below s_min enter the set (a re-solve or a repair).
+            let mut added = 0;
+            let mut involved = vec![false; lay.na];
+            let mut p = 0;
+            for i in 0..lay.na {
+                for j in i + 1..lay.na {
+                    for k in 0..lay.k {
+                        let f = &mut self.forced[p * lay.k + k];
+                        if !*f {
+                            let (_, dn) = distance(tr, &out.z, lay, i, j, &Where::Node(k));
+                            let (_, db) = distance(tr, zb, lay, i, j, &Where::Node(k));
+                            if dn < tr.sep - s.tol_feas && db >= tr.sep + s.band_m {
+                                *f = true;
+                                added += 1;
+                                involved[i] = true;
+                                involved[j] = true;
+                            }
+                        }
+                    }
+                    p += 1;
+                }
+            }
+            let slack = out.slack.iter().fold(0.0_f64, |a, &v| a.max(v));
+            // Smallest margin of a linearised separation row at the step (m).
+            let sep_margin = seps
+                .iter()
+                .map(|r| r.margin(tr, &out.z, lay))
+                .fold(f64::INFINITY, f64::min);
+            let dsig = (out.z[isig] - zb[isig]).abs() / zb[isig].max(1e-9);
+            let dpos = (0..lay.na * lay.k)
+                .flat_map(|nk| (0..3).map(move |c| nk * NZ + c))
+                .fold(0.0_f64, |a, j| a.max((out.z[j] - zb[j]).abs()));
+            if let Some(f) = log.as_mut() {
+                f(&IterationRecord {
+                    iter: self.iterations - 1,
+                    objective: out.z[isig],
+                    inf_pr: slack,
+                    step: dpos,
+                    alpha: if added == 0 { 1.0 } else { 0.0 },
+                    ls: added,
+                    qp_iterations: out.iterations,
+                    working: seps.len(),
+                    elastic: slack > s.tol_feas,
+                    penalty: self.penalty,
+                    delta: PROXIMAL,
+                    elapsed_s: self.start.elapsed().as_secs_f64(),
+                    convex: true,
+                });
+            }
+            // A feasible step (but for its outside pairs) that concerns few airframes is repaired
+            // over those: the held ones keep the step, which meets every row among them, and stay
+            // feasible at the repaired σ, which the partial round keeps at or above the step's.
+            if added > 0 && repairable && self.iterations < s.max_iterations && slack <= s.tol_feas {
+                let ids: Vec<usize> = (0..lay.na).filter(|&i| involved[i]).collect();
+                if ids.len() < lay.na && ids.len() as f64 <= s.repair_max_fraction * lay.na as f64 {
+                    return Some(Repair {
+                        step: to_transcription(tr, &out.z, lay),
+                        airframes: ids,
+                    });
+                }
+            }
+            if added > 0 {
+                continue;
+            }
+            self.zb = out.z;
+            if slack > s.tol_feas {
+                // Slacks that do not shrink by half get a tenfold penalty.
+                if slack > 0.5 * self.last_slack {
+                    self.penalty *= 10.0;
+                }
+                self.last_slack = slack;
+                if self.penalty > 1e8 {
+                    self.status = Status::Infeasible;
+                    self.conflicts.push(format!(
+                        "separation cannot be met: slack {slack:.3e} m remains at penalty {:.1e}",
+                        self.penalty
+                    ));
+                    self.finished = true;
+                    break;
+                }
+                continue;
+            }
+            self.last_slack = slack;
+            // Every accepted iterate is feasible and σ decreases monotonically (without a rate
+            // weight, and but for a repair, which may end above the previous σ), so a step that no
+            // longer moves σ ends the iteration; σ, not the whole objective, because a flight
+            // plan's rate term keeps moving after σ has settled. Positions of airframes that do
+            // not set t_f may still move (their minimiser is not unique): that is no lack of
+            // convergence. A step at which no linearised separation row binds solves the true
+            // problem locally (‖Δ‖ ≥ n̂ᵀΔ > s_min there): no second subproblem is needed.
+            let unbound = sep_margin > SEP_ACTIVE_M;
+            if unbound || (dsig <= s.tol_obj && (dpos <= s.tol_step_m || self.iterations >= 2)) {
+                self.status = Status::Converged;
+                self.finished = true;
+                break;
+            }
+            if s.provisional {
+                self.status = Status::Converged;
+                self.provisional = true;
+                self.finished = true;
+                break;
+            }
+        }
+        None
+    }
+
+    /// Accounts a repair's partial round `r` (run on the step of the last [`Repair`] with at most
+    /// [`Iteration::iterations_left`] subproblems): a converged repair becomes the iterate; one
+    /// that did not converge leaves the whole re-solve with the step's pairs to the next
+    /// [`Iteration::run`].
+    pub(super) fn repaired(&mut self, r: ConvexResult) {
+        self.iterations += r.iterations;
+        self.qp_s += r.qp_s;
+        self.eval_s += r.eval_s;
+        if r.status == Status::Converged {
+            self.repairs += usize::from(r.airframes_solved < self.lay.na);
+            self.zb = from_transcription(self.tr, &r.x, &self.lay);
+            self.last_slack = 0.0;
+            // The repaired iterate is feasible; the next subproblem (or, for a provisional end,
+            // the next round) judges convergence from it.
+            if self.s.provisional {
+                self.status = Status::Converged;
+                self.provisional = true;
+                self.finished = true;
+            }
+        }
+    }
+
+    /// The result.
+    pub(super) fn finish(self) -> ConvexResult {
+        ConvexResult {
+            x: to_transcription(self.tr, &self.zb, &self.lay),
+            status: self.status,
+            iterations: self.iterations,
+            conflicts: self.conflicts,
+            qp_s: self.qp_s,
+            eval_s: self.eval_s,
+            airframes_solved: self.lay.na,
+            provisional: self.provisional,
+            repairs: self.repairs,
+        }
+    }
+}

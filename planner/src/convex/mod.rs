@@ -1,0 +1,73 @@
+//! The `convex` method (the default): an SQP on the convex reformulation of eq. 4, every subproblem
+//! a convex quadratic cone program solved by clarabel.
+//!
+//! # Why a reformulation
+//! In the time-scaled variables of [`crate::transcription`] (`W = sV`, `σ = s²`) write the control as
+//! the specific thrust vector `F̂ = σ R(Θ) e3 T` instead of `(Θ, T̂)`. Then eq. 4 collocates linearly,
+//!
+//! * `Σ_m D_km P_m − W_k = 0`, `Σ_m D_km W_m − σ g e3 − F̂_k = 0` (eq. 17),
+//! * end point by quadrature (eq. 15-16): `Σ_k w_k W_k = P_goal − P_0`, `Σ_k w_k (σ g e3 + F̂_k) = 0`,
+//!
+//! and every bound of eq. 5 and E16 becomes a convex cone:
+//!
+//! * speed `|V_c| ≤ v_max` ⇔ `W_c² ≤ v_max² σ` (a rotated second-order cone),
+//! * thrust `|T| ≤ 2g` ⇔ `‖F̂‖ ≤ |T_min| σ` (a second-order cone); `T ≤ 0` follows from the tilt rows,
+//! * tilt `|φ|, |θ| ≤ α` at `ψ = 0` ⇐ `|F̂_x|, |F̂_y| ≤ tan α · (−F̂_z)` (four half-spaces), and `Θ` is
+//!   recovered exactly from `F̂` by `R e3 = −F̂ / ‖F̂‖` at `ψ = 0`;
+//! * the initial attitude of eq. 8 / E17: `F̂_x, F̂_y` of the control interpolant vanish at `τ = −1`.
+//!
+//! The tilt square is a slight inner approximation of the set `|φ|, |θ| ≤ α` reaches at `ψ = 0` (it
+//! gives up the corners where both angles are at their bound, up to a factor 1/cos α on one axis),
+//! and `ψ = 0` gives up using yaw, with which the Euler-angle set reaches about 0.64 g of horizontal
+//! acceleration along a diagonal against 0.47 g per axis here (α = 25°). Both can only lengthen
+//! `t_f`: on paper10 at K = 20, 26.44 s at the nodes against 26.058 s of the Euler-angle NLP of
+//! [`crate::transcription`] solved by [`crate::nlp`] (+1.5 %). The reachable set with yaw is not
+//! convex, which is why it is not used here. A flight plan (`Transcription::level_at_end`) also
+//! ends at hover thrust, `F̂(τ = 1) = −σ g e3`.
+//!
+//! # The iteration
+//! Only the separation of eq. 9 / E18 stays nonconvex. Its Lagrangian curvature is negative
+//! semidefinite (`‖·‖` is convex and the constraint is `‖·‖ ≥ s_min`), so the convexified Hessian
+//! the SQP uses ([`crate::nlp`] clips it) is exactly the objective's own; the subproblem keeps the
+//! convex constraints exact and linearises the separation at the current iterate,
+//! `n̂ᵀ(P_i − P_j) ≥ s_min` with `n̂` the unit direction between the airframes. That half-space lies
+//! inside the true feasible set, so from a feasible iterate every subproblem is feasible, every
+//! step is feasible and `t_f` decreases monotonically (the convex-concave procedure): no merit
+//! function or line search is needed. (A flight plan's control-rate weight trades σ against the
+//! rate term, and σ then moves by up to about 1e-5 relative either way between late steps, as on
+//! the generated 40-airframe flight plans.) From an infeasible guess the separation rows carry ℓ1
+//! slacks with a growing penalty until they vanish.
+//!
+//! Separation rows enter for the node pairs closer than `s_min + band`; a step that brings an outside
+//! pair below `s_min` is re-solved with that pair added, or, where those pairs concern few
+//! airframes, repaired by a partial round over them with the others held at the step
+//! ([`ConvexSettings::repair_max_fraction`]; σ may then end above the previous iterate's, the one
+//! exception to its monotone decrease). Refinement points (E20) enter as the
+//! same rows on the interpolants of eq. 13-14. The iteration ends when a feasible step no longer
+//! lowers σ (relative change below `tol_obj`), or at once when no separation row binds at the step:
+//! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there. With
+//! [`ConvexSettings::provisional`] it ends at the first feasible step instead, and the caller goes on
+//! from there.
+
+//!
+//! # Modules, by role
+//! [`layout`] (the variables and their map to the transcription's), [`separation`] (the linearised
+//! rows), [`assembly`] (one subproblem), [`scaling`], [`subproblem`] (clarabel), [`feasibility`]
+//! (node-constraint check, infeasibility report), [`iteration`] (the sequence of subproblems) and
+//! [`rounds`] (partial rounds and repairs, and the driver of the iteration).
+
+pub mod assembly;
+pub mod feasibility;
+pub mod iteration;
+pub mod layout;
+pub mod rounds;
+pub mod scaling;
+pub mod separation;
+pub mod subproblem;
+#[cfg(test)]
+pub(crate) mod tests;
+
+pub use feasibility::max_node_violation;
+pub use iteration::{ConvexResult, ConvexSettings};
+pub use rounds::{point_airframes, solve, solve_round, solve_with};
+pub use separation::Keepout;

@@ -1,0 +1,125 @@
+//! Properties of the convex method as a whole: exact at the nodes, monotone, provisional ends.
+
+use super::*;
+use crate::iteration_log::IterationRecord;
+use crate::lg::LegendreGauss;
+use crate::model::G;
+use crate::nlp::Nlp;
+use crate::status::Status;
+use crate::transcription::Limits;
+use crate::transcription::Transcription;
+
+/// The limits of the unit tests' small problems: the paper's, in a 300 m box.
+pub(crate) fn limits() -> Limits {
+    Limits {
+        xy: 300.0,
+        alt_max: 300.0,
+        speed: 10.0,
+        tilt: 25f64.to_radians(),
+        yaw: 25f64.to_radians(),
+        thrust_min: -2.0 * G,
+        thrust_max: 0.0,
+        tf_min: 1e-2,
+        tf_max: 1000.0,
+    }
+}
+
+/// Three airframes crossing at one point at equal altitude.
+pub(crate) fn crossing() -> Transcription {
+    let lim = limits();
+    Transcription::new(
+        // Odd K: a node at τ = 0, where the straight-line guesses of all three meet.
+        LegendreGauss::new(11).unwrap(),
+        vec![[-40.0, 0.0, -10.0], [40.0, 0.0, -10.0], [0.0, -40.0, -10.0]],
+        vec![[40.0, 0.0, -10.0], [-40.0, 0.0, -10.0], [0.0, 40.0, -10.0]],
+        lim,
+        5.0,
+        0.0,
+    )
+}
+
+/// The cone program's solution, mapped back to `(Θ, T̂)`, satisfies the Euler-angle NLP's own
+/// collocation and end-point equations (eq. 15-17), evaluated by the independent code of
+/// [`Transcription`]: the reformulation is exact at the nodes.
+#[test]
+fn solution_satisfies_the_euler_angle_collocation() {
+    let mut tr = crossing();
+    let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+    let res = solve(&tr, &x0, &ConvexSettings::default(), None);
+    assert_eq!(res.status, Status::Converged);
+    tr.select_working_set(&res.x);
+    let mut ceq = vec![0.0; tr.m_eq()];
+    let mut cin = vec![0.0; tr.m_in()];
+    tr.constraints(&res.x, &mut ceq, &mut cin);
+    let per = 6 * tr.lg.k + 9;
+    for (r, c) in ceq.iter().enumerate() {
+        // The last three rows per airframe are E17 on Θ, which this method imposes on F̂.
+        if r % per < 6 * tr.lg.k + 6 {
+            assert!(c.abs() < 1e-6, "row {r}: {}", tr.describe_eq(r));
+        }
+    }
+    // Node separation and the bounds hold too.
+    let (worst, ..) = tr.worst_node_separation(&res.x);
+    assert!(worst <= 1e-6, "separation short by {worst}");
+    assert!(max_node_violation(&tr, &res.x, 5.0) < 1e-6);
+}
+
+/// Every accepted iterate is feasible, so t_f never increases (the convex-concave argument of
+/// the module doc), logged iteration by iteration; without repairs, the one exception.
+#[test]
+fn t_f_never_rises_once_the_iterates_are_feasible() {
+    let tr = crossing();
+    let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+    let mut sig = Vec::new();
+    let mut log = |r: &IterationRecord| {
+        if r.ls == 0 && r.inf_pr <= 1e-6 {
+            sig.push(r.objective)
+        }
+    };
+    let st = ConvexSettings {
+        repair_max_fraction: 0.0,
+        ..ConvexSettings::default()
+    };
+    let res = solve(&tr, &x0, &st, Some(&mut log));
+    assert_eq!(res.status, Status::Converged);
+    assert!(sig.len() >= 2, "{} feasible iterates", sig.len());
+    for w in sig.windows(2) {
+        assert!(w[1] <= w[0] * (1.0 + 1e-7), "σ rose from {} to {}", w[0], w[1]);
+    }
+}
+
+/// A provisional end stops at the first feasible step, before the step that would confirm σ:
+/// fewer subproblems, a feasible iterate, and a strict run from it ends where the strict run
+/// from the guess ends (t_f within 1e-6 relative).
+#[test]
+fn a_provisional_end_stops_at_the_first_feasible_step() {
+    let tr = crossing();
+    let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+    let strict = solve(&tr, &x0, &ConvexSettings::default(), None);
+    assert_eq!(strict.status, Status::Converged);
+    assert!(
+        !strict.provisional && strict.iterations >= 2,
+        "{} subproblems",
+        strict.iterations
+    );
+    let quick = ConvexSettings {
+        provisional: true,
+        ..ConvexSettings::default()
+    };
+    let prov = solve(&tr, &x0, &quick, None);
+    assert_eq!(prov.status, Status::Converged);
+    assert!(prov.provisional);
+    assert!(
+        prov.iterations < strict.iterations,
+        "{} against {}",
+        prov.iterations,
+        strict.iterations
+    );
+    let v = max_node_violation(&tr, &prov.x, tr.sep);
+    assert!(v < 1e-6, "provisional iterate: node violation {v}");
+    let confirmed = solve(&tr, &prov.x, &ConvexSettings::default(), None);
+    assert_eq!(confirmed.status, Status::Converged);
+    assert!(!confirmed.provisional);
+    let (tc, ts) = (tr.tf(&confirmed.x), tr.tf(&strict.x));
+    assert!((tc - ts).abs() < 1e-6 * ts, "confirmed t_f {tc} against {ts}");
+}
