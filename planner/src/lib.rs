@@ -11,9 +11,9 @@
 //! the airframes a round concerns, [`convex::rounds`]); the result as an [`ipc_types::Plan`] with
 //! a [`Summary`] and an explicit [`Status`].
 //!
-//! The convex method holds ψ = 0 and a slightly inner tilt set, so its t_f is up to ~2 % above the
-//! paper's problem (paper10, K = 20: 26.44 s at the nodes against 26.06 s); it is 10× faster and
-//! converges where the NLP stalls (generated scenarios of 20 and 40 airframes).
+//! The convex method describes the paper's attitude set (ψ free, E23) by convex pieces
+//! ([`attitude`]), reads E17 on its thrust vector, and bounds the controls between the nodes too
+//! (E20); it converges where the NLP stalls (generated scenarios of 20 and 40 airframes).
 //!
 //! ```no_run
 //! let scn = planner::Scenario::load(std::path::Path::new("planner/scenarios/paper10.toml")).unwrap();
@@ -22,6 +22,7 @@
 //! if let Some(plan) = sol.plan { plan.write(std::path::Path::new("plan.json")).unwrap(); }
 //! ```
 
+pub mod attitude;
 pub mod bench;
 pub mod convex;
 pub mod csc;
@@ -37,6 +38,7 @@ pub mod scenario;
 pub mod solve;
 pub mod status;
 pub mod transcription;
+pub mod yaw;
 
 pub use scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
 pub use solve::{solve, Options, Solution, SolveError, Summary};

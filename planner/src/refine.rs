@@ -1,13 +1,22 @@
 //! Safety between the nodes (ERRATA E20): the dense-grid check of the delivered trajectories and the
 //! refinement constraints it produces.
 //!
-//! The check samples every trajectory by its Lagrange interpolants (eq. 13-14, through
-//! [`ipc_types::Trajectory::sample_full`]) at `samples` points per node interval (the intervals
-//! between t0, the K LG times and t_f), and measures pairwise separation and the state bounds of
-//! eq. 5 (position, altitude, speed) on the state polynomial (eq. 13). The control polynomial's
-//! excess over the attitude and thrust bounds between the LG points is measured and reported only. For each violating pair or quantity and interval, the worst
-//! sample becomes a [`PointConstraint`] at that τ on the same interpolants, which the SQP then enforces.
+//! The check samples every trajectory at `samples` points per node interval (the intervals between
+//! t0, the K LG times and t_f). On the state polynomial (eq. 13, through
+//! [`ipc_types::Trajectory::position_velocity`]) it measures pairwise separation and the state
+//! bounds of eq. 5 (position, altitude, speed). On the control interpolant (eq. 14) between the
+//! first and the last LG point it measures the controls as they are recovered from the plan: the
+//! thrust vector `F = a − g e3` of the interpolated acceleration and the interpolated yaw `ψ` give
+//! `T = −‖F‖` and `φ, θ` by eq. 4 inverted at `ψ` ([`AttitudeSet::roll_pitch`]), against eq. 5
+//! and E16. For each violating pair or quantity and interval, the worst sample (refined by a
+//! local search between its neighbours) becomes a [`PointConstraint`] at that τ on the same
+//! interpolants, which the convex method then enforces: a separation or state point, the thrust
+//! cone on the thrust-vector interpolant, or its attitude (in the attitude set, or, where the
+//! direction is in the set but the interpolated yaw does not realise it, in the attitudes at that
+//! yaw). The controls extrapolated before the first and after the last LG point are measured and
+//! reported apart; the Euler-angle NLP's control excess is reported, not refined.
 
+use crate::attitude::{thrust_vector, AttitudeSet};
 use crate::transcription::{Limits, PointConstraint, Transcription};
 use ipc_types::Trajectory;
 
@@ -19,11 +28,17 @@ pub struct DenseReport {
     /// Largest excess over a state bound (position, altitude, speed; in the bound's unit; 0 when
     /// all hold).
     pub max_bound_violation: f64,
-    /// Largest excess of the control interpolant over an attitude or thrust bound between the
-    /// first and last LG points (reported, not refined).
+    /// Largest excess of the controls recovered from the plan's control interpolant (module doc)
+    /// over an attitude or thrust bound between the first and the last LG point (rad or m/s²; 0
+    /// when all hold).
     pub max_control_excess: f64,
     /// Where the largest control excess occurs.
     pub worst_control: String,
+    /// The same before the first and after the last LG point, where the interpolant extrapolates
+    /// (reported, not refined).
+    pub max_control_excess_ends: f64,
+    /// Where that occurs.
+    pub worst_control_ends: String,
     /// Where the largest bound excess occurs.
     pub worst_bound: String,
     /// Refinement constraints for the violations found (empty when the grid is clean).
@@ -35,6 +50,10 @@ pub struct DenseReport {
 /// Tolerance on state bounds in the dense check (m, m/s): the SQP meets its constraints to
 /// `tol_feas` in scaled units, which is ~1e-4 m/s on speed for short plans.
 pub const BOUND_TOL: f64 = 1e-3;
+
+/// The largest tightening of a control point's bound, as a fraction of the bound (see
+/// `control_check`): enough to stop an excess that slides along the bound, small beside it.
+const MARGIN_CAP: f64 = 0.01;
 
 /// Samples closer to a violation than this (m, m/s) are refined by a local search between their
 /// neighbours, so a minimum that falls between two grid samples is found too.
@@ -67,7 +86,8 @@ fn golden_min(mut a: f64, mut b: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
     }
 }
 
-fn grid(tr: &Transcription, samples: usize) -> Vec<f64> {
+/// The dense grid: `samples` points per node interval (t0, the K LG times, t_f), in τ.
+pub(crate) fn grid(tr: &Transcription, samples: usize) -> Vec<f64> {
     let mut knots = tr.lg.support.clone();
     knots.push(1.0);
     let mut taus = Vec::new();
@@ -80,13 +100,16 @@ fn grid(tr: &Transcription, samples: usize) -> Vec<f64> {
     taus
 }
 
-/// Checks `trajs` (from the solution of `tr`) on the dense grid against `sep_m` and `limits`.
+/// Checks `trajs` (from the solution of `tr`, with node controls `controls`) on the dense grid
+/// against `sep_m` and `limits`; control points only when `refine_controls`.
 pub fn dense_check(
     tr: &Transcription,
     trajs: &[Trajectory],
+    controls: &[Vec<[f64; 4]>],
     limits: &Limits,
     sep_m: f64,
     samples: usize,
+    refine_controls: bool,
 ) -> DenseReport {
     let taus = grid(tr, samples);
     // Largest grid spacing: the local searches look this far on either side of a sample.
@@ -98,39 +121,24 @@ pub fn dense_check(
     let mut pos = vec![Vec::with_capacity(taus.len()); na];
     let mut worst_bound = String::new();
     let mut max_bound = 0.0_f64;
-    let mut max_control = 0.0_f64;
-    let mut worst_control = String::new();
     let mut points = Vec::new();
+    let ctl = control_check(tr, controls, limits, &taus, spacing, samples, tf - t0, t0);
+    if refine_controls {
+        points.extend(ctl.points);
+    }
     let nint = tr.lg.k + 1;
     for (i, trj) in trajs.iter().enumerate() {
         // Per (quantity, interval): worst excess and where.
-        let mut worst: Vec<(f64, f64, bool, bool)> = vec![(f64::NEG_INFINITY, 0.0, false, false); 10 * nint];
+        let mut worst: Vec<(f64, f64, bool, bool)> = vec![(f64::NEG_INFINITY, 0.0, false, false); 6 * nint];
         for (s, &tau) in taus.iter().enumerate() {
             let t = t0 + 0.5 * (tau + 1.0) * (tf - t0);
-            let (r, u) = trj.sample_full(t);
-            pos[i].push(r.p_ned);
+            let (p, v) = trj.position_velocity(t);
+            pos[i].push(p);
             let interval = (s / samples).min(nint - 1);
-            let vals = [
-                r.p_ned[0], r.p_ned[1], r.p_ned[2], r.v_ned[0], r.v_ned[1], r.v_ned[2], u[0], u[1], u[2], u[3],
-            ];
-            // Controls: measured where eq. 14 interpolates them (between the first and the last
-            // LG point) and reported, but not refined: the minimum-time controls are bang-bang,
-            // and a degree-(K−1) interpolant of a switching control overshoots between the nodes
-            // whatever the refinement. Node controls are within bounds by construction.
-            let inside = tau >= tr.lg.tau[0] && tau <= tr.lg.tau[tr.lg.k - 1];
+            let vals = [p[0], p[1], p[2], v[0], v[1], v[2]];
             for (q, &v) in vals.iter().enumerate() {
-                let (lo, hi) = if q < 6 { limits.state(q) } else { limits.control(q - 6) };
+                let (lo, hi) = limits.state(q);
                 let (ex, upper) = if v > hi { (v - hi, true) } else { (lo - v, false) };
-                if q >= 6 {
-                    if inside && ex > max_control {
-                        max_control = ex;
-                        worst_control = format!(
-                            "airframe {i}: {} = {v:.6} at t = {t:.3} s outside [{lo:.6}, {hi:.6}]",
-                            QUANTITY[q]
-                        );
-                    }
-                    continue;
-                }
                 if ex > max_bound {
                     max_bound = ex;
                     worst_bound = format!(
@@ -236,22 +244,187 @@ pub fn dense_check(
         min_separation_m: min_sep,
         max_bound_violation: max_bound,
         worst_bound,
-        max_control_excess: max_control,
-        worst_control,
+        max_control_excess: ctl.max_excess,
+        worst_control: ctl.worst,
+        max_control_excess_ends: ctl.max_excess_ends,
+        worst_control_ends: ctl.worst_ends,
         points,
         samples: taus.len(),
     }
 }
 
-const QUANTITY: [&str; 10] = [
-    "x (m)",
-    "y (m)",
-    "z (m)",
-    "u (m/s)",
-    "v (m/s)",
-    "w (m/s)",
-    "phi (rad)",
-    "theta (rad)",
-    "psi (rad)",
-    "T (m/s^2)",
-];
+const QUANTITY: [&str; 6] = ["x (m)", "y (m)", "z (m)", "u (m/s)", "v (m/s)", "w (m/s)"];
+
+/// What the dense grid shows of the controls.
+struct ControlReport {
+    max_excess: f64,
+    worst: String,
+    max_excess_ends: f64,
+    worst_ends: String,
+    points: Vec<PointConstraint>,
+}
+
+/// The controls recovered from a plan's control interpolant at `τ` (module doc).
+#[derive(Debug, Clone, Copy)]
+struct Recovered {
+    /// Thrust vector (specific force, m/s², NED).
+    f: [f64; 3],
+    /// `[φ, θ, ψ, T]`.
+    u: [f64; 4],
+}
+
+impl Recovered {
+    fn at(tr: &Transcription, forces: &[[f64; 3]], yaws: &[f64], tau: f64) -> Self {
+        let b = tr.lg.control_basis(tau);
+        let mut f = [0.0; 3];
+        let mut psi = 0.0;
+        for (k, w) in b.iter().enumerate() {
+            for c in 0..3 {
+                f[c] += w * forces[k][c];
+            }
+            psi += w * yaws[k];
+        }
+        Self {
+            f,
+            u: AttitudeSet::controls(f, psi),
+        }
+    }
+
+    /// Excess over the thrust bounds (m/s²; which one: true for the upper `T ≤ T_max`) and over
+    /// the attitude bounds (rad).
+    fn excess(&self, limits: &Limits) -> ((f64, bool), f64) {
+        let t = self.u[3];
+        let thrust = if t > limits.thrust_max {
+            (t - limits.thrust_max, true)
+        } else {
+            (limits.thrust_min - t, false)
+        };
+        let tilt = self.u[0].abs().max(self.u[1].abs()) - limits.tilt;
+        (thrust, tilt.max(self.u[2].abs() - limits.yaw))
+    }
+}
+
+/// The control part of [`dense_check`]: per airframe, interval and kind (thrust, attitude), the
+/// worst sample, refined by a local search, and a point where it exceeds [`BOUND_TOL`] between
+/// the first and the last LG point.
+#[allow(clippy::too_many_arguments)]
+fn control_check(
+    tr: &Transcription,
+    controls: &[Vec<[f64; 4]>],
+    limits: &Limits,
+    taus: &[f64],
+    spacing: f64,
+    samples: usize,
+    duration: f64,
+    t0: f64,
+) -> ControlReport {
+    let set = AttitudeSet::new(limits.tilt, limits.yaw);
+    let (first, last) = (tr.lg.tau[0], tr.lg.tau[tr.lg.k - 1]);
+    let nint = tr.lg.k + 1;
+    let mut out = ControlReport {
+        max_excess: 0.0,
+        worst: String::new(),
+        max_excess_ends: 0.0,
+        worst_ends: String::new(),
+        points: Vec::new(),
+    };
+    let describe = |i: usize, tau: f64, r: &Recovered| {
+        format!(
+            "airframe {i} at t = {:.3} s: (phi, theta, psi, T) = ({:.5}, {:.5}, {:.5} rad, {:.4} m/s^2) against |phi|, |theta| <= {:.5}, |psi| <= {:.5} rad, T in [{:.3}, {:.3}] m/s^2",
+            t0 + 0.5 * (tau + 1.0) * duration,
+            r.u[0],
+            r.u[1],
+            r.u[2],
+            r.u[3],
+            limits.tilt,
+            limits.yaw,
+            limits.thrust_min,
+            limits.thrust_max
+        )
+    };
+    for (i, nodes) in controls.iter().enumerate() {
+        let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
+        let yaws: Vec<f64> = nodes.iter().map(|u| u[2]).collect();
+        // Per interval and kind (0 thrust, 1 attitude): worst excess and its τ.
+        let mut worst = vec![(f64::NEG_INFINITY, 0.0); 2 * nint];
+        for (s, &tau) in taus.iter().enumerate() {
+            let r = Recovered::at(tr, &forces, &yaws, tau);
+            let ((thrust, _), att) = r.excess(limits);
+            let inside = tau >= first && tau <= last;
+            for (kind, ex) in [(0, thrust), (1, att)] {
+                if inside {
+                    let iv = (s / samples).min(nint - 1);
+                    let w = &mut worst[kind * nint + iv];
+                    if ex > w.0 {
+                        *w = (ex, tau);
+                    }
+                } else if ex > out.max_excess_ends {
+                    out.max_excess_ends = ex;
+                    out.worst_ends = describe(i, tau, &r);
+                }
+            }
+        }
+        for kind in 0..2 {
+            for iv in 0..nint {
+                let (ex0, tau0) = worst[kind * nint + iv];
+                if !(ex0 > -REFINE_BAND) {
+                    continue;
+                }
+                let excess = |x: f64| {
+                    let ((thrust, _), att) = Recovered::at(tr, &forces, &yaws, x).excess(limits);
+                    if kind == 0 {
+                        thrust
+                    } else {
+                        att
+                    }
+                };
+                let (tau, m) = golden_min((tau0 - spacing).max(first), (tau0 + spacing).min(last), |x| -excess(x));
+                let (tau, ex) = if -m > ex0 { (tau, -m) } else { (tau0, ex0) };
+                let r = Recovered::at(tr, &forces, &yaws, tau);
+                if ex > out.max_excess {
+                    out.max_excess = ex;
+                    out.worst = describe(i, tau, &r);
+                }
+                if ex <= BOUND_TOL {
+                    continue;
+                }
+                let basis = tr.lg.control_basis(tau);
+                // Each point asks for the bound tightened by the excess it found (up to [`MARGIN_CAP`]
+                // of the bound): the excess of an interpolant that rides its bound slides along
+                // it from round to round, each round's point pushing its maximum a little aside,
+                // and the margin ends the slide.
+                out.points.push(if kind == 0 {
+                    let ((_, upper), _) = r.excess(limits);
+                    // T ≤ 0 holds by construction (T = −‖F‖); only the magnitude is a point.
+                    let _ = upper;
+                    let t_max = limits.thrust_min.abs();
+                    PointConstraint::Control {
+                        i,
+                        comp: 3,
+                        tau,
+                        basis,
+                        upper: false,
+                        limit: -(t_max - ex.min(MARGIN_CAP * t_max)),
+                    }
+                } else {
+                    // The direction outside the set: into it; in the set but not at the plan's
+                    // yaw there: into the attitudes at that yaw (within its bound). The margin is
+                    // in gnomonic coordinates, `d tan = (1 + tan²) dθ`.
+                    let q = limits.tilt.tan();
+                    PointConstraint::Attitude {
+                        i,
+                        tau,
+                        basis,
+                        yaw: if set.contains(r.f) {
+                            Some(r.u[2].clamp(-limits.yaw, limits.yaw))
+                        } else {
+                            None
+                        },
+                        margin: ((1.0 + q * q) * ex).min(MARGIN_CAP * q),
+                    }
+                });
+            }
+        }
+    }
+    out
+}

@@ -189,6 +189,11 @@ impl Default for RrtSettings {
 pub struct FlightMargin {
     /// Tilt limit `|φ|, |θ|` (deg), below the hard `angle_deg`.
     pub tilt_deg: f64,
+    /// Yaw limit `|ψ|` (deg), at most the hard `angle_deg`. 0 by default: a flight plan holds the
+    /// heading, since the helicopter's yaw authority is low (pedal, E12) and a plan that swings
+    /// the yaw through its bound leaves the attitude loop less room; the paper's problem uses the
+    /// whole yaw range (E23).
+    pub yaw_deg: f64,
     /// Speed limit per axis (m/s), below the hard `speed_m_s`.
     pub speed_m_s: f64,
     /// Weight `ρ` of the control-rate term added to the objective. Method `convex`:
@@ -208,6 +213,7 @@ impl Default for FlightMargin {
     fn default() -> Self {
         Self {
             tilt_deg: 20.0,
+            yaw_deg: 0.0,
             speed_m_s: 8.0,
             control_rate_weight: 1e-2,
             separation_extra_m: 1.0,
@@ -330,6 +336,7 @@ struct RawRrt {
 #[serde(deny_unknown_fields)]
 struct RawFlight {
     tilt_deg: Option<f64>,
+    yaw_deg: Option<f64>,
     speed_m_s: Option<f64>,
     control_rate_weight: Option<f64>,
     separation_extra_m: Option<f64>,
@@ -547,6 +554,7 @@ impl Scenario {
                 let d = FlightMargin::default();
                 let fm = FlightMargin {
                     tilt_deg: ck.positive(f.tilt_deg.unwrap_or(d.tilt_deg), "flight_margin.tilt_deg")?,
+                    yaw_deg: ck.finite(f.yaw_deg.unwrap_or(d.yaw_deg), "flight_margin.yaw_deg")?,
                     speed_m_s: ck.positive(f.speed_m_s.unwrap_or(d.speed_m_s), "flight_margin.speed_m_s")?,
                     control_rate_weight: ck.finite(
                         f.control_rate_weight.unwrap_or(d.control_rate_weight),
@@ -625,6 +633,13 @@ impl Scenario {
                     "flight_margin.tilt_deg",
                     f.tilt_deg,
                     &format!("must be in (0, bounds.angle_deg = {}]", self.bounds.angle_deg),
+                ));
+            }
+            if !(f.yaw_deg >= 0.0 && f.yaw_deg <= self.bounds.angle_deg) {
+                return Err(ck.invalid(
+                    "flight_margin.yaw_deg",
+                    f.yaw_deg,
+                    &format!("must be in [0, bounds.angle_deg = {}]", self.bounds.angle_deg),
                 ));
             }
             if !(f.speed_m_s > 0.0 && f.speed_m_s <= self.bounds.speed_m_s) {
@@ -745,8 +760,8 @@ impl Scenario {
         );
         if let Some(f) = &self.flight_margin {
             t += &format!(
-                "\n[flight_margin]\ntilt_deg = {:?}\nspeed_m_s = {:?}\ncontrol_rate_weight = {:e}\nseparation_extra_m = {:?}\n",
-                f.tilt_deg, f.speed_m_s, f.control_rate_weight, f.separation_extra_m
+                "\n[flight_margin]\ntilt_deg = {:?}\nyaw_deg = {:?}\nspeed_m_s = {:?}\ncontrol_rate_weight = {:e}\nseparation_extra_m = {:?}\n",
+                f.tilt_deg, f.yaw_deg, f.speed_m_s, f.control_rate_weight, f.separation_extra_m
             );
         }
         for a in &self.airframes {

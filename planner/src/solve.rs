@@ -1,6 +1,7 @@
 //! The top-level solve: scenario → initial guess (RRT or straight) → GPM NLP → SQP → dense-grid
 //! check and refinement (E20) → [`ipc_types::Plan`] plus a [`Summary`].
 
+use crate::attitude::{thrust_vector, AttitudeSet};
 use crate::convex::{self, ConvexSettings};
 use crate::guess;
 use crate::iteration_log::IterationRecord;
@@ -11,7 +12,8 @@ use crate::refine::{dense_check, DenseReport, BOUND_TOL};
 use crate::rrt;
 use crate::scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
 use crate::status::Status;
-use crate::transcription::{Limits, Transcription};
+use crate::transcription::{Limits, PointConstraint, Transcription};
+use crate::yaw::{self, YawError};
 use ipc_types::{Plan, Trajectory, TrajectoryData, TrajectoryError};
 use std::path::Path;
 use std::time::Instant;
@@ -84,9 +86,12 @@ pub struct Summary {
     pub dense_min_separation_m: f64,
     /// Largest state-bound excess (position, altitude, speed) on the dense grid.
     pub dense_max_bound_violation: f64,
-    /// Largest excess of the control interpolant over the attitude/thrust bounds between the LG
-    /// nodes (reported, not enforced; see [`crate::refine`]).
+    /// Largest excess of the controls recovered from the control interpolant over the attitude
+    /// and thrust bounds between the first and the last LG point (rad or m/s²; [`crate::refine`]).
     pub dense_max_control_excess: f64,
+    /// The same for the controls extrapolated before the first and after the last LG point
+    /// (reported, not constrained).
+    pub dense_max_control_excess_ends: f64,
     /// Number of LG points.
     pub k: usize,
     /// Initial guess used.
@@ -136,6 +141,7 @@ impl Summary {
             "max_node_violation": num(self.max_node_violation),
             "dense_min_separation_m": num(self.dense_min_separation_m),
             "dense_max_bound_violation": num(self.dense_max_bound_violation),
+            "dense_max_control_excess": num(self.dense_max_control_excess),
         })
     }
 
@@ -152,7 +158,8 @@ impl Summary {
              total time                 {:.4} s\n\
              max node violation         {:.3e}\n\
              dense min separation       {:.4} m\n\
-             dense max bound violation  {:.3e} (states; control interpolant excess {:.3e})\n",
+             dense max bound violation  {:.3e} (states)\n\
+             dense max control excess   {:.3e} (phi, theta, psi, T between the LG points; {:.3e} extrapolated at the ends)\n",
             self.status,
             self.tf_s,
             self.tf_nodes_s,
@@ -183,7 +190,8 @@ impl Summary {
             self.max_node_violation,
             self.dense_min_separation_m,
             self.dense_max_bound_violation,
-            self.dense_max_control_excess
+            self.dense_max_control_excess,
+            self.dense_max_control_excess_ends
         );
         for c in &self.conflicts {
             s += &format!("conflict: {c}\n");
@@ -231,16 +239,20 @@ impl std::error::Error for SolveError {}
 pub fn limits(scn: &Scenario, margin: Option<&FlightMargin>) -> Limits {
     let b = &scn.bounds;
     let ang = b.angle_deg.to_radians();
-    let (tilt, speed) = match margin {
-        Some(m) => (m.tilt_deg.to_radians().min(ang), m.speed_m_s.min(b.speed_m_s)),
-        None => (ang, b.speed_m_s),
+    let (tilt, yaw, speed) = match margin {
+        Some(m) => (
+            m.tilt_deg.to_radians().min(ang),
+            m.yaw_deg.to_radians().min(ang),
+            m.speed_m_s.min(b.speed_m_s),
+        ),
+        None => (ang, ang, b.speed_m_s),
     };
     Limits {
         xy: b.xy_m,
         alt_max: b.alt_max_m,
         speed,
         tilt,
-        yaw: ang,
+        yaw,
         thrust_min: b.thrust_min_m_s2,
         thrust_max: b.thrust_max_m_s2,
         tf_min: 1e-2,
@@ -274,8 +286,89 @@ pub fn tf_lower_bound(scn: &Scenario, lim: &Limits) -> (f64, usize, usize) {
     best
 }
 
-/// Builds the plan's trajectories from the NLP variables.
-pub fn trajectories(tr: &Transcription, x: &[f64]) -> Result<Vec<Trajectory>, SolveError> {
+/// The plan's node controls `[φ, θ, ψ, T]` of every airframe. The Euler-angle NLP's are its
+/// variables; the convex method plans the thrust vector, whose yaws are chosen afterwards
+/// ([`crate::yaw`]: within each node's attitude set, vanishing at t0 by E17), `φ, θ` following
+/// from eq. 4 at those yaws.
+pub fn plan_controls(
+    tr: &Transcription,
+    x: &[f64],
+    method: Method,
+    samples: usize,
+) -> Result<Vec<Vec<[f64; 4]>>, (usize, YawError)> {
+    let k = tr.lg.k;
+    let set = AttitudeSet::new(tr.limits.tilt, tr.limits.yaw);
+    // The control basis at the dense grid's samples between the first and the last LG point.
+    let between: Vec<Vec<f64>> = if method == Method::Convex {
+        crate::refine::grid(tr, samples)
+            .into_iter()
+            .filter(|&t| t >= tr.lg.tau[0] && t <= tr.lg.tau[k - 1])
+            .map(|t| tr.lg.control_basis(t))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    (0..tr.airframes())
+        .map(|i| {
+            let nodes: Vec<[f64; 4]> = (0..k).map(|kk| tr.node_values(x, i, kk).u).collect();
+            if method == Method::Nlp {
+                return Ok(nodes);
+            }
+            let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
+            // The dense grid's samples, and the attitude points the dense check has added.
+            let points = tr.extra.iter().filter_map(|pc| match pc {
+                PointConstraint::Attitude { i: a, basis, .. } if *a == i => Some(basis),
+                _ => None,
+            });
+            let samples: Vec<yaw::Sample> = between
+                .iter()
+                .chain(points)
+                .map(|b| yaw::Sample {
+                    basis: b.clone(),
+                    force: [0, 1, 2].map(|c| b.iter().zip(&forces).map(|(w, f)| w * f[c]).sum()),
+                })
+                .collect();
+            let psi = yaw::assign(&set, &forces, tr.theta0_basis(), &samples).map_err(|e| (i, e))?;
+            Ok(forces
+                .iter()
+                .zip(psi)
+                .map(|(&f, p)| AttitudeSet::controls(f, p))
+                .collect())
+        })
+        .collect()
+}
+
+/// Thrust and attitude points (E20) at the midpoints between consecutive LG points, for every
+/// airframe of `tr`.
+pub fn midpoint_controls(tr: &Transcription) -> Vec<PointConstraint> {
+    let mut pts = Vec::new();
+    for i in 0..tr.airframes() {
+        for w in tr.lg.tau.windows(2) {
+            let tau = 0.5 * (w[0] + w[1]);
+            let basis = tr.lg.control_basis(tau);
+            pts.push(PointConstraint::Control {
+                i,
+                comp: 3,
+                tau,
+                basis: basis.clone(),
+                upper: false,
+                limit: tr.limits.thrust_min,
+            });
+            pts.push(PointConstraint::Attitude {
+                i,
+                tau,
+                basis,
+                yaw: None,
+                margin: 0.0,
+            });
+        }
+    }
+    pts
+}
+
+/// Builds the plan's trajectories from the NLP variables `x` and the node controls `controls`
+/// ([`plan_controls`]).
+pub fn trajectories(tr: &Transcription, x: &[f64], controls: &[Vec<[f64; 4]>]) -> Result<Vec<Trajectory>, SolveError> {
     let tf = tr.tf(x);
     let k = tr.lg.k;
     let times: Vec<f64> = tr.lg.support.iter().map(|&t| LegendreGauss::time(t, 0.0, tf)).collect();
@@ -289,7 +382,7 @@ pub fn trajectories(tr: &Transcription, x: &[f64]) -> Result<Vec<Trajectory>, So
             let nv = tr.node_values(x, i, kk);
             p.push(nv.p);
             v.push(nv.v);
-            let uk = nv.u;
+            let uk = controls[i][kk];
             u.push(uk);
             a.push(acceleration([uk[0], uk[1], uk[2]], uk[3]));
         }
@@ -341,6 +434,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         dense_min_separation_m: f64::NAN,
         dense_max_bound_violation: f64::NAN,
         dense_max_control_excess: f64::NAN,
+        dense_max_control_excess_ends: f64::NAN,
         k: scn.k,
         guess: guess_kind,
         method,
@@ -398,6 +492,12 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         },
     };
     summary.rrt_s = t_guess.elapsed().as_secs_f64();
+    if method == Method::Convex {
+        // The controls between the nodes (E20): thrust and attitude at the midpoint of every
+        // interval between LG points from the first round, where a bang-bang control's
+        // interpolant overshoots most; the dense check refines the rest.
+        tr.add_points(midpoint_controls(&tr));
+    }
     let t_nlp = Instant::now();
     let settings = NlpSettings {
         max_iterations: scn.solver.max_iterations,
@@ -479,12 +579,34 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             Method::Convex => convex::max_node_violation(&tr, &x, sep_plan),
         };
         let t_dense = Instant::now();
-        trajs = trajectories(&tr, &x)?;
-        let rep = dense_check(&tr, &trajs, &lim, sep_plan, scn.solver.dense_samples);
+        let controls = match plan_controls(&tr, &x, method, scn.solver.dense_samples) {
+            Ok(c) => c,
+            Err((i, e)) => {
+                summary.status = Status::Infeasible;
+                summary.conflicts = vec![format!("airframe {i}: {e}")];
+                trajs = Vec::new();
+                report = None;
+                break;
+            }
+        };
+        trajs = trajectories(&tr, &x, &controls)?;
+        let rep = dense_check(
+            &tr,
+            &trajs,
+            &controls,
+            &lim,
+            sep_plan,
+            scn.solver.dense_samples,
+            method == Method::Convex,
+        );
         summary.dense_s += t_dense.elapsed().as_secs_f64();
         summary.dense_min_separation_m = rep.min_separation_m;
         summary.dense_max_bound_violation = rep.max_bound_violation;
-        let clean = rep.points.is_empty() && rep.max_bound_violation <= BOUND_TOL && rep.min_separation_m >= sep_plan;
+        summary.dense_max_control_excess = rep.max_control_excess;
+        let clean = rep.points.is_empty()
+            && rep.max_bound_violation <= BOUND_TOL
+            && rep.min_separation_m >= sep_plan
+            && rep.max_control_excess <= BOUND_TOL;
         report = Some(rep);
         confirm = summary.status == Status::Converged && clean && provisional;
         // solver.max_iterations bounds the subproblems over all rounds: a round that would start
@@ -504,7 +626,6 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             summary.status = Status::UnsafeBetweenNodes;
             break;
         }
-        summary.dense_max_control_excess = report.as_ref().map(|r| r.max_control_excess).unwrap_or(f64::NAN);
         let pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
         let mut touched: Vec<usize> = pts.iter().flat_map(convex::point_airframes).flatten().collect();
         touched.sort_unstable();
@@ -520,16 +641,44 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     }
     summary.refinements = refinements;
     if let Some(rep) = &report {
-        if rep.max_bound_violation > BOUND_TOL {
-            summary
-                .notes
-                .push(format!("worst dense-grid state-bound excess: {}", rep.worst_bound));
-        }
         summary.dense_max_control_excess = rep.max_control_excess;
+        summary.dense_max_control_excess_ends = rep.max_control_excess_ends;
+        // What is left between the nodes, by how much: the conflicts of a plan that is not safe.
+        let mut left = Vec::new();
+        if rep.min_separation_m < sep_plan {
+            left.push(format!(
+                "dense-grid separation {:.4} m below {sep_plan} m",
+                rep.min_separation_m
+            ));
+        }
+        if rep.max_bound_violation > BOUND_TOL {
+            left.push(format!(
+                "dense-grid state bound exceeded by {:.3e}: {}",
+                rep.max_bound_violation, rep.worst_bound
+            ));
+        }
         if rep.max_control_excess > BOUND_TOL {
-            summary.notes.push(format!(
-                "control interpolant between LG nodes (not a constraint; node controls are within bounds): worst {}",
+            left.push(format!(
+                "dense-grid control bound exceeded by {:.3e}{}: {}",
+                rep.max_control_excess,
+                if method == Method::Nlp {
+                    " (the nlp method does not refine its controls; the convex method does)"
+                } else {
+                    ""
+                },
                 rep.worst_control
+            ));
+        }
+        if summary.status == Status::UnsafeBetweenNodes {
+            summary.conflicts.extend(left);
+        } else {
+            summary.notes.extend(left);
+        }
+        if rep.max_control_excess_ends > BOUND_TOL {
+            summary.notes.push(format!(
+                "controls extrapolated before the first or after the last LG point (not constrained): worst excess \
+                 {:.3e}, {}",
+                rep.max_control_excess_ends, rep.worst_control_ends
             ));
         }
     }

@@ -97,7 +97,9 @@ pub enum PointConstraint {
         upper: bool,
         limit: f64,
     },
-    /// Control component `comp` of airframe `i` at τ* within `limit`.
+    /// Control component `comp` of airframe `i` at τ* within `limit`. For the convex method only
+    /// the thrust (`comp` 3) is such a point: `‖F̂(τ*)‖ ≤ |T_min| σ` on its thrust-vector
+    /// interpolant.
     Control {
         i: usize,
         comp: usize,
@@ -106,7 +108,23 @@ pub enum PointConstraint {
         upper: bool,
         limit: f64,
     },
+    /// The convex method's thrust-vector interpolant of airframe `i` at τ* within the attitude set
+    /// (E23): in the piece its current value selects, or, with `yaw`, in the attitudes of
+    /// `|φ|, |θ| ≤ tilt` at that yaw (the square `|p|∞ ≤ tan tilt` turned by it; for a plan whose
+    /// interpolated yaw there does not realise the thrust direction); the set shrunk by `margin`
+    /// in gnomonic coordinates (`tan` of the tilt). The Euler-angle NLP has no such points (its
+    /// controls are its variables, `Control`).
+    Attitude {
+        i: usize,
+        tau: f64,
+        basis: Vec<f64>,
+        yaw: Option<f64>,
+        margin: f64,
+    },
 }
+
+/// Why the NLP never evaluates an attitude point: [`Nlp::select_working_set`] leaves them out.
+const NOT_IN_WORKING_SET: &str = "attitude points are the convex method's; the NLP's working set leaves them out";
 
 /// One inequality row.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -416,6 +434,7 @@ impl Transcription {
                     v - lim
                 }
             }
+            PointConstraint::Attitude { .. } => unreachable!("{NOT_IN_WORKING_SET}"),
         }
     }
 
@@ -540,8 +559,12 @@ impl Nlp for Transcription {
                 p += 1;
             }
         }
-        for e in 0..self.extra.len() {
-            self.working.push(Ineq::Point(e));
+        for (e, pc) in self.extra.iter().enumerate() {
+            // The convex method's attitude points constrain its thrust-vector interpolant, which
+            // this NLP does not have.
+            if !matches!(pc, PointConstraint::Attitude { .. }) {
+                self.working.push(Ineq::Point(e));
+            }
         }
     }
 
@@ -763,6 +786,7 @@ impl Nlp for Transcription {
                             jin.push(row, isig, -sgn * limit);
                         }
                     }
+                    PointConstraint::Attitude { .. } => unreachable!("{NOT_IN_WORKING_SET}"),
                 },
             }
         }
@@ -906,6 +930,7 @@ impl Nlp for Transcription {
                         ["phi", "theta", "psi", "T"][*comp]
                     )
                 }
+                PointConstraint::Attitude { .. } => unreachable!("{NOT_IN_WORKING_SET}"),
             },
             None => format!("inequality {r}"),
         }

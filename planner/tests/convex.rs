@@ -1,6 +1,8 @@
 //! The SQP on the convex reformulation (`planner::convex`, the default method): a known optimum,
 //! paper10 against the independent GPM reference, the restriction it makes, and its errors.
 
+mod common;
+
 use ipc_types::Reference;
 use planner::{solve, Guess, Method, Options, Scenario, Status};
 use std::path::Path;
@@ -59,12 +61,18 @@ fn vertical_climb_reaches_the_analytic_minimum_time() {
     assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
 }
 
-/// paper10 at K = 20. The convex method holds ψ = 0 and uses the tilt square (module doc of
-/// `planner::convex`), a restriction of the paper's control set, so its t_f lies above the
-/// independent IPOPT value of the Euler-angle NLP (26.06 s) but within 2 %.
+/// paper10 at K = 20 with the paper's attitude set (E23: ψ free, the set described by convex
+/// pieces per node, `planner::attitude`). At the nodes its t_f lies within 0.5 % above the
+/// independent IPOPT value of the Euler-angle NLP (26.06 s), which reads E17 on the Euler angles
+/// where the convex method reads it on the thrust vector; the delivered plan meets the bounds on
+/// its controls between the nodes too (E20), which costs more (within 1.5 %). Checked on the plan
+/// alone by an independent interpolation and E6's attitude formula: node controls within eq. 5
+/// and E16, with yaws used; the controls recovered from the interpolated acceleration and yaw
+/// within them between the first and the last LG point; E17 at t0 (level thrust, zero yaw).
 #[test]
 fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
     let scn = scenario("paper10.toml");
+    let a = 25f64.to_radians();
     for guess in [Guess::Rrt, Guess::Straight] {
         let sol = solve(
             &scn,
@@ -76,30 +84,31 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
         .unwrap();
         let s = &sol.summary;
         assert_eq!(s.status, Status::Converged, "{guess:?}: {}", s.text());
-        assert!(s.tf_nodes_s >= 26.06 * (1.0 - 5e-4), "{guess:?}: {}", s.text());
-        assert!(s.tf_s <= 26.06 * 1.02, "{guess:?}: {}", s.text());
+        assert!(
+            s.tf_nodes_s >= 26.06 * (1.0 - 5e-4) && s.tf_nodes_s <= 26.06 * 1.005,
+            "{guess:?}: {}",
+            s.text()
+        );
+        assert!(
+            s.tf_s >= s.tf_nodes_s && s.tf_s <= 26.06 * 1.015,
+            "{guess:?}: {}",
+            s.text()
+        );
         assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
         assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
+        assert!(s.dense_max_control_excess <= 1e-3, "{}", s.text());
         assert!(s.max_node_violation <= 1e-5, "{}", s.text());
         // The last refinement rounds concern few airframes and solve only those (convex::rounds), so
         // the checks here and below cover plans merged from partial rounds.
         assert!(s.partial_rounds >= 1, "{guess:?}: {}", s.text());
         let plan = sol.plan.unwrap();
+        let c = common::check_controls(&plan, a, a, -19.62, 4000);
+        assert!(c.node_excess <= 1e-9, "{guess:?}: {c:?}");
+        assert!(c.dense_excess <= 1e-3, "{guess:?}: {c:?}");
+        assert!(c.max_node_yaw > 0.1, "{guess:?}: the yaw is not used: {c:?}");
+        assert!(c.yaw_t0 <= 1e-6 && c.a_h_t0 <= 1e-6, "{guess:?}: E17: {c:?}");
         for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
-            let r0 = tr.sample(0.0);
-            // E17 on the thrust vector: the commanded acceleration at t0 is vertical (level attitude).
-            assert!(
-                r0.a_ned[0].abs() < 1e-6 && r0.a_ned[1].abs() < 1e-6,
-                "a(t0) = {:?}",
-                r0.a_ned
-            );
-            let e = tr.sample(plan.tf_s);
-            assert_at_goal(e.p_ned, a.goal);
-            for u in &tr.data().controls {
-                assert!(u[0].abs() <= 25f64.to_radians() + 1e-9 && u[1].abs() <= 25f64.to_radians() + 1e-9);
-                assert_eq!(u[2], 0.0);
-                assert!(u[3] >= -19.62 - 1e-6 && u[3] <= 1e-9, "T = {}", u[3]);
-            }
+            assert_at_goal(tr.sample(plan.tf_s).p_ned, a.goal);
         }
     }
 }
@@ -122,13 +131,14 @@ fn assert_quicker_and_close(quick: &planner::Summary, strict: &planner::Summary,
     );
 }
 
-/// Rounds of the paper's problem end at their first feasible step (`ScpSettings::provisional`),
-/// with a strict round where the dense check adds nothing: fewer subproblems than strict rounds,
-/// the same plan to 1e-5 relative in t_f, and a first-round t_f that bounds the strict nodes-only
-/// optimum from above.
+/// Rounds of the paper's problem end at their first feasible step (`ConvexSettings::provisional`),
+/// with a strict round where the dense check adds nothing: fewer subproblems than strict rounds, a
+/// plan as safe and within 1e-4 relative in t_f (the refinement of the controls between the nodes
+/// takes a path of its own either way), and a first-round t_f that bounds the strict nodes-only
+/// optimum from above. Generated 6 airframes, seed 3.
 #[test]
 fn provisional_rounds_match_strict_rounds_in_fewer_subproblems() {
-    let scn = scenario("paper10.toml");
+    let scn = Scenario::generated(6, 3, 20);
     let quick = solve(&scn, &convex()).unwrap().summary;
     let strict = solve(
         &scn,
@@ -142,10 +152,11 @@ fn provisional_rounds_match_strict_rounds_in_fewer_subproblems() {
     for s in [&quick, &strict] {
         assert_eq!(s.status, Status::Converged, "{}", s.text());
         assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
+        assert!(s.dense_max_control_excess <= 1e-3, "{}", s.text());
     }
-    assert_quicker_and_close(&quick, &strict, 1e-5);
+    assert_quicker_and_close(&quick, &strict, 1e-4);
     assert!(
-        quick.tf_nodes_s >= strict.tf_nodes_s - 1e-9,
+        quick.tf_nodes_s >= strict.tf_nodes_s * (1.0 - 1e-9),
         "first round {} below the optimum {}",
         quick.tf_nodes_s,
         strict.tf_nodes_s

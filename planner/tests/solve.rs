@@ -1,6 +1,8 @@
 //! End-to-end solves: paper10 (E20 dense-grid safety, t_f against the independent GPM solver), a
 //! small crossing scenario, infeasible scenarios (explicit status, nothing written) and the CLI.
 
+mod common;
+
 use ipc_types::{Plan, Reference};
 use planner::{solve, Guess, Method, Options, Scenario, Status};
 use std::path::{Path, PathBuf};
@@ -14,33 +16,26 @@ fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name)
 }
 
-/// Independent check of a plan on a dense grid: separation and bounds by `sample_full`.
+/// Independent check of a plan on a dense grid: separation and the state bounds by `sample`
+/// (the controls: `common::check_controls`).
 fn check_plan(plan: &Plan, scn: &Scenario) -> (f64, f64) {
     let tf = plan.tf_s;
     let n = 2000;
     let b = &scn.bounds;
-    let ang = b.angle_deg.to_radians();
     let (mut min_sep, mut worst) = (f64::INFINITY, 0.0_f64);
-    let ctl = &plan.trajectories[0].data().control_t_s;
-    let (c0, c1) = (ctl[0], ctl[ctl.len() - 1]);
     for s in 0..=n {
         let t = tf * s as f64 / n as f64;
-        let samples: Vec<_> = plan.trajectories.iter().map(|tr| tr.sample_full(t)).collect();
-        for (r, u) in &samples {
-            // Controls are bounded at the nodes (checked below); between them only states are.
-            let _ = (u, c0, c1);
-            let u: [f64; 4] = [0.0, 0.0, 0.0, -9.81];
+        let samples: Vec<_> = plan.trajectories.iter().map(|tr| tr.sample(t)).collect();
+        for r in &samples {
             worst = worst.max(r.p_ned[0].abs() - b.xy_m).max(r.p_ned[1].abs() - b.xy_m);
             worst = worst.max(r.p_ned[2]).max(-r.p_ned[2] - b.alt_max_m);
             for c in 0..3 {
                 worst = worst.max(r.v_ned[c].abs() - b.speed_m_s);
-                worst = worst.max(u[c].abs() - ang);
             }
-            worst = worst.max(b.thrust_min_m_s2 - u[3]).max(u[3] - b.thrust_max_m_s2);
         }
         for i in 0..samples.len() {
             for j in i + 1..samples.len() {
-                let (a, c) = (samples[i].0.p_ned, samples[j].0.p_ned);
+                let (a, c) = (samples[i].p_ned, samples[j].p_ned);
                 let d = ((a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2) + (a[2] - c[2]).powi(2)).sqrt();
                 min_sep = min_sep.min(d);
             }
@@ -63,52 +58,39 @@ fn check_ends(plan: &Plan, scn: &Scenario) {
                 a.goal
             );
         }
-        let (_, u0) = tr.sample_full(0.0);
-        for c in 0..3 {
-            assert!(u0[c].abs() < 1e-5, "Θ(t0) = {:?} (E17)", u0);
-        }
     }
 }
 
+/// The Euler-angle NLP is the paper's problem as it is, the one the independent IPOPT solver
+/// solved: at the nodes its t_f matches IPOPT's 26.06 s at K = 20 (ERRATA reference values), from
+/// the straight-line guess (E21: at N = 10 the RRT guess did not help IPOPT either; the RRT guess
+/// is measured by the benchmark). Its minimum-time controls are bang-bang, and between the nodes
+/// their interpolant leaves the bounds (E20); the NLP does not refine its controls, so it delivers
+/// no plan and names the bound, where and by how much.
 #[test]
-fn paper10_k20_nlp_converges_safely_and_matches_the_reference() {
-    let scn = scenario("paper10.toml");
-    // The straight-line guess (E21: at N = 10 the RRT guess did not help IPOPT either; the RRT
-    // guess is measured by the benchmark). The Euler-angle NLP is the paper's problem as it is,
-    // the one the independent IPOPT solver solved.
-    for guess in [Guess::Straight] {
-        let sol = solve(
-            &scn,
-            &Options {
-                guess: Some(guess),
-                method: Some(Method::Nlp),
-                ..Options::default()
-            },
-        )
-        .unwrap();
-        let s = &sol.summary;
-        assert_eq!(s.status, Status::Converged, "{}", s.text());
-        let plan = sol.plan.expect("a converged solve yields a plan");
-        assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
-        assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
-        assert!(s.max_node_violation <= 1e-5, "{}", s.text());
-        // IPOPT on the same transcription: 26.06 s at K = 20 (ERRATA reference values).
-        assert!((s.tf_s - 26.06).abs() <= 0.005 * 26.06, "t_f = {} ({guess:?})", s.tf_s);
-        let (sep, worst) = check_plan(&plan, &scn);
-        assert!(sep >= 5.0 - 1e-6, "independent dense check: separation {sep}");
-        assert!(worst <= 1e-3, "independent dense check: bound excess {worst}");
-        check_ends(&plan, &scn);
-        for tr in &plan.trajectories {
-            for u in &tr.data().controls {
-                for c in 0..3 {
-                    assert!(u[c].abs() <= 25f64.to_radians() + 1e-9);
-                }
-                assert!(u[3] >= -19.62 - 1e-9 && u[3] <= 1e-9);
-            }
-        }
-        assert_eq!(plan.trajectories.len(), 10);
-        assert_eq!(plan.trajectories[0].data().state_t_s.len(), 21);
-    }
+fn paper10_k20_nlp_matches_the_reference_at_the_nodes_and_names_its_control_excess() {
+    let mut scn = scenario("paper10.toml");
+    scn.solver.max_refinements = 5;
+    let sol = solve(
+        &scn,
+        &Options {
+            guess: Some(Guess::Straight),
+            method: Some(Method::Nlp),
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    let s = &sol.summary;
+    assert!((s.tf_nodes_s - 26.06).abs() <= 0.005 * 26.06, "{}", s.text());
+    assert!(s.max_node_violation <= 1e-5, "{}", s.text());
+    assert_eq!(s.status, Status::UnsafeBetweenNodes, "{}", s.text());
+    assert!(sol.plan.is_none());
+    assert!(s.dense_max_control_excess > 1e-3, "{}", s.text());
+    let c = s.conflicts.join("; ");
+    assert!(
+        c.contains("control bound exceeded by") && c.contains("does not refine") && c.contains("airframe"),
+        "{c}"
+    );
 }
 
 #[test]
@@ -120,6 +102,12 @@ fn crossing_scenario_is_separated_between_the_nodes() {
     let (sep, worst) = check_plan(&plan, &scn);
     assert!(sep >= 5.0 - 1e-6, "separation {sep}");
     assert!(worst <= 1e-3, "bound excess {worst}");
+    check_ends(&plan, &scn);
+    // Controls between the nodes too (E20), and E17 at t0: level thrust, zero yaw.
+    let a = scn.bounds.angle_deg.to_radians();
+    let c = common::check_controls(&plan, a, a, scn.bounds.thrust_min_m_s2, 2000);
+    assert!(c.node_excess <= 1e-9 && c.dense_excess <= 1e-3, "{c:?}");
+    assert!(c.yaw_t0 <= 1e-6 && c.a_h_t0 <= 1e-6, "{c:?}");
     // Four airframes through one point cannot all fly straight: the lower bound is 8 + 10/a.
     assert!(sol.summary.tf_s > 8.0);
 }
@@ -178,8 +166,18 @@ fn both_methods_detect_infeasibility_the_presolve_misses() {
             ..Options::default()
         };
         let opt = solve(&free, &opts).unwrap().summary;
-        assert_eq!(opt.status, Status::Converged, "{method:?}");
-        assert!(opt.tf_s > 6.0, "optimum {} must exceed the cap ({method:?})", opt.tf_s);
+        // The NLP's bang-bang controls leave their bounds between the nodes (it does not refine
+        // them), but its nodes-only optimum is what the cap must cut.
+        let solved = match method {
+            Method::Convex => opt.status == Status::Converged,
+            Method::Nlp => matches!(opt.status, Status::Converged | Status::UnsafeBetweenNodes),
+        };
+        assert!(solved, "{method:?}: {}", opt.text());
+        assert!(
+            opt.tf_nodes_s > 6.0,
+            "optimum {} must exceed the cap ({method:?})",
+            opt.tf_nodes_s
+        );
         let sol = solve(&scn, &opts).unwrap();
         assert_eq!(
             sol.summary.status,

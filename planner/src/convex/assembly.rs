@@ -4,6 +4,7 @@
 
 use super::layout::{column_scale, Layout, Where};
 use super::separation::{Partner, SepRow};
+use crate::attitude::AttitudeSet;
 use crate::model::G;
 use crate::transcription::{norm, PointConstraint, Transcription};
 use clarabel::algebra::CscMatrix;
@@ -157,7 +158,8 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
     rw.cone(ConeKind::Zero, rw.m() - zero_start);
     // Linear inequalities `A z ≤ b`.
     let nn_start = rw.m();
-    let tan_a = lim.tilt.tan();
+    let att = AttitudeSet::new(lim.tilt, lim.yaw);
+    let mut socs: Vec<PointCone> = Vec::new();
     for i in 0..na {
         for k in 0..kk {
             let (px, py, pz) = (lay.iz(i, k, 0), lay.iz(i, k, 1), lay.iz(i, k, 2));
@@ -168,8 +170,17 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
             rw.row(&[(pz, 1.0)], 0.0);
             rw.row(&[(pz, -1.0)], lim.alt_max);
             let (fx, fy, fz) = (lay.iz(i, k, 6), lay.iz(i, k, 7), lay.iz(i, k, 8));
-            for (f, s) in [(fx, 1.0), (fx, -1.0), (fy, 1.0), (fy, -1.0)] {
-                rw.row(&[(f, s), (fz, tan_a)], 0.0);
+            // The attitude set (eq. 5, E23): the piece the iterate's thrust vector selects.
+            let piece = att.select([zb[fx], zb[fy], zb[fz]]);
+            let (rows, disc) = att.rows(piece);
+            for a in rows {
+                rw.row(&[(fx, a[0]), (fy, a[1]), (fz, a[2])], 0.0);
+            }
+            if let Some(rho) = disc {
+                socs.push(PointCone::Attitude {
+                    f: [vec![(fx, 1.0)], vec![(fy, 1.0)], vec![(fz, 1.0)]],
+                    rho,
+                });
             }
             if lim.thrust_max < 0.0 {
                 // ‖F̂‖ ≥ |T_max| σ is nonconvex: linearised like the separation (an inner half-space).
@@ -229,7 +240,6 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
         rw.row(&e, rhs);
         rw.row(&[(n + r, -1.0)], 0.0);
     }
-    let mut socs: Vec<PointCone> = Vec::new();
     for pc in &tr.extra {
         match pc {
             PointConstraint::State {
@@ -255,25 +265,36 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
                 basis: basis.clone(),
                 v: limit.abs(),
             }),
-            PointConstraint::Control { i, comp, basis, .. } => match comp {
-                0 | 1 => {
-                    // Tilt at τ* on the F̂ interpolant (ψ ≡ 0).
-                    for s in [1.0, -1.0] {
-                        e.clear();
-                        for k in 0..kk {
-                            e.push((lay.iz(*i, k, 6 + comp), s * basis[k]));
-                            e.push((lay.iz(*i, k, 8), tan_a * basis[k]));
-                        }
-                        rw.row(&e, 0.0);
+            PointConstraint::Control { i, basis, limit, .. } => {
+                // The thrust at τ* (the convex method's only control point, `comp` 3), within
+                // `limit` (the bound, or tighter).
+                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(*i, k, 6 + c), basis[k])).collect::<Vec<_>>());
+                socs.push(PointCone::Thrust { f, t_max: limit.abs() });
+            }
+            PointConstraint::Attitude {
+                i, basis, yaw, margin, ..
+            } => {
+                // The attitude at τ* of the F̂ interpolant (eq. 14): the piece its value selects,
+                // or the square turned to the plan's yaw there.
+                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(*i, k, 6 + c), basis[k])).collect::<Vec<_>>());
+                let at = |c: usize| f[c].iter().map(|&(j, b)| b * zb[j]).sum::<f64>();
+                let (rows, disc) = match yaw {
+                    Some(psi) => (att.square_at(*psi), None),
+                    None => att.rows(att.select([at(0), at(1), at(2)])),
+                };
+                let disc = disc.map(|rho| rho - margin);
+                for mut a in rows {
+                    a[2] -= margin;
+                    e.clear();
+                    for c in 0..3 {
+                        e.extend(f[c].iter().map(|&(j, b)| (j, a[c] * b)));
                     }
+                    rw.row(&e, 0.0);
                 }
-                3 => socs.push(PointCone::Thrust {
-                    i: *i,
-                    basis: basis.clone(),
-                }),
-                // ψ is identically zero in this formulation.
-                _ => {}
-            },
+                if let Some(rho) = disc {
+                    socs.push(PointCone::Attitude { f, rho });
+                }
+            }
             // Separation points are linearised by the caller into `seps`.
             PointConstraint::Separation { .. } => {}
         }
@@ -291,8 +312,8 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
         rw.row(&[(isig, -a)], -cc / 2f64.sqrt());
         rw.cone(ConeKind::Soc, 3);
     };
-    let thrust_cone = |rw: &mut Rows, f: [Vec<(usize, f64)>; 3]| {
-        rw.row(&[(isig, -lim.thrust_min.abs())], 0.0);
+    let thrust_cone = |rw: &mut Rows, f: [Vec<(usize, f64)>; 3], t_max: f64| {
+        rw.row(&[(isig, -t_max)], 0.0);
         for fc in f {
             let neg: Vec<(usize, f64)> = fc.iter().map(|&(j, x)| (j, -x)).collect();
             rw.row(&neg, 0.0);
@@ -311,9 +332,20 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
                     vec![(lay.iz(i, k, 7), 1.0)],
                     vec![(lay.iz(i, k, 8), 1.0)],
                 ],
+                lim.thrust_min.abs(),
             );
         }
     }
+    let attitude_cone = |rw: &mut Rows, f: &[Vec<(usize, f64)>; 3], rho: f64| {
+        // ‖F̂_h‖ ≤ ρ (−F̂_z).
+        let top: Vec<(usize, f64)> = f[2].iter().map(|&(j, x)| (j, rho * x)).collect();
+        rw.row(&top, 0.0);
+        for fc in &f[..2] {
+            let neg: Vec<(usize, f64)> = fc.iter().map(|&(j, x)| (j, -x)).collect();
+            rw.row(&neg, 0.0);
+        }
+        rw.cone(ConeKind::Soc, 3);
+    };
     for pcn in socs {
         match pcn {
             PointCone::Speed { i, c, basis, v } => {
@@ -321,10 +353,8 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
                 let wrow: Vec<(usize, f64)> = (1..basis.len()).map(|m| (lay.iz(i, m - 1, 3 + c), basis[m])).collect();
                 speed_cone(&mut rw, v, &wrow);
             }
-            PointCone::Thrust { i, basis } => {
-                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(i, k, 6 + c), basis[k])).collect::<Vec<_>>());
-                thrust_cone(&mut rw, f);
-            }
+            PointCone::Thrust { f, t_max } => thrust_cone(&mut rw, f, t_max),
+            PointCone::Attitude { f, rho } => attitude_cone(&mut rw, &f, rho),
         }
     }
     // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
@@ -366,15 +396,17 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
     }
 }
 
+/// A second-order cone on the interpolants (or at a node), assembled after the linear rows.
 enum PointCone {
+    /// Speed component `c` of airframe `i` at a point with state basis `basis`, within `v`.
     Speed {
         i: usize,
         c: usize,
         basis: Vec<f64>,
         v: f64,
     },
-    Thrust {
-        i: usize,
-        basis: Vec<f64>,
-    },
+    /// Thrust `‖F̂‖ ≤ t_max σ` of the thrust vector with components `f` (columns and weights).
+    Thrust { f: [Vec<(usize, f64)>; 3], t_max: f64 },
+    /// Attitude `‖F̂_h‖ ≤ ρ (−F̂_z)` of the thrust vector with components `f`.
+    Attitude { f: [Vec<(usize, f64)>; 3], rho: f64 },
 }

@@ -4,7 +4,7 @@
 //!
 //! A step that brings node pairs from outside the working set below `s_min` is not accepted: it is
 //! re-solved with those pairs in the set, or, where they concern few airframes and the caller
-//! allows it, handed back as a [`Repair`] for a partial round over them ([`super::rounds`], which
+//! allows it, handed back as a `Repair` for a partial round over them ([`super::rounds`], which
 //! drives this iteration). The iteration itself never starts another.
 
 use super::assembly::{build, PROXIMAL};

@@ -1,5 +1,6 @@
 //! The variables of the convex program and their map to the transcription's (eq. 4 inverted).
 
+use crate::attitude::AttitudeSet;
 use crate::model::{controls_for, ThrustAxis, G};
 use crate::transcription::{norm, Transcription, NV};
 
@@ -56,17 +57,25 @@ pub(super) fn from_transcription(tr: &Transcription, x: &[f64], lay: &Layout) ->
     z
 }
 
-/// Transcription variables from `z`: `T̂ = −‖F̂‖`, `R e3 = −F̂/‖F̂‖` at `ψ = 0` (eq. 4 inverted).
+/// Transcription variables from `z`: `T̂ = −‖F̂‖`, `R e3 = −F̂/‖F̂‖` (eq. 4 inverted) at the yaw of
+/// smallest magnitude that realises it within the attitude set ([`AttitudeSet::yaw_for`]), or at
+/// `ψ = 0` outside it (an iterate that is not yet feasible). Any such yaw gives back the same
+/// `F̂`; the plan's yaws are chosen afterwards ([`crate::yaw`]).
 pub(super) fn to_transcription(tr: &Transcription, z: &[f64], lay: &Layout) -> Vec<f64> {
     let mut x = vec![0.0; tr.isig() + 1];
+    let att = AttitudeSet::new(tr.limits.tilt, tr.limits.yaw);
     for i in 0..lay.na {
         for k in 0..lay.k {
             for c in 0..6 {
                 x[tr.ix(i, k, c)] = z[lay.iz(i, k, c)];
             }
+            let f = [z[lay.iz(i, k, 6)], z[lay.iz(i, k, 7)], z[lay.iz(i, k, 8)]];
             // F̂ is σ times the specific thrust, and the inverse of eq. 4 is homogeneous in it:
             // `controls_for` of the "acceleration" F̂ + g e3 gives Θ at ψ = 0 and T̂ = −‖F̂‖.
-            let u = controls_for([z[lay.iz(i, k, 6)], z[lay.iz(i, k, 7)], z[lay.iz(i, k, 8)] + G]);
+            let u = match att.yaw_for(f) {
+                Some(psi) if psi != 0.0 => AttitudeSet::controls(f, psi),
+                _ => controls_for([f[0], f[1], f[2] + G]),
+            };
             for (c, uc) in u.iter().enumerate() {
                 x[tr.ix(i, k, 6 + c)] = *uc;
             }

@@ -11,20 +11,26 @@
 //! and every bound of eq. 5 and E16 becomes a convex cone:
 //!
 //! * speed `|V_c| ≤ v_max` ⇔ `W_c² ≤ v_max² σ` (a rotated second-order cone),
-//! * thrust `|T| ≤ 2g` ⇔ `‖F̂‖ ≤ |T_min| σ` (a second-order cone); `T ≤ 0` follows from the tilt rows,
-//! * tilt `|φ|, |θ| ≤ α` at `ψ = 0` ⇐ `|F̂_x|, |F̂_y| ≤ tan α · (−F̂_z)` (four half-spaces), and `Θ` is
-//!   recovered exactly from `F̂` by `R e3 = −F̂ / ‖F̂‖` at `ψ = 0`;
-//! * the initial attitude of eq. 8 / E17: `F̂_x, F̂_y` of the control interpolant vanish at `τ = −1`.
+//! * thrust `|T| ≤ 2g` ⇔ `‖F̂‖ ≤ |T_min| σ` (a second-order cone); `T ≤ 0` follows from the
+//!   attitude rows,
+//! * attitude `|φ|, |θ|, |ψ| ≤ α` (eq. 5, E23): the set of thrust directions it reaches is not
+//!   convex (a notch on each axis), so each node's `F̂` is held in one of its convex pieces, chosen
+//!   from the iterate ([`crate::attitude`]: linear rows and one second-order cone per node); the
+//!   yaw is free, and the plan's yaws are chosen after the solve ([`crate::yaw`]),
+//! * the initial attitude of eq. 8 / E17: `F̂_x, F̂_y` of the control interpolant vanish at
+//!   `τ = −1` (the attitude of the interpolated thrust is level at t0, and its yaw interpolant is
+//!   zero there).
 //!
-//! The tilt square is a slight inner approximation of the set `|φ|, |θ| ≤ α` reaches at `ψ = 0` (it
-//! gives up the corners where both angles are at their bound, up to a factor 1/cos α on one axis),
-//! and `ψ = 0` gives up using yaw, with which the Euler-angle set reaches about 0.64 g of horizontal
-//! acceleration along a diagonal against 0.47 g per axis here (α = 25°). Both can only lengthen
-//! `t_f`: on paper10 at K = 20, 26.44 s at the nodes against 26.058 s of the Euler-angle NLP of
-//! [`crate::transcription`] solved by [`crate::nlp`] (+1.5 %). The reachable set with yaw is not
-//! convex, which is why it is not used here. A flight plan (`Transcription::level_at_end`) also
-//! ends at hover thrust, `F̂(τ = 1) = −σ g e3`.
+//! Between the nodes (E20) the dense check adds the same cones on the interpolants of eq. 13-14
+//! (speed, thrust and attitude at a refinement point), and thrust and attitude hold at the midpoint
+//! of every interval between LG points from the first round. A flight plan
+//! (`Transcription::level_at_end`) also ends at hover thrust, `F̂(τ = 1) = −σ g e3`, and holds the
+//! yaw at 0 (its [`crate::FlightMargin::yaw_deg`]), which leaves one piece, the ψ = 0 square.
 //!
+//! E17 read on the thrust vector differs from the Euler-angle NLP's reading, on its attitude
+//! interpolant (whose acceleration interpolant need not be level at t0): at K = 20 it costs
+//! paper10 about 0.1 s of t_f (docs/planner.md).
+
 //! # The iteration
 //! Only the separation of eq. 9 / E18 stays nonconvex. Its Lagrangian curvature is negative
 //! semidefinite (`‖·‖` is convex and the constraint is `‖·‖ ≥ s_min`), so the convexified Hessian

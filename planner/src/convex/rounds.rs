@@ -43,7 +43,9 @@ const HELD_TOL: f64 = 1e-6;
 pub fn point_airframes(pc: &PointConstraint) -> [Option<usize>; 2] {
     match pc {
         PointConstraint::Separation { i, j, .. } => [Some(*i), Some(*j)],
-        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } => [Some(*i), None],
+        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => {
+            [Some(*i), None]
+        }
     }
 }
 
@@ -105,7 +107,9 @@ fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstrai
             *i = map[*i]?;
             *j = map[*j]?;
         }
-        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } => *i = map[*i]?,
+        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => {
+            *i = map[*i]?
+        }
     }
     Some(out)
 }

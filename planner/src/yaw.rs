@@ -1,0 +1,270 @@
+//! The plan's yaw (eq. 5, eq. 8 with E17): node yaws for a trajectory whose thrust vectors the
+//! convex method chose.
+//!
+//! The convex method plans the thrust vector `F` (E23, [`crate::attitude`]); every yaw in the set
+//! [`AttitudeSet::yaws`] of a node realises its `F` with `|φ|, |θ|` within the bound. The plan
+//! carries one yaw per LG node, and its readers interpolate them (eq. 14); at `t0` that
+//! interpolant must vanish (eq. 8, E17, extrapolated to `τ = −1`). Of the yaws that do, the plan
+//! takes the smallest in the least-squares sense: `min Σ ψ_k²` over `ψ_k` in each node's interval
+//! nearest zero, with `Σ_k L_k(−1) ψ_k = 0`. Its solution is `ψ_k = clamp(−λ L_k(−1), I_k)` for the
+//! one multiplier λ at which the extrapolation vanishes, found by bisection (the extrapolation is
+//! monotone in λ).
+//!
+//! Between the nodes the yaw interpolant must realise the interpolated thrust vector too (the dense
+//! check recovers the attitude from both, [`crate::refine`]). Where it does not at some of the
+//! given samples, those samples' yaw intervals join the problem as rows
+//! `lo_s ≤ Σ_k L_k(τ_s) ψ_k ≤ hi_s`, a small QP solved by clarabel, until every sample is
+//! realised or the rows admit no yaws (then the dense check names what is left).
+
+use crate::attitude::AttitudeSet;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+/// A point between the nodes the yaw interpolant must realise: the control basis there (eq. 14)
+/// and the interpolated thrust vector.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// Control basis over the K LG points.
+    pub basis: Vec<f64>,
+    /// Thrust vector of the control interpolant (any positive scale).
+    pub force: [f64; 3],
+}
+
+/// Why no yaws exist for a trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub enum YawError {
+    /// The thrust vector at LG node `node` (0-based) has no attitude within the bounds.
+    NoAttitude { node: usize },
+    /// No yaws within the nodes' intervals extrapolate to zero at `t0`; `residual` (rad) is the
+    /// smallest extrapolated yaw they reach.
+    InitialYaw { residual: f64 },
+}
+
+impl std::fmt::Display for YawError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoAttitude { node } => write!(
+                f,
+                "the thrust vector at LG node {} has no attitude within the bounds of eq. 5",
+                node + 1
+            ),
+            Self::InitialYaw { residual } => write!(
+                f,
+                "no node yaws within the bounds give ψ(t0) = 0 (eq. 8, E17): {residual:.3e} rad remains"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for YawError {}
+
+/// Yaws `ψ_k` for the thrust vectors `forces` (any positive scale) at the K LG nodes, with
+/// `Σ_k e17[k] ψ_k = 0` (`e17`: the control basis at `τ = −1`), whose interpolant realises the
+/// thrust vector at every one of `samples` it can, with the least `Σ ψ_k²`.
+pub fn assign(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample]) -> Result<Vec<f64>, YawError> {
+    let ivs = node_intervals(set, forces)?;
+    let mut psi = least_squares(set, &ivs, e17)?;
+    // Rows for the samples the interpolant misses, added until it misses none (or no yaws exist).
+    let mut rows: Vec<(usize, [f64; 2])> = Vec::new();
+    for _ in 0..20 {
+        let mut added = false;
+        for (s, smp) in samples.iter().enumerate() {
+            let y: f64 = smp.basis.iter().zip(&psi).map(|(b, p)| b * p).sum();
+            let cand = set.yaws(smp.force);
+            if cand.is_empty() || cand.iter().any(|iv| iv[0] - 1e-9 <= y && y <= iv[1] + 1e-9) {
+                continue;
+            }
+            let iv = *cand
+                .iter()
+                .min_by(|a, b| dist(y, **a).total_cmp(&dist(y, **b)))
+                .expect("not empty");
+            match rows.iter_mut().find(|r| r.0 == s) {
+                Some(r) => r.1 = iv,
+                None => rows.push((s, iv)),
+            }
+            added = true;
+        }
+        if !added {
+            break;
+        }
+        match qp(&ivs, e17, samples, &rows) {
+            Some(p) => psi = p,
+            None => break,
+        }
+    }
+    Ok(psi)
+}
+
+/// Distance of `y` to the interval `iv`.
+fn dist(y: f64, iv: [f64; 2]) -> f64 {
+    (iv[0] - y).max(y - iv[1]).max(0.0)
+}
+
+/// `min Σ ψ_k²` with `ψ_k ∈ ivs[k]`, `Σ e17[k] ψ_k = 0` and the sample rows, or `None` if they
+/// admit no yaws (or clarabel fails).
+fn qp(ivs: &[[f64; 2]], e17: &[f64], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> Option<Vec<f64>> {
+    let k = ivs.len();
+    let p = crate::csc::from_triplets(k, k, (0..k).collect(), (0..k).collect(), vec![2.0; k]);
+    let q = vec![0.0; k];
+    let (mut ar, mut ac, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut row = 0;
+    let mut push = |coef: &[(usize, f64)], rhs: f64| {
+        for &(c, v) in coef {
+            ar.push(row);
+            ac.push(c);
+            av.push(v);
+        }
+        b.push(rhs);
+        row += 1;
+    };
+    push(&e17.iter().copied().enumerate().collect::<Vec<_>>(), 0.0);
+    for (j, iv) in ivs.iter().enumerate() {
+        push(&[(j, 1.0)], iv[1]);
+        push(&[(j, -1.0)], -iv[0]);
+    }
+    for (s, iv) in rows {
+        let c: Vec<(usize, f64)> = samples[*s].basis.iter().copied().enumerate().collect();
+        let neg: Vec<(usize, f64)> = c.iter().map(|&(j, v)| (j, -v)).collect();
+        push(&c, iv[1]);
+        push(&neg, -iv[0]);
+    }
+    let m = b.len();
+    let a = crate::csc::from_triplets(m, k, ar, ac, av);
+    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(m - 1)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_threads(1)
+        .build()
+        .ok()?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Some(solver.solution.x.clone()),
+        _ => None,
+    }
+}
+
+/// Each node's yaw interval nearest zero.
+fn node_intervals(set: &AttitudeSet, forces: &[[f64; 3]]) -> Result<Vec<[f64; 2]>, YawError> {
+    let mut ivs = Vec::with_capacity(forces.len());
+    for (node, f) in forces.iter().enumerate() {
+        let iv = set
+            .yaws(*f)
+            .into_iter()
+            .min_by(|a, b| dist(0.0, *a).total_cmp(&dist(0.0, *b)))
+            .ok_or(YawError::NoAttitude { node })?;
+        ivs.push(iv);
+    }
+    Ok(ivs)
+}
+
+/// `min Σ ψ_k²` with `ψ_k ∈ ivs[k]` and `Σ e17[k] ψ_k = 0` (module doc).
+fn least_squares(set: &AttitudeSet, ivs: &[[f64; 2]], e17: &[f64]) -> Result<Vec<f64>, YawError> {
+    let at = |lambda: f64| -> Vec<f64> {
+        ivs.iter()
+            .zip(e17)
+            .map(|(iv, w)| (-lambda * w).clamp(iv[0], iv[1]))
+            .collect()
+    };
+    let extrapolated = |psi: &[f64]| psi.iter().zip(e17).map(|(p, w)| p * w).sum::<f64>();
+    // g(λ) = Σ w_k clamp(−λ w_k) falls with λ; it reaches its extremes once every node is clamped.
+    let wmin = e17
+        .iter()
+        .map(|w| w.abs())
+        .filter(|&w| w > 1e-12)
+        .fold(f64::INFINITY, f64::min);
+    let span = if wmin.is_finite() {
+        10.0 * set.yaw.max(1e-3) / wmin
+    } else {
+        1.0
+    };
+    let (mut lo, mut hi) = (-span, span);
+    let (g_lo, g_hi) = (extrapolated(&at(lo)), extrapolated(&at(hi)));
+    if g_lo < -1e-12 || g_hi > 1e-12 {
+        let residual = if g_lo < 0.0 { g_lo } else { g_hi };
+        return Err(YawError::InitialYaw { residual });
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if extrapolated(&at(mid)) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-15 * span {
+            break;
+        }
+    }
+    // The extrapolation is piecewise linear in λ: interpolate inside the last bracket.
+    let (glo, ghi) = (extrapolated(&at(lo)), extrapolated(&at(hi)));
+    let lambda = if glo > ghi {
+        lo + (hi - lo) * glo / (glo - ghi)
+    } else {
+        lo
+    };
+    Ok(at(lambda))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::thrust_vector;
+    use crate::lg::LegendreGauss;
+
+    /// Yaws for a trajectory that sits at a rotated corner at its first nodes (ψ = −25° forced
+    /// there), in cruise in the middle and at the opposite corner at its end: each node's yaw
+    /// realises its thrust vector within the tilt bound, the extrapolation to t0 vanishes, and
+    /// the yaws are those of least squares (checked against a perturbation that keeps both).
+    #[test]
+    fn yaws_realise_every_node_and_vanish_at_t0() {
+        let a = 25f64.to_radians();
+        let set = AttitudeSet::new(a, a);
+        let lg = LegendreGauss::new(20).unwrap();
+        let e17 = lg.control_basis(-1.0);
+        let forces: Vec<[f64; 3]> = (0..20)
+            .map(|k| match k {
+                0 | 1 => thrust_vector([a, -a, -a, -19.0]),
+                18 | 19 => thrust_vector([-a, a, -a, -19.0]),
+                _ => thrust_vector([0.02, 0.01 * k as f64, 0.0, -9.81]),
+            })
+            .collect();
+        let psi = assign(&set, &forces, &e17, &[]).unwrap();
+        for k in [0, 1, 18, 19] {
+            assert!((psi[k] + a).abs() < 1e-6, "node {k}: ψ = {}", psi[k]);
+        }
+        for (k, (f, p)) in forces.iter().zip(&psi).enumerate() {
+            let [phi, theta] = AttitudeSet::roll_pitch(*f, *p);
+            assert!(
+                phi.abs() <= a + 1e-9 && theta.abs() <= a + 1e-9 && p.abs() <= a + 1e-12,
+                "node {k}"
+            );
+        }
+        let x0: f64 = psi.iter().zip(&e17).map(|(p, w)| p * w).sum();
+        assert!(x0.abs() < 1e-9, "ψ(t0) = {x0}");
+        // Least squares: moving two free nodes along the constraint raises Σ ψ².
+        let cost = |p: &[f64]| p.iter().map(|x| x * x).sum::<f64>();
+        let (i, j) = (5, 9);
+        for h in [1e-3, -1e-3] {
+            let mut q = psi.clone();
+            q[i] += h * e17[j];
+            q[j] -= h * e17[i];
+            assert!(cost(&q) >= cost(&psi) - 1e-15);
+        }
+    }
+
+    #[test]
+    fn a_thrust_vector_outside_the_set_is_named() {
+        let a = 25f64.to_radians();
+        let set = AttitudeSet::new(a, a);
+        let lg = LegendreGauss::new(4).unwrap();
+        let forces = [
+            [0.0, 0.0, -9.81],
+            [9.0, 0.0, -9.81],
+            [0.0, 0.0, -9.81],
+            [0.0, 0.0, -9.81],
+        ];
+        assert_eq!(
+            assign(&set, &forces, &lg.control_basis(-1.0), &[]),
+            Err(YawError::NoAttitude { node: 1 })
+        );
+    }
+}
