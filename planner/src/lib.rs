@@ -37,6 +37,7 @@ pub mod rrt;
 pub mod scenario;
 pub mod solve;
 pub mod status;
+pub mod sweep;
 pub mod transcription;
 pub mod yaw;
 

@@ -6,6 +6,8 @@
 //!   on `converged`.
 //! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5] [--strict-rounds]`: Table-4-style
 //!   medians.
+//! * `planner sweep [--airframes 2,3,5,8,12,16] [--seeds 1,2,3,4,5] [--jobs 1] [--out DIR]`: the
+//!   robustness sweep over generated scenarios (exit 1 if a case does not converge safely).
 //!
 //! Exit status (the project's table): 0 converged (the plan written where `--out` asks), 1 solved
 //! without a plan (infeasible, iteration limit, numerical failure, unsafe between nodes) or a
@@ -150,6 +152,96 @@ enum Cmd {
         #[arg(long)]
         strict_rounds: bool,
     },
+    /// The robustness sweep: generated scenarios, both guesses, the paper's problem and the
+    /// flight plan; every case must converge to a dense-grid-safe plan (exit 1 otherwise).
+    Sweep {
+        /// Comma-separated airframe counts.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![2usize, 3, 5, 8, 12, 16])]
+        airframes: Vec<usize>,
+        /// Comma-separated seeds.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![1u64, 2, 3, 4, 5])]
+        seeds: Vec<u64>,
+        /// Number of LG points of the generated scenarios.
+        #[arg(long, default_value_t = 20)]
+        k: usize,
+        /// Cases solved at once (each on its own thread).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Directory for the ordered table (`sweep.txt`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// The `sweep` subcommand: runs the cases on `jobs` threads, prints each line as it completes and
+/// the totals, writes the ordered table to `out/sweep.txt`; true if every case passed.
+fn sweep(
+    airframes: &[usize],
+    seeds: &[u64],
+    k: usize,
+    jobs: usize,
+    out: Option<&std::path::Path>,
+) -> Result<bool, String> {
+    use planner::sweep::{self, Case};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let cases = sweep::cases(airframes, seeds);
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<planner::Summary, String>)>();
+    println!("{}", sweep::HEADER);
+    let mut results: Vec<Option<(Case, planner::Summary)>> = vec![None; cases.len()];
+    let mut failure = None;
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1) {
+            let tx = tx.clone();
+            let (cases, next) = (&cases, &next);
+            scope.spawn(move || loop {
+                let c = next.fetch_add(1, Ordering::Relaxed);
+                let Some(case) = cases.get(c) else { break };
+                let r = sweep::run(case, k).map_err(|e| e.to_string());
+                if tx.send((c, r)).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for (c, r) in rx {
+            match r {
+                Ok(s) => {
+                    println!("{}", sweep::line(&cases[c], &s));
+                    results[c] = Some((cases[c], s));
+                }
+                Err(e) => {
+                    let case = &cases[c];
+                    failure.get_or_insert(format!(
+                        "{} airframes seed {} {} {}: {e}",
+                        case.airframes,
+                        case.seed,
+                        case.guess.name(),
+                        case.problem()
+                    ));
+                }
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let results: Vec<(Case, planner::Summary)> = results.into_iter().flatten().collect();
+    let totals = sweep::totals(&results);
+    println!("{totals}");
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut text = format!("{}\n", sweep::HEADER);
+        for (c, s) in &results {
+            text += &sweep::line(c, s);
+            text.push('\n');
+        }
+        text += &totals;
+        text.push('\n');
+        let path = dir.join("sweep.txt");
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(results.iter().all(|(_, s)| sweep::passed(s)))
 }
 
 fn log_iteration(r: &IterationRecord) {
@@ -162,6 +254,36 @@ fn log_iteration(r: &IterationRecord) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
+        Cmd::Sweep {
+            airframes,
+            seeds,
+            k,
+            jobs,
+            out,
+        } => {
+            if let Some(&n) = airframes
+                .iter()
+                .find(|&&n| !(1..=planner::scenario::MAX_AIRFRAMES).contains(&n))
+            {
+                eprintln!(
+                    "error: --airframes {n}: must be in 1..={}",
+                    planner::scenario::MAX_AIRFRAMES
+                );
+                return ExitCode::from(EXIT_USAGE);
+            }
+            if let Err(e) = planner::lg::LegendreGauss::new(k) {
+                eprintln!("error: --k {k}: {e}");
+                return ExitCode::from(EXIT_USAGE);
+            }
+            match sweep(&airframes, &seeds, k, jobs, out.as_deref()) {
+                Ok(true) => ExitCode::from(EXIT_OK),
+                Ok(false) => ExitCode::from(EXIT_FAILURE),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_FAILURE)
+                }
+            }
+        }
         Cmd::Gen {
             airframes,
             seed,

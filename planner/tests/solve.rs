@@ -241,3 +241,47 @@ fn cli_solve_writes_plan_and_json_summary() {
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(Scenario::load(&g).unwrap().airframes.len(), 3);
 }
+
+/// `planner sweep` runs the robustness sweep in Rust (no python): one line per case, both guesses,
+/// the paper's problem and the flight plan, the totals, the ordered table in `--out`; exit 0 when
+/// every case converged, 2 on a bad option.
+#[test]
+fn cli_sweep_runs_the_cases_and_reports_them() {
+    let d = std::env::temp_dir().join(format!("planner-test-{}-sweep", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args([
+            "sweep",
+            "--airframes",
+            "2",
+            "--seeds",
+            "1",
+            "--jobs",
+            "2",
+            "--out",
+            d.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let cases: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(cases.len(), 4, "{text}");
+    for problem in ["nodes", "flight"] {
+        for guess in ["rrt", "straight"] {
+            assert!(
+                cases
+                    .iter()
+                    .any(|l| l.starts_with(&format!("2 1 {guess} {problem} converged"))),
+                "{text}"
+            );
+        }
+    }
+    assert!(text.contains("# 4 cases, 4 converged"), "{text}");
+    let table = std::fs::read_to_string(d.join("sweep.txt")).unwrap();
+    assert_eq!(table.lines().count(), 6, "{table}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["sweep", "--airframes", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+}
