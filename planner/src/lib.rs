@@ -27,6 +27,7 @@ pub mod bench;
 pub mod convex;
 pub mod csc;
 pub mod guess;
+pub mod ipm;
 pub mod iteration_log;
 pub mod lg;
 pub mod model;

@@ -1,0 +1,302 @@
+//! The cones of [`super`] and their algebra: the nonnegative orthant and the second-order cone
+//! `{(u0, u1) : ‖u1‖ ≤ u0}`, each with its Jordan product `∘` (`u ∘ v = (uᵀv, u0 v1 + v0 u1)` on
+//! the second-order cone, elementwise on the orthant), identity `e`, the Nesterov-Todd scaling `W`
+//! of a pair `(s, z)` in the interior (`W z = W⁻¹ s = λ`), and the largest step that keeps a point
+//! in the cone.
+
+/// One cone of the product `K`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cone {
+    /// `{u ∈ ℝ^n : u ≥ 0}`.
+    NonNegative(usize),
+    /// `{(u0, u1) ∈ ℝ × ℝ^{n−1} : ‖u1‖ ≤ u0}`.
+    SecondOrder(usize),
+}
+
+impl Cone {
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        match *self {
+            Cone::NonNegative(n) | Cone::SecondOrder(n) => n,
+        }
+    }
+
+    /// Degree ν (the barrier parameter's share): `n` for the orthant, 1 for a second-order cone.
+    pub fn degree(&self) -> usize {
+        match *self {
+            Cone::NonNegative(n) => n,
+            Cone::SecondOrder(_) => 1,
+        }
+    }
+}
+
+/// The Nesterov-Todd scaling of one cone at `(s, z)`.
+#[derive(Debug, Clone)]
+pub enum Scaling {
+    /// `W = diag(w)`, `w = √(s / z)`.
+    NonNegative { w: Vec<f64> },
+    /// `W = β (2 v vᵀ − J)` with `J = diag(1, −I)` and `vᵀ J v = 1`; `W⁻¹ = (2 (Jv)(Jv)ᵀ − J) / β`.
+    SecondOrder { beta: f64, v: Vec<f64> },
+}
+
+/// `u0² − ‖u1‖²`.
+fn det(u: &[f64]) -> f64 {
+    u[0] * u[0] - u[1..].iter().map(|x| x * x).sum::<f64>()
+}
+
+impl Scaling {
+    /// The scaling of `(s, z)`, both in the interior of `cone`.
+    pub fn new(cone: Cone, s: &[f64], z: &[f64]) -> Self {
+        match cone {
+            Cone::NonNegative(_) => Scaling::NonNegative {
+                w: s.iter().zip(z).map(|(s, z)| (s / z).sqrt()).collect(),
+            },
+            Cone::SecondOrder(n) => {
+                let (ds, dz) = (det(s).max(f64::MIN_POSITIVE), det(z).max(f64::MIN_POSITIVE));
+                let (rs, rz) = (ds.sqrt(), dz.sqrt());
+                // Normalised s̄ = s / √det s, z̄ = z / √det z; γ² = (1 + s̄ᵀz̄) / 2; the scaling
+                // point w̄ = (s̄ + J z̄) / 2γ (whose reflection 2w̄w̄ᵀ − J maps z̄ to s̄, W̄²), and
+                // its square root v = (w̄ + e) / √(2 (w̄0 + 1)) (Vandenberghe 2010, §4.3).
+                let dot: f64 = s.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() / (rs * rz);
+                let gamma = ((1.0 + dot) / 2.0).max(f64::MIN_POSITIVE).sqrt();
+                let mut v = vec![0.0; n];
+                v[0] = (s[0] / rs + z[0] / rz) / (2.0 * gamma);
+                for j in 1..n {
+                    v[j] = (s[j] / rs - z[j] / rz) / (2.0 * gamma);
+                }
+                let root = (2.0 * (v[0] + 1.0)).sqrt();
+                v[0] += 1.0;
+                v.iter_mut().for_each(|x| *x /= root);
+                Scaling::SecondOrder {
+                    beta: (ds / dz).sqrt().sqrt(),
+                    v,
+                }
+            }
+        }
+    }
+
+    /// `out = W u`.
+    pub fn apply(&self, u: &[f64], out: &mut [f64]) {
+        match self {
+            Scaling::NonNegative { w } => {
+                for j in 0..u.len() {
+                    out[j] = w[j] * u[j];
+                }
+            }
+            Scaling::SecondOrder { beta, v } => {
+                // β (2 v (vᵀu) − J u).
+                let vu: f64 = v.iter().zip(u).map(|(a, b)| a * b).sum();
+                out[0] = beta * (2.0 * v[0] * vu - u[0]);
+                for j in 1..u.len() {
+                    out[j] = beta * (2.0 * v[j] * vu + u[j]);
+                }
+            }
+        }
+    }
+
+    /// `out = W⁻¹ u`.
+    pub fn apply_inverse(&self, u: &[f64], out: &mut [f64]) {
+        match self {
+            Scaling::NonNegative { w } => {
+                for j in 0..u.len() {
+                    out[j] = u[j] / w[j];
+                }
+            }
+            Scaling::SecondOrder { beta, v } => {
+                // (2 (Jv)((Jv)ᵀu) − J u) / β with Jv = (v0, −v1).
+                let jvu = v[0] * u[0] - v[1..].iter().zip(&u[1..]).map(|(a, b)| a * b).sum::<f64>();
+                out[0] = (2.0 * v[0] * jvu - u[0]) / beta;
+                for j in 1..u.len() {
+                    out[j] = (-2.0 * v[j] * jvu + u[j]) / beta;
+                }
+            }
+        }
+    }
+
+    /// `W⁻¹`: its diagonal (`d` entries) for an orthant, dense row-major `d × d` (symmetric) for a
+    /// second-order cone.
+    pub fn inverse(&self, out: &mut [f64]) {
+        match self {
+            Scaling::NonNegative { w } => {
+                for j in 0..w.len() {
+                    out[j] = 1.0 / w[j];
+                }
+            }
+            Scaling::SecondOrder { beta, v } => {
+                // (2 (Jv)(Jv)ᵀ − J) / β.
+                let d = v.len();
+                for r in 0..d {
+                    let jr = if r == 0 { v[0] } else { -v[r] };
+                    for c in 0..d {
+                        let jc = if c == 0 { v[0] } else { -v[c] };
+                        let j = if r != c {
+                            0.0
+                        } else if r == 0 {
+                            1.0
+                        } else {
+                            -1.0
+                        };
+                        out[r * d + c] = (2.0 * jr * jc - j) / beta;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `out = u ∘ v` on `cone`.
+pub fn product(cone: Cone, u: &[f64], v: &[f64], out: &mut [f64]) {
+    match cone {
+        Cone::NonNegative(_) => {
+            for j in 0..u.len() {
+                out[j] = u[j] * v[j];
+            }
+        }
+        Cone::SecondOrder(n) => {
+            out[0] = u.iter().zip(v).map(|(a, b)| a * b).sum();
+            for j in 1..n {
+                out[j] = u[0] * v[j] + v[0] * u[j];
+            }
+        }
+    }
+}
+
+/// `out = λ \ u`, the `x` with `λ ∘ x = u` (λ in the interior).
+pub fn divide(cone: Cone, lambda: &[f64], u: &[f64], out: &mut [f64]) {
+    match cone {
+        Cone::NonNegative(_) => {
+            for j in 0..u.len() {
+                out[j] = u[j] / lambda[j];
+            }
+        }
+        Cone::SecondOrder(n) => {
+            // x0 = (λ0 u0 − λ1ᵀu1) / det λ, x1 = (u1 − x0 λ1) / λ0.
+            let l1u1: f64 = lambda[1..].iter().zip(&u[1..]).map(|(a, b)| a * b).sum();
+            let x0 = (lambda[0] * u[0] - l1u1) / det(lambda);
+            out[0] = x0;
+            for j in 1..n {
+                out[j] = (u[j] - x0 * lambda[j]) / lambda[0];
+            }
+        }
+    }
+}
+
+/// Adds `a e` (the cone's identity times `a`) to `u`.
+pub fn add_identity(cone: Cone, a: f64, u: &mut [f64]) {
+    match cone {
+        Cone::NonNegative(_) => u.iter_mut().for_each(|x| *x += a),
+        Cone::SecondOrder(_) => u[0] += a,
+    }
+}
+
+/// The smallest `a` with `u + a e` in the cone (negative if `u` is in the interior).
+pub fn distance_to_boundary(cone: Cone, u: &[f64]) -> f64 {
+    match cone {
+        Cone::NonNegative(_) => -u.iter().copied().fold(f64::INFINITY, f64::min),
+        Cone::SecondOrder(_) => u[1..].iter().map(|x| x * x).sum::<f64>().sqrt() - u[0],
+    }
+}
+
+/// The largest `α ≥ 0` (∞ if unbounded) with `u + α d` in the cone, for `u` in its interior.
+pub fn max_step(cone: Cone, u: &[f64], d: &[f64]) -> f64 {
+    match cone {
+        Cone::NonNegative(_) => u
+            .iter()
+            .zip(d)
+            .filter(|(_, d)| **d < 0.0)
+            .map(|(u, d)| -u / d)
+            .fold(f64::INFINITY, f64::min),
+        Cone::SecondOrder(_) => {
+            // det(u + α d) = a α² + 2 b α + c, c = det u > 0: its smallest positive root.
+            let a = det(d);
+            let b = u[0] * d[0] - u[1..].iter().zip(&d[1..]).map(|(x, y)| x * y).sum::<f64>();
+            let c = det(u).max(0.0);
+            let disc = b * b - a * c;
+            if b < 0.0 {
+                if disc < 0.0 {
+                    f64::INFINITY
+                } else {
+                    c / (-b + disc.sqrt())
+                }
+            } else if a < 0.0 {
+                -(b + disc.max(0.0).sqrt()) / a
+            } else {
+                f64::INFINITY
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::prng::SplitMix64;
+
+    fn interior(rng: &mut SplitMix64, n: usize) -> Vec<f64> {
+        let mut u: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        u[0] = u[1..].iter().map(|x| x * x).sum::<f64>().sqrt() + rng.uniform(0.01, 2.0);
+        u
+    }
+
+    /// The Nesterov-Todd scaling of random interior pairs: `W z = W⁻¹ s`, `W⁻¹` inverts `W`, and
+    /// the dense `W⁻¹` is what applying it gives.
+    #[test]
+    fn nesterov_todd_scaling_maps_z_and_s_to_the_same_point() {
+        let mut rng = SplitMix64::new(7);
+        for n in [2, 3, 4, 7] {
+            for _ in 0..200 {
+                let (s, z) = (interior(&mut rng, n), interior(&mut rng, n));
+                let w = Scaling::new(Cone::SecondOrder(n), &s, &z);
+                let (mut wz, mut wis, mut back) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+                w.apply(&z, &mut wz);
+                w.apply_inverse(&s, &mut wis);
+                w.apply_inverse(&wz, &mut back);
+                for j in 0..n {
+                    assert!(
+                        (wz[j] - wis[j]).abs() < 1e-9 * (1.0 + wz[j].abs()),
+                        "{wz:?} against {wis:?}"
+                    );
+                    assert!((back[j] - z[j]).abs() < 1e-9 * (1.0 + z[j].abs()));
+                }
+                let mut m = vec![0.0; n * n];
+                w.inverse(&mut m);
+                let mut t = vec![0.0; n];
+                w.apply_inverse(&z, &mut t);
+                for r in 0..n {
+                    let mz: f64 = (0..n).map(|c| m[r * n + c] * z[c]).sum();
+                    assert!((mz - t[r]).abs() < 1e-8 * (1.0 + t[r].abs()));
+                }
+            }
+        }
+    }
+
+    /// `λ \ (λ ∘ u) = u`, and the largest step lands on the boundary (`det = 0`) from the interior.
+    #[test]
+    fn division_inverts_the_product_and_steps_stop_at_the_boundary() {
+        let mut rng = SplitMix64::new(11);
+        for n in [3, 4] {
+            let cone = Cone::SecondOrder(n);
+            for _ in 0..200 {
+                let lambda = interior(&mut rng, n);
+                let u: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let (mut p, mut q) = (vec![0.0; n], vec![0.0; n]);
+                product(cone, &lambda, &u, &mut p);
+                divide(cone, &lambda, &p, &mut q);
+                for j in 0..n {
+                    assert!((q[j] - u[j]).abs() < 1e-8 * (1.0 + u[j].abs()));
+                }
+                let x = interior(&mut rng, n);
+                let a = max_step(cone, &x, &u);
+                if a.is_finite() {
+                    let y: Vec<f64> = x.iter().zip(&u).map(|(x, d)| x + a * d).collect();
+                    assert!(det(&y).abs() < 1e-8 * (1.0 + y[0] * y[0]) && y[0] >= -1e-9, "{y:?}");
+                    let inside: Vec<f64> = x.iter().zip(&u).map(|(x, d)| x + 0.999 * a * d).collect();
+                    assert!(distance_to_boundary(cone, &inside) < 0.0);
+                } else {
+                    let far: Vec<f64> = x.iter().zip(&u).map(|(x, d)| x + 1e6 * d).collect();
+                    assert!(distance_to_boundary(cone, &far) <= 1e-6 * far[0].abs().max(1.0));
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! The Newton system of the interior-point method, reduced to the normal matrix
+//! `H = P + Gᵀ W⁻² G` and the equalities:
+//!
+//! `[H Aᵀ; A 0] [Δx; Δy] = [r_x; r_y]`
+//!
+//! solved by a Cholesky factorisation of `H` (regularised by a small multiple of its diagonal, only
+//! as much as it needs)
+//! and one of the Schur complement `S = A H⁻¹ Aᵀ`: `Δy = S⁻¹ (A H⁻¹ r_x − r_y)`,
+//! `Δx = H⁻¹ (r_x − Aᵀ Δy)`. Both are dense (nalgebra's Cholesky): the programs this solves have
+//! tens of variables and a handful of equalities. Two steps of iterative refinement against the
+//! unregularised `H` recover the accuracy that an ill-conditioned `H` (near the optimum, `W⁻²`
+//! spans many orders of magnitude) and the regularisation lose.
+
+use super::program::{ConeBlocks, ConeProgram};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+/// Why the Newton system could not be factored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KktError {
+    /// The normal matrix is not positive definite (even regularised).
+    NormalMatrix,
+    /// The equalities' Schur complement is not positive definite (dependent equalities).
+    Equalities,
+}
+
+/// A factored Newton system.
+pub struct Kkt {
+    n: usize,
+    m: usize,
+    /// The unregularised normal matrix, row-major.
+    hm: Vec<f64>,
+    h: Cholesky<f64, Dyn>,
+    /// `H⁻¹ Aᵀ`, `n × m`.
+    hinv_at: DMatrix<f64>,
+    s: Option<Cholesky<f64, Dyn>>,
+}
+
+impl Kkt {
+    /// Factors the system of `prog` with the cone blocks `d` (`W⁻²` per cone); `reg` is the
+    /// relative regularisation of `H`'s diagonal.
+    pub fn factor<P: ConeProgram>(prog: &P, d: &ConeBlocks, reg: f64, hm: &mut Vec<f64>) -> Result<Self, KktError> {
+        let (n, m) = (prog.n(), prog.m_eq());
+        hm.resize(n * n, 0.0);
+        prog.normal_matrix(d, hm);
+        let dmax = (0..n).map(|j| hm[j * n + j].abs()).fold(0.0, f64::max).max(1e-300);
+        // The smallest regularisation that factors: near the optimum `H`'s diagonal spans many
+        // orders of magnitude, and a regularisation relative to its largest entry would swamp the
+        // directions only `P` (the proximal term) holds.
+        let mut h = None;
+        for r in [reg, 1e3 * reg, 1e6 * reg] {
+            let mut hr = DMatrix::from_row_slice(n, n, hm);
+            for j in 0..n {
+                hr[(j, j)] += r * dmax;
+            }
+            if let Some(c) = Cholesky::new(hr) {
+                h = Some(c);
+                break;
+            }
+        }
+        let h = h.ok_or(KktError::NormalMatrix)?;
+        let mut hinv_at = DMatrix::zeros(n, m);
+        let mut e = vec![0.0; m];
+        let mut col = vec![0.0; n];
+        for r in 0..m {
+            e.iter_mut().for_each(|x| *x = 0.0);
+            e[r] = 1.0;
+            col.iter_mut().for_each(|x| *x = 0.0);
+            prog.at_mul(&e, &mut col);
+            let mut v = DVector::from_column_slice(&col);
+            h.solve_mut(&mut v);
+            hinv_at.set_column(r, &v);
+        }
+        let s = if m > 0 {
+            let mut a_hinv_at = DMatrix::zeros(m, m);
+            let mut out = vec![0.0; m];
+            for r in 0..m {
+                let c: Vec<f64> = hinv_at.column(r).iter().copied().collect();
+                prog.a_mul(&c, &mut out);
+                for q in 0..m {
+                    a_hinv_at[(q, r)] = out[q];
+                }
+            }
+            let sym = (&a_hinv_at + a_hinv_at.transpose()) * 0.5;
+            Some(Cholesky::new(sym).ok_or(KktError::Equalities)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            n,
+            m,
+            hm: hm.clone(),
+            h,
+            hinv_at,
+            s,
+        })
+    }
+
+    /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined twice.
+    pub fn solve<P: ConeProgram>(&self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
+        self.solve_once(prog, rx, ry, dx, dy);
+        let (n, m) = (self.n, self.m);
+        let (mut ex, mut ey) = (vec![0.0; n], vec![0.0; m]);
+        let (mut cx, mut cy) = (vec![0.0; n], vec![0.0; m]);
+        for _ in 0..2 {
+            // Residual of [H Aᵀ; A 0] [dx; dy] = [r_x; r_y].
+            for r in 0..n {
+                let row = &self.hm[r * n..(r + 1) * n];
+                ex[r] = rx[r] - row.iter().zip(dx.iter()).map(|(h, x)| h * x).sum::<f64>();
+            }
+            let neg_dy: Vec<f64> = dy.iter().map(|v| -v).collect();
+            prog.at_mul(&neg_dy, &mut ex);
+            prog.a_mul(dx, &mut ey);
+            for (e, r) in ey.iter_mut().zip(ry) {
+                *e = r - *e;
+            }
+            self.solve_once(prog, &ex, &ey, &mut cx, &mut cy);
+            for j in 0..n {
+                dx[j] += cx[j];
+            }
+            for j in 0..m {
+                dy[j] += cy[j];
+            }
+        }
+    }
+
+    /// One solve with the factorisation.
+    fn solve_once<P: ConeProgram>(&self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
+        let mut v = DVector::from_column_slice(rx);
+        self.h.solve_mut(&mut v);
+        if let Some(s) = &self.s {
+            // Δy = S⁻¹ (A H⁻¹ r_x − r_y).
+            let vx: Vec<f64> = v.iter().copied().collect();
+            let mut ahr = vec![0.0; self.m];
+            prog.a_mul(&vx, &mut ahr);
+            let mut w = DVector::from_iterator(self.m, ahr.iter().zip(ry).map(|(a, r)| a - r));
+            s.solve_mut(&mut w);
+            dy.copy_from_slice(w.as_slice());
+            v -= &self.hinv_at * &w;
+        }
+        dx[..self.n].copy_from_slice(v.as_slice());
+    }
+}
