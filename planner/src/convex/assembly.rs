@@ -183,15 +183,16 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
                 });
             }
             if lim.thrust_max < 0.0 {
-                // ‖F̂‖ ≥ |T_max| σ is nonconvex: linearised like the separation (an inner half-space).
+                // ‖F̂‖ ≥ |T_max| σ is nonconvex: linearised like the separation, an inner half-space
+                // −n̂·F̂ + |T_max| σ ≤ 0 (n̂·F̂ ≤ ‖F̂‖).
                 let fb = [zb[fx], zb[fy], zb[fz]];
                 let nb = norm(fb).max(1e-9);
                 rw.row(
                     &[
-                        (fx, fb[0] / nb),
-                        (fy, fb[1] / nb),
-                        (fz, fb[2] / nb),
-                        (isig, -lim.thrust_max.abs()),
+                        (fx, -fb[0] / nb),
+                        (fy, -fb[1] / nb),
+                        (fz, -fb[2] / nb),
+                        (isig, lim.thrust_max.abs()),
                     ],
                     0.0,
                 );
