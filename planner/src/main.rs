@@ -129,6 +129,11 @@ enum Cmd {
         /// airframes over those (for comparison; slower on crowded scenarios).
         #[arg(long)]
         no_repair: bool,
+        /// Solve the airframes of a round apart where no separation row couples them (each with a
+        /// time scale of its own, merged at the largest), one airframe's subproblem by the planner's
+        /// own interior-point method (experimental: its plans differ from the coupled rounds').
+        #[arg(long)]
+        separable: bool,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -151,6 +156,9 @@ enum Cmd {
         /// End every round at convergence (see `solve --strict-rounds`).
         #[arg(long)]
         strict_rounds: bool,
+        /// Solve airframes apart where they are not coupled (see `solve --separable`).
+        #[arg(long)]
+        separable: bool,
     },
     /// The robustness sweep: generated scenarios, both guesses, the paper's problem and the
     /// flight plan; every case must converge to a dense-grid-safe plan (exit 1 otherwise).
@@ -325,6 +333,7 @@ fn main() -> ExitCode {
             verbose,
             strict_rounds,
             no_repair,
+            separable,
             publish,
         } => {
             let scn = match Scenario::load(&scenario) {
@@ -347,6 +356,7 @@ fn main() -> ExitCode {
                 on_iteration: if verbose { Some(log_iteration) } else { None },
                 strict_rounds,
                 no_repair,
+                separable,
             };
             let sol = match planner::solve(&scn, &opts) {
                 Ok(s) => s,
@@ -391,6 +401,7 @@ fn main() -> ExitCode {
             runs,
             method,
             strict_rounds,
+            separable,
         } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
@@ -408,8 +419,11 @@ fn main() -> ExitCode {
                     ", strict rounds"
                 } else {
                     " (t_f nodes: the first round's first feasible step; --strict-rounds for the optimum)"
-                }
+                },
             );
+            if separable {
+                println!("separable rounds (--separable)");
+            }
             println!("{}", planner::bench::HEADER);
             let res = planner::bench::run(
                 &scn,
@@ -418,6 +432,7 @@ fn main() -> ExitCode {
                 &Options {
                     method: method.map(Method::from),
                     strict_rounds,
+                    separable,
                     ..Options::default()
                 },
                 runs,

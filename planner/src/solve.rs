@@ -54,6 +54,9 @@ pub struct Options {
     /// Re-solve the whole subproblem after every step that brings outside pairs below the
     /// separation: no repairs by partial rounds ([`crate::convex::ConvexSettings::repair_max_fraction`]).
     pub no_repair: bool,
+    /// Solve the airframes of a round apart where no separation row couples them, the
+    /// one-airframe subproblems by [`crate::ipm`] ([`crate::convex::ConvexSettings::separable`]).
+    pub separable: bool,
 }
 
 /// The summary `planner solve` prints.
@@ -289,12 +292,14 @@ pub fn tf_lower_bound(scn: &Scenario, lim: &Limits) -> (f64, usize, usize) {
 /// The plan's node controls `[φ, θ, ψ, T]` of every airframe. The Euler-angle NLP's are its
 /// variables; the convex method plans the thrust vector, whose yaws are chosen afterwards
 /// ([`crate::yaw`]: within each node's attitude set, vanishing at t0 by E17), `φ, θ` following
-/// from eq. 4 at those yaws.
+/// from eq. 4 at those yaws; an airframe keeps its yaws in `previous` where they still realise
+/// its thrust ([`yaw::realises`]).
 pub fn plan_controls(
     tr: &Transcription,
     x: &[f64],
     method: Method,
     samples: usize,
+    previous: Option<&[Vec<[f64; 4]>]>,
 ) -> Result<Vec<Vec<[f64; 4]>>, (usize, YawError)> {
     let k = tr.lg.k;
     let set = AttitudeSet::new(tr.limits.tilt, tr.limits.yaw);
@@ -328,7 +333,15 @@ pub fn plan_controls(
                     force: [0, 1, 2].map(|c| b.iter().zip(&forces).map(|(w, f)| w * f[c]).sum()),
                 })
                 .collect();
-            let psi = yaw::assign(&set, &forces, tr.theta0_basis(), &samples).map_err(|e| (i, e))?;
+            // The previous round's yaws where they still serve (an airframe the round held and
+            // stretched, `Options::separable`), new ones otherwise.
+            let kept: Option<Vec<f64>> = previous
+                .map(|p| p[i].iter().map(|u| u[2]).collect::<Vec<f64>>())
+                .filter(|psi| yaw::realises(&set, &forces, tr.theta0_basis(), &samples, psi));
+            let psi = match kept {
+                Some(psi) => psi,
+                None => yaw::assign(&set, &forces, tr.theta0_basis(), &samples).map_err(|e| (i, e))?,
+            };
             Ok(forces
                 .iter()
                 .zip(psi)
@@ -521,6 +534,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     };
     let mut confirm = false;
     let mut provisional;
+    let mut last_controls: Option<Vec<Vec<[f64; 4]>>> = None;
     loop {
         let remaining = NlpSettings {
             // At least one: a round starts only with iterations left (below).
@@ -545,6 +559,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     } else {
                         ConvexSettings::default().repair_max_fraction
                     },
+                    separable: opts.separable,
                     ..ConvexSettings::default()
                 };
                 let r = match &round {
@@ -579,7 +594,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             Method::Convex => convex::max_node_violation(&tr, &x, sep_plan),
         };
         let t_dense = Instant::now();
-        let controls = match plan_controls(&tr, &x, method, scn.solver.dense_samples) {
+        let controls = match plan_controls(&tr, &x, method, scn.solver.dense_samples, last_controls.as_deref()) {
             Ok(c) => c,
             Err((i, e)) => {
                 summary.status = Status::Infeasible;
@@ -590,6 +605,9 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             }
         };
         trajs = trajectories(&tr, &x, &controls)?;
+        if opts.separable {
+            last_controls = Some(controls.clone());
+        }
         let rep = dense_check(
             &tr,
             &trajs,

@@ -94,6 +94,21 @@ pub fn assign(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sa
     Ok(psi)
 }
 
+/// Whether the yaws `psi` still serve the thrust vectors `forces`: every node's yaw realises its
+/// thrust, the extrapolation to t0 vanishes, and the interpolant realises the thrust at every
+/// sample it can (as [`assign`] leaves it). A plan flown slower keeps its yaws (its thrust
+/// directions move towards hover, where the yaw intervals only widen).
+pub fn realises(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample], psi: &[f64]) -> bool {
+    let inside = |f: [f64; 3], y: f64| set.yaws(f).iter().any(|iv| iv[0] - 1e-9 <= y && y <= iv[1] + 1e-9);
+    let at0: f64 = psi.iter().zip(e17).map(|(p, w)| p * w).sum();
+    at0.abs() <= 1e-9
+        && forces.iter().zip(psi).all(|(f, y)| inside(*f, *y))
+        && samples.iter().all(|smp| {
+            let y: f64 = smp.basis.iter().zip(psi).map(|(b, p)| b * p).sum();
+            !set.contains(smp.force) || inside(smp.force, y)
+        })
+}
+
 /// Distance of `y` to the interval `iv`.
 fn dist(y: f64, iv: [f64; 2]) -> f64 {
     (iv[0] - y).max(y - iv[1]).max(0.0)

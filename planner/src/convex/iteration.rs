@@ -8,10 +8,12 @@
 //! drives this iteration). The iteration itself never starts another.
 
 use super::assembly::{build, PROXIMAL};
+use super::condensed::Condensed;
 use super::feasibility::infeasibility_report;
 use super::layout::{column_scale, distance, from_transcription, to_transcription, Layout, Where, NZ};
 use super::separation::{Keepout, SepRow};
-use super::subproblem::{solve_sub, SubFail};
+use super::subproblem::{solve_sub, SubFail, SubOut};
+use crate::ipm::{self, IpmStatus};
 use crate::iteration_log::IterationRecord;
 use crate::status::Status;
 use crate::transcription::{PointConstraint, Transcription};
@@ -49,6 +51,14 @@ pub struct ConvexSettings {
     /// repair over few airframes costs a fraction of a whole coupled re-solve; over most of them,
     /// at the step's crowded positions, it costs more (docs/planner.md).
     pub repair_max_fraction: f64,
+    /// Solve the airframes of a round apart where no separation row couples them at its start,
+    /// each part with a time scale of its own, merged at the largest ([`super::rounds`]); and
+    /// solve a subproblem of at most `ipm_max_airframes` airframes by [`crate::ipm`] in the
+    /// condensed variables ([`super::condensed`]), clarabel where that does not end solved.
+    /// Off by default: its plans differ from the coupled rounds' (docs/planner.md).
+    pub separable: bool,
+    /// See `separable` (0: clarabel for every subproblem).
+    pub ipm_max_airframes: usize,
 }
 
 impl Default for ConvexSettings {
@@ -62,6 +72,8 @@ impl Default for ConvexSettings {
             band_m: 3.0,
             provisional: false,
             repair_max_fraction: 0.5,
+            separable: false,
+            ipm_max_airframes: 1,
         }
     }
 }
@@ -193,11 +205,32 @@ impl<'a> Iteration<'a> {
                 }
             }
             seps.extend(self.keepouts.iter().map(|ko| SepRow::keepout(tr, zb, lay, ko)));
-            let sp = build(tr, lay, zb, &seps, self.penalty);
+            // With `separable`, the subproblem of a few airframes goes to our interior-point method
+            // in the condensed variables (its dense normal matrix grows as the cube of the
+            // airframes); clarabel solves it where that does not end solved, and every other one.
+            let one = (s.separable && lay.na <= s.ipm_max_airframes)
+                .then(|| Condensed::new(tr, lay, zb, &seps, self.penalty));
             self.eval_s += t_eval.elapsed().as_secs_f64();
             let t_qp = Instant::now();
-            let col = column_scale(tr, lay, zb[isig].max(1e-6), n + seps.len());
-            let out = solve_sub(&sp, &col, n);
+            let mut out = None;
+            if let Some(prog) = &one {
+                let warm = prog.start(zb, lay);
+                let sol = ipm::solve_from(prog, &ipm::Settings::default(), Some(&warm));
+                if matches!(sol.status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
+                    let (z, slack) = prog.to_layout(&sol.x, lay);
+                    out = Some(Ok(SubOut {
+                        z,
+                        slack,
+                        iterations: sol.iterations as u32,
+                        clean: true,
+                    }));
+                }
+            }
+            let out = out.unwrap_or_else(|| {
+                let sp = build(tr, lay, zb, &seps, self.penalty);
+                let col = column_scale(tr, lay, zb[isig].max(1e-6), n + seps.len());
+                solve_sub(&sp, &col, n)
+            });
             self.qp_s += t_qp.elapsed().as_secs_f64();
             self.iterations += 1;
             let out = match out {

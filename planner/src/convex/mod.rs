@@ -58,11 +58,13 @@
 //!
 //! # Modules, by role
 //! [`layout`] (the variables and their map to the transcription's), [`separation`] (the linearised
-//! rows), [`assembly`] (one subproblem), [`scaling`], [`subproblem`] (clarabel), [`feasibility`]
+//! rows), [`assembly`] (one subproblem), [`condensed`] (one airframe's subproblem in fewer variables,
+//! for [`crate::ipm`]), [`scaling`], [`subproblem`] (clarabel, or [`crate::ipm`] for one airframe), [`feasibility`]
 //! (node-constraint check, infeasibility report), [`iteration`] (the sequence of subproblems) and
 //! [`rounds`] (partial rounds and repairs, and the driver of the iteration).
 
 pub mod assembly;
+pub mod condensed;
 pub mod feasibility;
 pub mod iteration;
 pub mod layout;

@@ -115,14 +115,61 @@ fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstrai
 }
 
 /// Runs the iteration on `tr` from the transcription variables `x0`, repairing steps that crowd
-/// few airframes ([`ConvexSettings::repair_max_fraction`]).
+/// few airframes ([`ConvexSettings::repair_max_fraction`]); with [`ConvexSettings::separable`],
+/// the airframes apart where no separation row couples them at `x0` ([`components`]), merged at
+/// the largest t_f, or all together where they are coupled or the merge fails.
 pub fn solve(
     tr: &Transcription,
     x0: &[f64],
     s: &ConvexSettings,
-    log: Option<&mut dyn FnMut(&IterationRecord)>,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> ConvexResult {
-    drive(tr, x0, s, &[], log, true)
+    if !s.separable {
+        return drive(tr, x0, s, &[], log, true);
+    }
+    let ids: Vec<usize> = (0..tr.airframes()).collect();
+    let spent = match decomposed(
+        tr,
+        x0,
+        &ids,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        false,
+    ) {
+        Ok(r) => return r,
+        Err(spent) => spent,
+    };
+    with_spent(spent, s, x0, |st| drive(tr, x0, st, &[], log, true))
+}
+
+/// `run` with the iterations `spent` has left, its counts added; the round ending where it began
+/// (`x0`) when none are left.
+fn with_spent(
+    spent: Option<ConvexResult>,
+    s: &ConvexSettings,
+    x0: &[f64],
+    run: impl FnOnce(&ConvexSettings) -> ConvexResult,
+) -> ConvexResult {
+    let Some(spent) = spent else {
+        return run(s);
+    };
+    let left = s.max_iterations.saturating_sub(spent.iterations);
+    if left == 0 {
+        return ConvexResult {
+            x: x0.to_vec(),
+            status: Status::IterationLimit,
+            conflicts: Vec::new(),
+            ..spent
+        };
+    }
+    let mut r = run(&ConvexSettings {
+        max_iterations: left,
+        ..*s
+    });
+    r.iterations += spent.iterations;
+    r.qp_s += spent.qp_s;
+    r.eval_s += spent.eval_s;
+    r
 }
 
 /// [`solve`] with separation rows to fixed points besides those between the airframes, without
@@ -183,8 +230,39 @@ fn drive(
     it.finish()
 }
 
-/// [`solve_round`], whose whole-program fallback repairs steps only when `repair`.
+/// [`solve_round`], whose whole-program fallback repairs steps only when `repair`; with
+/// [`ConvexSettings::separable`], the touched airframes apart where no separation row couples
+/// them ([`decomposed`]), else together.
 fn round(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
+) -> ConvexResult {
+    if !s.separable {
+        return round_together(tr, x0, touched, s, log, repair);
+    }
+    let na = tr.airframes();
+    let ids: Vec<usize> = (0..na).filter(|i| touched.is_empty() || touched.contains(i)).collect();
+    let spent = match decomposed(
+        tr,
+        x0,
+        &ids,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        true,
+    ) {
+        Ok(r) => return r,
+        Err(spent) => spent,
+    };
+    with_spent(spent, s, x0, |st| round_together(tr, x0, touched, st, log, repair))
+}
+
+/// A round over the airframes in `touched` as one program (all of them when `touched` is empty
+/// or holds every one), falling back to the whole program when a partial round fails.
+fn round_together(
     tr: &Transcription,
     x0: &[f64],
     touched: &[usize],
@@ -234,28 +312,44 @@ fn round(
     full
 }
 
-/// The partial round of [`solve_round`] alone: the airframes in `touched` (some, not all) solved,
-/// the others held at `x0`. `Ok` with the merged iterate when the partial round converged and the
-/// merge meets every node constraint of `tr`; `Err` with the partial round's own result (for its
-/// iteration count and times) otherwise. Its iteration never repairs a step itself.
+/// The partial round of [`solve_round`] alone: the airframes in `touched` (some, not all)
+/// solved, the others held at `x0`. `Ok` with the merged iterate when the partial round converged
+/// and the merge meets every node constraint of `tr`; `Err` with the partial round's own result
+/// (for its iteration count and times) otherwise. Its iteration never repairs a step itself.
 fn partial(
     tr: &Transcription,
     x0: &[f64],
     touched: &[usize],
     s: &ConvexSettings,
-    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> Result<ConvexResult, ConvexResult> {
-    let na = tr.airframes();
-    let kk = tr.lg.k;
-    let mut solve = vec![false; na];
-    for &i in touched {
-        solve[i] = true;
-    }
-    let ids: Vec<usize> = (0..na).filter(|&i| solve[i]).collect();
+    let ids: Vec<usize> = (0..tr.airframes()).filter(|i| touched.contains(i)).collect();
     debug_assert!(
-        !ids.is_empty() && ids.len() < na,
+        !ids.is_empty() && ids.len() < tr.airframes(),
         "a partial round solves some airframes, not all"
     );
+    let part = solve_part(tr, x0, &ids, s, log, true);
+    merge(tr, x0, std::slice::from_ref(&part))
+}
+
+/// One part of a round: the airframes `ids` of `tr` solved as a program of their own from `x0`,
+/// keeping `s_min` from the others held at `x0` ([`keepouts`]), with `t_f` at least the current
+/// one when `floor` (a refinement round only adds constraints).
+struct Part {
+    ids: Vec<usize>,
+    sub: Transcription,
+    r: ConvexResult,
+}
+
+fn solve_part(
+    tr: &Transcription,
+    x0: &[f64],
+    ids: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Part {
+    let na = tr.airframes();
     let mut map = vec![None; na];
     for (a, &i) in ids.iter().enumerate() {
         map[i] = Some(a);
@@ -265,7 +359,11 @@ fn partial(
         ids.iter().map(|&i| tr.starts[i]).collect(),
         ids.iter().map(|&i| tr.goals[i]).collect(),
         Limits {
-            tf_min: tr.limits.tf_min.max(tr.tf(x0)),
+            tf_min: if floor {
+                tr.limits.tf_min.max(tr.tf(x0))
+            } else {
+                tr.limits.tf_min
+            },
             ..tr.limits
         },
         tr.sep,
@@ -274,16 +372,9 @@ fn partial(
     sub.level_at_end = tr.level_at_end;
     sub.band = tr.band;
     sub.extra = tr.extra.iter().filter_map(|pc| remapped(pc, &map)).collect();
-    let copy = |from: &[f64], ft: &Transcription, fi: usize, to: &mut [f64], tt: &Transcription, ti: usize| {
-        for k in 0..kk {
-            for c in 0..NV {
-                to[tt.ix(ti, k, c)] = from[ft.ix(fi, k, c)];
-            }
-        }
-    };
     let mut y0 = vec![0.0; sub.isig() + 1];
     for (a, &i) in ids.iter().enumerate() {
-        copy(x0, tr, i, &mut y0, &sub, a);
+        copy_airframe(x0, tr, i, &mut y0, &sub, a);
     }
     y0[sub.isig()] = x0[tr.isig()];
     let r = {
@@ -294,24 +385,162 @@ fn partial(
         };
         solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
     };
-    if r.status != Status::Converged {
-        return Err(r);
+    Part {
+        ids: ids.to_vec(),
+        sub,
+        r,
     }
-    let mut x = hold_at_sigma(tr, x0, r.x[sub.isig()]);
-    for (a, &i) in ids.iter().enumerate() {
-        copy(&r.x, &sub, a, &mut x, tr, i);
+}
+
+/// Copies airframe `fi` of `from` (in the layout of `ft`) to airframe `ti` of `to` (layout `tt`).
+fn copy_airframe(from: &[f64], ft: &Transcription, fi: usize, to: &mut [f64], tt: &Transcription, ti: usize) {
+    for k in 0..ft.lg.k {
+        for c in 0..NV {
+            to[tt.ix(ti, k, c)] = from[ft.ix(fi, k, c)];
+        }
+    }
+}
+
+/// The parts merged into `tr`'s iterate: every airframe at the largest σ of the parts (each
+/// stretched to it, which keeps it feasible, module doc), the airframes of no part held at `x0`.
+/// `Ok` if every part converged and the merge meets every node constraint of `tr` (the
+/// separation between parts and from the held airframes included); `Err` with the parts' summed
+/// counts otherwise.
+fn merge(tr: &Transcription, x0: &[f64], parts: &[Part]) -> Result<ConvexResult, ConvexResult> {
+    let sigma = parts
+        .iter()
+        .map(|p| p.r.x[p.sub.isig()])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut sum = parts[0].r.clone();
+    for p in &parts[1..] {
+        sum.iterations += p.r.iterations;
+        sum.qp_s += p.r.qp_s;
+        sum.eval_s += p.r.eval_s;
+        sum.provisional |= p.r.provisional;
+        if p.r.status != Status::Converged && sum.status == Status::Converged {
+            sum.status = p.r.status;
+            sum.conflicts = p.r.conflicts.clone();
+        }
+    }
+    if parts.iter().any(|p| p.r.status != Status::Converged) {
+        return Err(sum);
+    }
+    let mut x = hold_at_sigma(tr, x0, sigma);
+    for p in parts {
+        // The part at the common σ as it is (stretching by nothing is not exact in floating point).
+        let y = if p.r.x[p.sub.isig()] == sigma {
+            p.r.x.clone()
+        } else {
+            hold_at_sigma(&p.sub, &p.r.x, sigma)
+        };
+        for (a, &i) in p.ids.iter().enumerate() {
+            copy_airframe(&y, &p.sub, a, &mut x, tr, i);
+        }
     }
     // The argument above, checked on the merged iterate: it also covers the node separation of
-    // the solved airframes from the held ones beyond the keep-outs' band, and the linearised lower
-    // thrust bound of a scenario with `thrust_max < 0`, which the argument does not.
+    // the parts from each other and from the held airframes beyond the keep-outs' band, and the
+    // linearised lower thrust bound of a scenario with `thrust_max < 0`, which the argument does
+    // not.
     if max_node_violation(tr, &x, tr.sep) > HELD_TOL {
-        return Err(r);
+        return Err(sum);
     }
     Ok(ConvexResult {
         x,
-        airframes_solved: ids.len(),
-        ..r
+        airframes_solved: parts.iter().map(|p| p.ids.len()).sum(),
+        repairs: 0,
+        ..sum
     })
+}
+
+/// The airframes `ids` in groups that no separation row of the coming subproblems couples at
+/// `x0`: two airframes join when a node pair of them is within `s_min + band_m` or a refinement
+/// separation point joins them.
+fn components(tr: &Transcription, x0: &[f64], ids: &[usize], band_m: f64) -> Vec<Vec<usize>> {
+    let na = tr.airframes();
+    let mut root: Vec<usize> = (0..na).collect();
+    fn find(root: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while root[r] != r {
+            r = root[r];
+        }
+        root[i] = r;
+        r
+    }
+    let join = |root: &mut Vec<usize>, i: usize, j: usize| {
+        let (a, b) = (find(root, i), find(root, j));
+        if a != b {
+            root[a.max(b)] = a.min(b);
+        }
+    };
+    for (n, &i) in ids.iter().enumerate() {
+        for &j in &ids[n + 1..] {
+            if (0..tr.lg.k).any(|k| dist(tr.node_pos(x0, i, k), tr.node_pos(x0, j, k)) < tr.sep + band_m) {
+                join(&mut root, i, j);
+            }
+        }
+    }
+    for pc in &tr.extra {
+        if let PointConstraint::Separation { i, j, .. } = pc {
+            if ids.contains(i) && ids.contains(j) {
+                join(&mut root, *i, *j);
+            }
+        }
+    }
+    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+    for &i in ids {
+        let r = find(&mut root, i);
+        match groups.iter_mut().find(|g| g.0 == r) {
+            Some(g) => g.1.push(i),
+            None => groups.push((r, vec![i])),
+        }
+    }
+    let groups: Vec<Vec<usize>> = groups.into_iter().map(|g| g.1).collect();
+    groups
+}
+
+/// A round over the airframes `ids` solved apart by [`components`], merged ([`merge`]), or `None`
+/// if they form one component, or a part does not converge, or the merge fails its check (the
+/// caller then solves them together); with the parts' counts spent either way.
+fn decomposed(
+    tr: &Transcription,
+    x0: &[f64],
+    ids: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Result<ConvexResult, Option<ConvexResult>> {
+    let comps = components(tr, x0, ids, s.band_m);
+    if comps.len() < 2 {
+        return Err(None);
+    }
+    let mut parts = Vec::with_capacity(comps.len());
+    let mut left = s.max_iterations;
+    for c in &comps {
+        let budget = ConvexSettings {
+            max_iterations: left,
+            ..*s
+        };
+        if left == 0 {
+            break;
+        }
+        let part = solve_part(
+            tr,
+            x0,
+            c,
+            &budget,
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            floor,
+        );
+        left = left.saturating_sub(part.r.iterations);
+        parts.push(part);
+    }
+    if parts.len() < comps.len() {
+        let mut sum = parts[0].r.clone();
+        sum.iterations = s.max_iterations;
+        sum.status = Status::IterationLimit;
+        return Err(Some(sum));
+    }
+    merge(tr, x0, &parts).map_err(Some)
 }
 
 #[cfg(test)]

@@ -123,3 +123,40 @@ fn a_provisional_end_stops_at_the_first_feasible_step() {
     let (tc, ts) = (tr.tf(&confirmed.x), tr.tf(&strict.x));
     assert!((tc - ts).abs() < 1e-6 * ts, "confirmed t_f {tc} against {ts}");
 }
+
+/// Three airframes on parallel paths 60 m apart, of different lengths: no separation row couples
+/// them, so the separable rounds ([`ConvexSettings::separable`]) solve them apart, each with a
+/// time scale of its own, and merge at the largest. That is exact here: t_f of the coupled
+/// iteration to 1e-6 relative, whether the one-airframe subproblems go to [`crate::ipm`] or
+/// to clarabel (within 1e-6 of each other too), and the merged plan meets every node constraint.
+#[test]
+fn separable_rounds_match_the_coupled_iteration_where_nothing_couples() {
+    let tr = Transcription::new(
+        LegendreGauss::new(12).unwrap(),
+        vec![[0.0, 0.0, -10.0], [0.0, 60.0, -10.0], [0.0, 120.0, -10.0]],
+        vec![[120.0, 20.0, -10.0], [60.0, 60.0, -20.0], [90.0, 150.0, -5.0]],
+        limits(),
+        5.0,
+        0.0,
+    );
+    let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+    let coupled = solve(&tr, &x0, &ConvexSettings::default(), None);
+    assert_eq!(coupled.status, Status::Converged);
+    let tf = tr.tf(&coupled.x);
+    for ipm_max_airframes in [1, 0] {
+        let st = ConvexSettings {
+            separable: true,
+            ipm_max_airframes,
+            ..ConvexSettings::default()
+        };
+        let apart = solve(&tr, &x0, &st, None);
+        assert_eq!(apart.status, Status::Converged, "ipm_max_airframes {ipm_max_airframes}");
+        let ta = tr.tf(&apart.x);
+        assert!(
+            (ta - tf).abs() < 1e-6 * tf,
+            "ipm_max_airframes {ipm_max_airframes}: t_f {ta} against the coupled {tf}"
+        );
+        let v = max_node_violation(&tr, &apart.x, tr.sep);
+        assert!(v < 1e-6, "ipm_max_airframes {ipm_max_airframes}: node violation {v}");
+    }
+}

@@ -1,0 +1,1013 @@
+//! The subproblem of one airframe, or of a few that separation rows couple, with its positions
+//! and velocities eliminated, solved by the interior-point method of [`crate::ipm`] (clarabel
+//! solves the same subproblem as assembled by [`super::assembly`]; this is the same program in
+//! other variables).
+//!
+//! # Variables
+//! With `A = D_{1:K}⁻¹` (the inverse of eq. 17's differentiation matrix without its start column,
+//! the integration matrix: `D [X_0; X] = Ẋ` and `D 1 = 0` give `X = X_0 + A Ẋ`), eq. 17 reads
+//! `W = A (F̂ + σ g e3)` and `P = P_0 + A W` per axis, exactly. So the program's variables are
+//! `f = F̂ / (g σ̄)` per airframe, node and axis, `s = σ / σ̄` (σ̄ the iterate's σ), and the slacks
+//! of the separation rows; `P` and `W` are linear in them. What is left of the equalities, per
+//! airframe: the end point by quadrature (eq. 15-16, six rows), the initial attitude (E17, two)
+//! and, for a flight plan, the level end (three).
+//!
+//! # Structure
+//! Every cone of the subproblem acts on a local quantity `q = B x` of a few components, each the
+//! product of one K-vector `v` with one airframe's axis block of `f`, or a single variable (`s`,
+//! a slack): the thrust vector at a node or at a point between the nodes (`v` the control basis
+//! there, on three axes), a position or a velocity component (`v` a row of `A` or `A²` times the
+//! state basis, on one axis), the positions of two airframes for a separation row (on six). The
+//! normal matrix of [`crate::ipm::kkt`] is then `P + Σ_g Bᵀ M_g B` with `M_g = Σ_cones Cᵀ W⁻² C`
+//! of each group's cones `u = c + C q`: a `v vᵀ` block per pair of components, 9 of them for a
+//! point between the nodes whatever its number of rows.
+
+use super::assembly::PROXIMAL;
+use super::layout::{column_scale, Layout, Where};
+use super::separation::{Partner, SepRow};
+use crate::attitude::AttitudeSet;
+use crate::ipm::{Cone, ConeBlocks, ConeProgram};
+use crate::model::G;
+use crate::transcription::{norm, PointConstraint, Transcription};
+use nalgebra::DMatrix;
+
+/// Most components a local quantity has (a separation row between two airframes and its slack).
+const QMAX: usize = 7;
+
+/// One component of a local quantity.
+#[derive(Debug, Clone, Copy)]
+enum Comp {
+    /// `v · x[base..base + K]` (one airframe's axis block of `f`).
+    Block(usize),
+    /// `x[j]`.
+    Var(usize),
+}
+
+/// A cone on a group's local quantity: `u = c + C q ∈ cone`, `C` row-major `d × dim(q)`.
+#[derive(Debug, Clone)]
+struct LocalCone {
+    cone: Cone,
+    c: Vec<f64>,
+    cm: Vec<f64>,
+}
+
+/// Cones on one local quantity `q` (its components `comps`, with the group's one K-vector `v`).
+#[derive(Debug, Clone)]
+struct Group {
+    v: Vec<(usize, f64)>,
+    comps: Vec<Comp>,
+    cones: Vec<LocalCone>,
+}
+
+/// The subproblem in the condensed variables (module doc).
+pub(super) struct Condensed {
+    k: usize,
+    na: usize,
+    n: usize,
+    /// Scale of `F̂` (`g σ̄`) and of `σ` (`σ̄`).
+    cf: f64,
+    cs: f64,
+    /// The integration matrix `A` and `A²`, row-major `K × K`, and `A 1`, `A² 1`.
+    a1: Vec<f64>,
+    a2: Vec<f64>,
+    a1_one: Vec<f64>,
+    a2_one: Vec<f64>,
+    starts: Vec<[f64; 3]>,
+    groups: Vec<Group>,
+    cones: Vec<Cone>,
+    h: Vec<f64>,
+    /// Equalities, dense rows over `x`.
+    a_eq: Vec<Vec<f64>>,
+    b_eq: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    /// Offset of each group's cones in the cone rows.
+    row0: Vec<usize>,
+}
+
+fn sparse(v: Vec<f64>) -> Vec<(usize, f64)> {
+    v.into_iter().enumerate().filter(|(_, x)| *x != 0.0).collect()
+}
+
+impl Condensed {
+    /// Index of `f` of airframe `i`, axis `c`, node `k`.
+    #[inline]
+    fn ix(&self, i: usize, c: usize, k: usize) -> usize {
+        (3 * i + c) * self.k + k
+    }
+
+    /// Index of `s`.
+    #[inline]
+    fn is(&self) -> usize {
+        3 * self.k * self.na
+    }
+
+    /// The linear map of a position component at the support point weights `b` (over the K+1
+    /// support points, index 0 the start): `P_c = b0 P0_c + Σ_m b_m P_m`, as `(v, s coefficient)`
+    /// on the axis block of `f` (the same for every airframe) and the constant `(Σ b) P0_c`.
+    fn position_map(&self, i: usize, b: &[f64], c: usize) -> (Vec<f64>, f64, f64) {
+        let k = self.k;
+        let mut v = vec![0.0; k];
+        let mut sc = 0.0;
+        let bsum: f64 = b.iter().sum();
+        for m in 1..=k {
+            for j in 0..k {
+                v[j] += b[m] * self.cf * self.a2[(m - 1) * k + j];
+            }
+            if c == 2 {
+                sc += b[m] * self.cs * G * self.a2_one[m - 1];
+            }
+        }
+        (v, sc, bsum * self.starts[i][c])
+    }
+
+    /// The same for a velocity component: `W_c = Σ_m b_m W_m` (`W_0 = 0`).
+    fn velocity_map(&self, b: &[f64], c: usize) -> (Vec<f64>, f64) {
+        let k = self.k;
+        let mut v = vec![0.0; k];
+        let mut sc = 0.0;
+        for m in 1..=k {
+            for j in 0..k {
+                v[j] += b[m] * self.cf * self.a1[(m - 1) * k + j];
+            }
+            if c == 2 {
+                sc += b[m] * self.cs * G * self.a1_one[m - 1];
+            }
+        }
+        (v, sc)
+    }
+
+    /// The subproblem of the airframes of `tr` at the iterate `zb` with the separation rows
+    /// `seps`, as [`super::assembly::build`] assembles it.
+    pub(super) fn new(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], penalty: f64) -> Self {
+        let lim = &tr.limits;
+        let (k, na) = (lay.k, lay.na);
+        let isig = lay.isig();
+        let sig_ref = zb[isig].max(1e-6);
+        let (cf, cs) = (G * sig_ref, sig_ref);
+        let ns = seps.len();
+        let n = 3 * k * na + 1 + ns;
+        // A = D_{1:K}⁻¹.
+        let d1 = DMatrix::from_fn(k, k, |r, c| tr.lg.d[r][c + 1]);
+        let a = d1
+            .try_inverse()
+            .expect("the LG differentiation matrix without its start column is invertible");
+        let a2m = &a * &a;
+        let row_major = |m: &DMatrix<f64>| (0..k * k).map(|e| m[(e / k, e % k)]).collect::<Vec<f64>>();
+        let (a1, a2) = (row_major(&a), row_major(&a2m));
+        let a1_one: Vec<f64> = (0..k).map(|r| a.row(r).sum()).collect();
+        let a2_one: Vec<f64> = (0..k).map(|r| a2m.row(r).sum()).collect();
+        let mut me = Self {
+            k,
+            na,
+            n,
+            cf,
+            cs,
+            a1,
+            a2,
+            a1_one,
+            a2_one,
+            starts: tr.starts.clone(),
+            groups: Vec::new(),
+            cones: Vec::new(),
+            h: Vec::new(),
+            a_eq: Vec::new(),
+            b_eq: Vec::new(),
+            p: vec![0.0; n * n],
+            q: vec![0.0; n],
+            row0: Vec::new(),
+        };
+        let is = me.is();
+        let node_basis = |kk: usize| {
+            let mut b = vec![0.0; k + 1];
+            b[kk + 1] = 1.0;
+            b
+        };
+        let att = AttitudeSet::new(lim.tilt, lim.yaw);
+        let s_ref = sig_ref.sqrt();
+        let w = &tr.lg.w;
+        let wsum: f64 = w.iter().sum();
+        for i in 0..na {
+            let base = |c: usize| (3 * i + c) * k;
+            // Equalities: end point (eq. 15-16), E17, level end.
+            for c in 0..3 {
+                let mut row = vec![0.0; n];
+                let mut sc = 0.0;
+                for kk in 0..k {
+                    let (v, s) = me.velocity_map(&node_basis(kk), c);
+                    for j in 0..k {
+                        row[base(c) + j] += w[kk] * v[j];
+                    }
+                    sc += w[kk] * s;
+                }
+                row[is] = sc;
+                me.a_eq.push(row);
+                me.b_eq.push(tr.goals[i][c] - tr.starts[i][c]);
+            }
+            for c in 0..3 {
+                let mut row = vec![0.0; n];
+                for kk in 0..k {
+                    row[base(c) + kk] = w[kk] * cf;
+                }
+                if c == 2 {
+                    row[is] = G * wsum * cs;
+                }
+                me.a_eq.push(row);
+                me.b_eq.push(0.0);
+            }
+            for c in 0..2 {
+                let mut row = vec![0.0; n];
+                for kk in 0..k {
+                    row[base(c) + kk] = tr.theta0_basis()[kk] * cf;
+                }
+                me.a_eq.push(row);
+                me.b_eq.push(0.0);
+            }
+            if tr.level_at_end {
+                let end = tr.lg.control_basis(1.0);
+                for c in 0..3 {
+                    let mut row = vec![0.0; n];
+                    for kk in 0..k {
+                        row[base(c) + kk] = end[kk] * cf;
+                    }
+                    if c == 2 {
+                        row[is] = G * cs;
+                    }
+                    me.a_eq.push(row);
+                    me.b_eq.push(0.0);
+                }
+            }
+            // The speed cone of a velocity (v·f_c + sc s): (c'/√2 + a σ, W, a σ − c'/√2), as
+            // assembled.
+            let speed = |v: Vec<f64>, sc: f64, c: usize, vmax: f64| {
+                let cc = vmax * s_ref / 2f64.sqrt();
+                let a = vmax * vmax / (2.0 * cc * 2f64.sqrt());
+                let r = 2f64.sqrt();
+                Group {
+                    v: sparse(v),
+                    comps: vec![Comp::Block(base(c)), Comp::Var(is)],
+                    cones: vec![LocalCone {
+                        cone: Cone::SecondOrder(3),
+                        c: vec![cc / r, 0.0, -cc / r],
+                        // q = (v·f, s): W = q0 + sc q1 (σ = cs q1).
+                        cm: vec![0.0, a * cs, 1.0, sc, 0.0, a * cs],
+                    }],
+                }
+            };
+            // The thrust and attitude cones of a thrust vector with weights `b` over the nodes,
+            // on q = (b·f_x, b·f_y, b·f_z, s).
+            let thrust_attitude =
+                |b: &[f64], t_max: Option<f64>, rows: Vec<[f64; 3]>, disc: Option<f64>, margin: f64| {
+                    let mut cones = Vec::new();
+                    if let Some(t_max) = t_max {
+                        // (t_max σ, F̂): σ = cs q3, F̂ = cf q0..2.
+                        cones.push(LocalCone {
+                            cone: Cone::SecondOrder(4),
+                            c: vec![0.0; 4],
+                            cm: vec![
+                                0.0,
+                                0.0,
+                                0.0,
+                                t_max * cs, //
+                                cf,
+                                0.0,
+                                0.0,
+                                0.0, //
+                                0.0,
+                                cf,
+                                0.0,
+                                0.0, //
+                                0.0,
+                                0.0,
+                                cf,
+                                0.0,
+                            ],
+                        });
+                    }
+                    if !rows.is_empty() {
+                        let mut cm = Vec::with_capacity(4 * rows.len());
+                        for a in &rows {
+                            // −a·F̂ ≥ 0, the offset less the margin.
+                            cm.extend_from_slice(&[-a[0] * cf, -a[1] * cf, -(a[2] - margin) * cf, 0.0]);
+                        }
+                        cones.push(LocalCone {
+                            cone: Cone::NonNegative(rows.len()),
+                            c: vec![0.0; rows.len()],
+                            cm,
+                        });
+                    }
+                    if let Some(rho) = disc {
+                        cones.push(LocalCone {
+                            cone: Cone::SecondOrder(3),
+                            c: vec![0.0; 3],
+                            cm: vec![
+                                0.0,
+                                0.0,
+                                -(rho - margin) * cf,
+                                0.0, //
+                                cf,
+                                0.0,
+                                0.0,
+                                0.0, //
+                                0.0,
+                                cf,
+                                0.0,
+                                0.0,
+                            ],
+                        });
+                    }
+                    Group {
+                        v: sparse(b.to_vec()),
+                        comps: vec![
+                            Comp::Block(base(0)),
+                            Comp::Block(base(1)),
+                            Comp::Block(base(2)),
+                            Comp::Var(is),
+                        ],
+                        cones,
+                    }
+                };
+            // Nodes: positions, speed, thrust and attitude.
+            for kk in 0..k {
+                let b = node_basis(kk);
+                for c in 0..3 {
+                    let (v, sc, c0) = me.position_map(i, &b, c);
+                    let (lo, hi) = lim.state(c);
+                    // hi − P ≥ 0 and P − lo ≥ 0.
+                    me.groups.push(Group {
+                        v: sparse(v),
+                        comps: vec![Comp::Block(base(c)), Comp::Var(is)],
+                        cones: vec![LocalCone {
+                            cone: Cone::NonNegative(2),
+                            c: vec![hi - c0, c0 - lo],
+                            cm: vec![-1.0, -sc, 1.0, sc],
+                        }],
+                    });
+                }
+                for c in 0..3 {
+                    let (v, sc) = me.velocity_map(&b, c);
+                    me.groups.push(speed(v, sc, c, lim.speed));
+                }
+                let f = [zb[lay.iz(i, kk, 6)], zb[lay.iz(i, kk, 7)], zb[lay.iz(i, kk, 8)]];
+                let (rows, disc) = att.rows(att.select(f));
+                let mut cb = vec![0.0; k];
+                cb[kk] = 1.0;
+                let mut g = thrust_attitude(&cb, Some(lim.thrust_min.abs()), rows, disc, 0.0);
+                if lim.thrust_max < 0.0 {
+                    // ‖F̂‖ ≥ |T_max| σ linearised: n̂·F̂ − |T_max| σ ≥ 0 (an inner half-space).
+                    let nb = norm(f).max(1e-9);
+                    g.cones.push(LocalCone {
+                        cone: Cone::NonNegative(1),
+                        c: vec![0.0],
+                        cm: vec![
+                            f[0] / nb * cf,
+                            f[1] / nb * cf,
+                            f[2] / nb * cf,
+                            -lim.thrust_max.abs() * cs,
+                        ],
+                    });
+                }
+                me.groups.push(g);
+            }
+            // Refinement points of this airframe. The thrust and attitude points at one τ share one
+            // local quantity (`by_tau`: τ's bits to its group), so their normal-matrix blocks are
+            // formed once.
+            let mut by_tau: Vec<(u64, usize)> = Vec::new();
+            let at_tau = |groups: &mut Vec<Group>, by_tau: &mut Vec<(u64, usize)>, tau: f64, g: Group| match by_tau
+                .iter()
+                .find(|e| e.0 == tau.to_bits())
+            {
+                Some(&(_, gi)) => groups[gi].cones.extend(g.cones),
+                None => {
+                    by_tau.push((tau.to_bits(), groups.len()));
+                    groups.push(g);
+                }
+            };
+            for pc in &tr.extra {
+                match pc {
+                    PointConstraint::State {
+                        i: a,
+                        comp,
+                        basis,
+                        upper,
+                        limit,
+                        ..
+                    } if *a == i && *comp < 3 => {
+                        let (v, sc, c0) = me.position_map(i, basis, *comp);
+                        let sgn = if *upper { 1.0 } else { -1.0 };
+                        me.groups.push(Group {
+                            v: sparse(v),
+                            comps: vec![Comp::Block(base(*comp)), Comp::Var(is)],
+                            cones: vec![LocalCone {
+                                cone: Cone::NonNegative(1),
+                                c: vec![sgn * (limit - c0)],
+                                cm: vec![-sgn, -sgn * sc],
+                            }],
+                        });
+                    }
+                    PointConstraint::State {
+                        i: a,
+                        comp,
+                        basis,
+                        limit,
+                        ..
+                    } if *a == i => {
+                        let (v, sc) = me.velocity_map(basis, comp - 3);
+                        me.groups.push(speed(v, sc, comp - 3, limit.abs()));
+                    }
+                    PointConstraint::Control {
+                        i: a,
+                        tau,
+                        basis,
+                        limit,
+                        ..
+                    } if *a == i => {
+                        let g = thrust_attitude(basis, Some(limit.abs()), Vec::new(), None, 0.0);
+                        at_tau(&mut me.groups, &mut by_tau, *tau, g);
+                    }
+                    PointConstraint::Attitude {
+                        i: a,
+                        tau,
+                        basis,
+                        yaw,
+                        margin,
+                        ..
+                    } if *a == i => {
+                        let fb: Vec<f64> = (0..3)
+                            .map(|c| (0..k).map(|kk| basis[kk] * zb[lay.iz(i, kk, 6 + c)]).sum())
+                            .collect();
+                        let (rows, disc) = match yaw {
+                            Some(psi) => (att.square_at(*psi), None),
+                            None => att.rows(att.select([fb[0], fb[1], fb[2]])),
+                        };
+                        let g = thrust_attitude(basis, None, rows, disc, *margin);
+                        at_tau(&mut me.groups, &mut by_tau, *tau, g);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        // σ's bounds.
+        me.groups.push(Group {
+            v: Vec::new(),
+            comps: vec![Comp::Var(is)],
+            cones: vec![LocalCone {
+                cone: Cone::NonNegative(2),
+                c: vec![-(0.5 * lim.tf_min).powi(2), (0.5 * lim.tf_max).powi(2)],
+                cm: vec![cs, -cs],
+            }],
+        });
+        // Separation rows: n̂·(P_i(at) − P_j(at)) − s_min + e ≥ 0 (P_j a fixed point for a
+        // keep-out) and e ≥ 0.
+        for (r, sr) in seps.iter().enumerate() {
+            let b = match &sr.at {
+                Where::Node(kk) => node_basis(*kk),
+                Where::Basis(bs) => bs.to_vec(),
+            };
+            let e = 3 * k * na + 1 + r;
+            let i = sr.i;
+            let (v, sc, _) = me.position_map(i, &b, 2);
+            let c0 = |a: usize| [0, 1, 2].map(|c| me.position_map(a, &b, c).2);
+            let ci = c0(i);
+            let (partner, rhs) = match sr.j {
+                Partner::Fixed(p) => (None, (0..3).map(|c| sr.n[c] * (ci[c] - p[c])).sum::<f64>() - tr.sep),
+                Partner::Airframe(j) => {
+                    let cj = c0(j);
+                    (Some(j), (0..3).map(|c| sr.n[c] * (ci[c] - cj[c])).sum::<f64>() - tr.sep)
+                }
+            };
+            let mut comps: Vec<Comp> = (0..3).map(|c| Comp::Block((3 * i + c) * k)).collect();
+            let mut cm: Vec<f64> = sr.n.to_vec();
+            match partner {
+                // σ enters P_i's z component: n̂_z sc s.
+                None => {
+                    comps.push(Comp::Var(is));
+                    cm.push(sr.n[2] * sc);
+                }
+                // Both airframes' σ terms cancel.
+                Some(j) => {
+                    comps.extend((0..3).map(|c| Comp::Block((3 * j + c) * k)));
+                    cm.extend(sr.n.iter().map(|x| -x));
+                }
+            }
+            comps.push(Comp::Var(e));
+            cm.push(1.0);
+            let qd = comps.len();
+            let mut second = vec![0.0; qd];
+            second[qd - 1] = 1.0;
+            cm.extend(second);
+            me.groups.push(Group {
+                v: sparse(v),
+                comps,
+                cones: vec![LocalCone {
+                    cone: Cone::NonNegative(2),
+                    c: vec![rhs, 0.0],
+                    cm,
+                }],
+            });
+            me.q[e] = penalty;
+        }
+        // Objective: σ / σ_ref, the proximal term on every variable of the sparse layout (P, W, F̂,
+        // σ) and the control-rate term.
+        me.q[is] += cs / sig_ref;
+        let col = column_scale(tr, lay, sig_ref, lay.n());
+        let delta = PROXIMAL;
+        // A quadratic term ½ h (α·x + β − z̄)² adds h α αᵀ to P and h (β − z̄) α to q.
+        let add_sq = |me: &mut Self, alpha: &[(usize, f64)], beta: f64, target: f64, h: f64| {
+            for &(i, ai) in alpha {
+                for &(j, aj) in alpha {
+                    me.p[i * n + j] += h * ai * aj;
+                }
+                me.q[i] += h * (beta - target) * ai;
+            }
+        };
+        for i in 0..na {
+            for kk in 0..k {
+                let b = node_basis(kk);
+                for c in 0..3 {
+                    let (v, sc, c0) = me.position_map(i, &b, c);
+                    let mut alpha: Vec<(usize, f64)> =
+                        v.iter().enumerate().map(|(j, x)| (me.ix(i, c, j), *x)).collect();
+                    alpha.push((is, sc));
+                    let h = 2.0 * delta / col[lay.iz(i, kk, c)].powi(2);
+                    add_sq(&mut me, &alpha, c0, zb[lay.iz(i, kk, c)], h);
+                    let (v, sc) = me.velocity_map(&b, c);
+                    let mut alpha: Vec<(usize, f64)> =
+                        v.iter().enumerate().map(|(j, x)| (me.ix(i, c, j), *x)).collect();
+                    alpha.push((is, sc));
+                    let h = 2.0 * delta / col[lay.iz(i, kk, 3 + c)].powi(2);
+                    add_sq(&mut me, &alpha, 0.0, zb[lay.iz(i, kk, 3 + c)], h);
+                    let h = 2.0 * delta / col[lay.iz(i, kk, 6 + c)].powi(2);
+                    let ixc = me.ix(i, c, kk);
+                    add_sq(&mut me, &[(ixc, cf)], 0.0, zb[lay.iz(i, kk, 6 + c)], h);
+                }
+            }
+            if tr.rate_weight > 0.0 {
+                let wgt = 2.0 * tr.rate_weight / (sig_ref * G).powi(2);
+                for kk in 0..k - 1 {
+                    for c in 0..3 {
+                        let (i0, i1) = (me.ix(i, c, kk), me.ix(i, c, kk + 1));
+                        add_sq(&mut me, &[(i1, cf), (i0, -cf)], 0.0, 0.0, wgt);
+                    }
+                }
+            }
+        }
+        let h = 2.0 * delta / col[isig].powi(2);
+        add_sq(&mut me, &[(is, cs)], 0.0, zb[isig], h);
+        // Every row (a second-order cone as a whole) and every equality divided by its largest
+        // coefficient: the method is not scale-invariant, and the rows in metres and in g σ̄ differ
+        // by orders of magnitude.
+        for g in &mut me.groups {
+            let qd = g.comps.len();
+            for lc in &mut g.cones {
+                let d = lc.cone.dim();
+                let largest = |rows: std::ops::Range<usize>, cm: &[f64]| {
+                    rows.flat_map(|r| cm[r * qd..(r + 1) * qd].iter().map(|x| x.abs()))
+                        .fold(0.0_f64, f64::max)
+                };
+                match lc.cone {
+                    Cone::SecondOrder(_) => {
+                        let f = largest(0..d, &lc.cm);
+                        if f > 0.0 {
+                            lc.cm.iter_mut().for_each(|x| *x /= f);
+                            lc.c.iter_mut().for_each(|x| *x /= f);
+                        }
+                    }
+                    Cone::NonNegative(_) => {
+                        for r in 0..d {
+                            let f = largest(r..r + 1, &lc.cm);
+                            if f > 0.0 {
+                                lc.cm[r * qd..(r + 1) * qd].iter_mut().for_each(|x| *x /= f);
+                                lc.c[r] /= f;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for (row, b) in me.a_eq.iter_mut().zip(&mut me.b_eq) {
+            let f = row.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+            if f > 0.0 {
+                row.iter_mut().for_each(|x| *x /= f);
+                *b /= f;
+            }
+        }
+        // The cone rows' order and right-hand side.
+        let mut at = 0;
+        for g in &me.groups {
+            me.row0.push(at);
+            for lc in &g.cones {
+                me.cones.push(lc.cone);
+                me.h.extend_from_slice(&lc.c);
+                at += lc.cone.dim();
+            }
+        }
+        me
+    }
+
+    /// `q = B x` of a group.
+    fn local(&self, g: &Group, x: &[f64], q: &mut [f64; QMAX]) {
+        for (j, c) in g.comps.iter().enumerate() {
+            q[j] = match *c {
+                Comp::Block(b) => g.v.iter().map(|&(i, vi)| vi * x[b + i]).sum(),
+                Comp::Var(e) => x[e],
+            };
+        }
+    }
+
+    /// `x += Bᵀ t` of a group.
+    fn local_t(&self, g: &Group, t: &[f64; QMAX], x: &mut [f64]) {
+        for (j, c) in g.comps.iter().enumerate() {
+            match *c {
+                Comp::Block(b) => {
+                    for &(i, vi) in &g.v {
+                        x[b + i] += vi * t[j];
+                    }
+                }
+                Comp::Var(e) => x[e] += t[j],
+            }
+        }
+    }
+
+    /// The program's variables at the layout's iterate `zb` (`f = F̂ / (g σ̄)`, `s = 1`, slacks 0):
+    /// a start near the solution.
+    pub(super) fn start(&self, zb: &[f64], lay: &Layout) -> Vec<f64> {
+        let mut x = vec![0.0; self.n];
+        for i in 0..self.na {
+            for kk in 0..self.k {
+                for c in 0..3 {
+                    x[self.ix(i, c, kk)] = zb[lay.iz(i, kk, 6 + c)] / self.cf;
+                }
+            }
+        }
+        x[self.is()] = zb[lay.isig()] / self.cs;
+        x
+    }
+
+    /// The sparse layout's variables (P, W, F̂ per airframe and node, σ) and the slacks, from the
+    /// solution `x`.
+    pub(super) fn to_layout(&self, x: &[f64], lay: &Layout) -> (Vec<f64>, Vec<f64>) {
+        let k = self.k;
+        let mut z = vec![0.0; lay.n()];
+        let s = x[self.is()];
+        for i in 0..self.na {
+            for kk in 0..k {
+                let mut b = vec![0.0; k + 1];
+                b[kk + 1] = 1.0;
+                for c in 0..3 {
+                    let (v, sc, c0) = self.position_map(i, &b, c);
+                    z[lay.iz(i, kk, c)] = c0 + (0..k).map(|j| v[j] * x[self.ix(i, c, j)]).sum::<f64>() + sc * s;
+                    let (v, sc) = self.velocity_map(&b, c);
+                    z[lay.iz(i, kk, 3 + c)] = (0..k).map(|j| v[j] * x[self.ix(i, c, j)]).sum::<f64>() + sc * s;
+                    z[lay.iz(i, kk, 6 + c)] = self.cf * x[self.ix(i, c, kk)];
+                }
+            }
+        }
+        z[lay.isig()] = self.cs * s;
+        (z, x[self.is() + 1..].to_vec())
+    }
+}
+
+impl ConeProgram for Condensed {
+    fn n(&self) -> usize {
+        self.n
+    }
+    fn m_eq(&self) -> usize {
+        self.a_eq.len()
+    }
+    fn cones(&self) -> &[Cone] {
+        &self.cones
+    }
+    fn q(&self) -> &[f64] {
+        &self.q
+    }
+    fn b(&self) -> &[f64] {
+        &self.b_eq
+    }
+    fn h(&self) -> &[f64] {
+        &self.h
+    }
+    fn p_mul(&self, x: &[f64], out: &mut [f64]) {
+        let n = self.n;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += self.p[i * n..(i + 1) * n]
+                .iter()
+                .zip(x)
+                .map(|(a, b)| a * b)
+                .sum::<f64>();
+        }
+    }
+    fn a_mul(&self, x: &[f64], out: &mut [f64]) {
+        for (o, row) in out.iter_mut().zip(&self.a_eq) {
+            *o = row.iter().zip(x).map(|(a, b)| a * b).sum();
+        }
+    }
+    fn at_mul(&self, y: &[f64], out: &mut [f64]) {
+        for (row, yr) in self.a_eq.iter().zip(y) {
+            for (o, a) in out.iter_mut().zip(row) {
+                *o += a * yr;
+            }
+        }
+    }
+    fn g_mul(&self, x: &[f64], out: &mut [f64]) {
+        let mut q = [0.0; QMAX];
+        for (g, &r0) in self.groups.iter().zip(&self.row0) {
+            self.local(g, x, &mut q);
+            let qd = g.comps.len();
+            let mut row = r0;
+            for lc in &g.cones {
+                for r in 0..lc.cone.dim() {
+                    // G = −C B.
+                    out[row] = -(0..qd).map(|j| lc.cm[r * qd + j] * q[j]).sum::<f64>();
+                    row += 1;
+                }
+            }
+        }
+    }
+    fn gt_mul(&self, z: &[f64], out: &mut [f64]) {
+        for (g, &r0) in self.groups.iter().zip(&self.row0) {
+            let qd = g.comps.len();
+            let mut t = [0.0; QMAX];
+            let mut row = r0;
+            for lc in &g.cones {
+                for r in 0..lc.cone.dim() {
+                    for j in 0..qd {
+                        t[j] -= lc.cm[r * qd + j] * z[row];
+                    }
+                    row += 1;
+                }
+            }
+            self.local_t(g, &t, out);
+        }
+    }
+    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64]) {
+        let n = self.n;
+        hm.copy_from_slice(&self.p);
+        let mut ci = 0;
+        let mut ct = Vec::new();
+        for g in &self.groups {
+            let qd = g.comps.len();
+            // M = Σ (V C)ᵀ (V C) over the group's cones.
+            let mut m = [0.0; QMAX * QMAX];
+            for lc in &g.cones {
+                let dim = lc.cone.dim();
+                let vb = v.block(ci, lc.cone);
+                ci += 1;
+                ct.clear();
+                ct.resize(dim * qd, 0.0);
+                match lc.cone {
+                    Cone::NonNegative(_) => {
+                        for a in 0..dim {
+                            for j in 0..qd {
+                                ct[a * qd + j] = vb[a] * lc.cm[a * qd + j];
+                            }
+                        }
+                    }
+                    Cone::SecondOrder(_) => {
+                        for a in 0..dim {
+                            for b in 0..dim {
+                                let w = vb[a * dim + b];
+                                for j in 0..qd {
+                                    ct[a * qd + j] += w * lc.cm[b * qd + j];
+                                }
+                            }
+                        }
+                    }
+                }
+                for a in 0..dim {
+                    for i in 0..qd {
+                        let ca = ct[a * qd + i];
+                        if ca == 0.0 {
+                            continue;
+                        }
+                        for j in 0..qd {
+                            m[i * qd + j] += ca * ct[a * qd + j];
+                        }
+                    }
+                }
+            }
+            // H += Bᵀ M B.
+            for (a, ca) in g.comps.iter().enumerate() {
+                for (b, cb) in g.comps.iter().enumerate() {
+                    let w = m[a * qd + b];
+                    if w == 0.0 {
+                        continue;
+                    }
+                    match (*ca, *cb) {
+                        (Comp::Block(ba), Comp::Block(bb)) => {
+                            for &(i, vi) in &g.v {
+                                let r = (ba + i) * n + bb;
+                                let wv = w * vi;
+                                for &(j, vj) in &g.v {
+                                    hm[r + j] += wv * vj;
+                                }
+                            }
+                        }
+                        (Comp::Block(ba), Comp::Var(eb)) => {
+                            for &(i, vi) in &g.v {
+                                hm[(ba + i) * n + eb] += w * vi;
+                            }
+                        }
+                        (Comp::Var(ea), Comp::Block(bb)) => {
+                            for &(j, vj) in &g.v {
+                                hm[ea * n + bb + j] += w * vj;
+                            }
+                        }
+                        (Comp::Var(ea), Comp::Var(eb)) => hm[ea * n + eb] += w,
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::convex::assembly::build;
+    use crate::convex::layout::from_transcription;
+    use crate::convex::scaling::scaled;
+    use crate::convex::subproblem::solve_scaled;
+    use crate::ipm::{solve, IpmStatus, Settings};
+    use crate::lg::LegendreGauss;
+
+    fn one(start: [f64; 3], goal: [f64; 3], rate: f64) -> Transcription {
+        let mut tr = Transcription::new(
+            LegendreGauss::new(12).unwrap(),
+            vec![start],
+            vec![goal],
+            crate::convex::tests::limits(),
+            5.0,
+            rate,
+        );
+        tr.level_at_end = rate > 0.0;
+        tr
+    }
+
+    /// One airframe's subproblem, condensed and solved by our method, against the sparse
+    /// subproblem solved by clarabel: σ to 1e-8 relative, the sparse subproblem's objective at
+    /// both solutions to 1e-8, and our solution, mapped back to the sparse layout, within every
+    /// constraint of the sparse subproblem to 1e-6 (in the units of its scaled rows); at the
+    /// straight-line guess, with refinement points of every kind and a keep-out, for a flight
+    /// plan's rate term and level end, and for two airframes crossing (separation rows between
+    /// them). Positions and velocities are not compared one by one: where
+    /// no constraint binds only the weak proximal term (1e-5) fixes them, so a gap of 1e-8 leaves
+    /// them free to about 3 % of their scale, in either solver.
+    #[test]
+    fn the_condensed_subproblem_matches_clarabel_on_the_sparse_one() {
+        let mut cases = Vec::new();
+        cases.push(one([0.0, 0.0, 0.0], [120.0, 40.0, -10.0], 0.0));
+        cases.push(one([0.0, 0.0, -5.0], [-60.0, 90.0, -30.0], 1e-2));
+        let mut tr = one([0.0, 0.0, 0.0], [120.0, 40.0, -10.0], 0.0);
+        let tau = 0.5 * (tr.lg.tau[3] + tr.lg.tau[4]);
+        tr.add_points(vec![
+            PointConstraint::State {
+                i: 0,
+                comp: 3,
+                tau,
+                basis: tr.lg.state_basis(tau),
+                upper: true,
+                limit: 8.0,
+            },
+            PointConstraint::State {
+                i: 0,
+                comp: 2,
+                tau,
+                basis: tr.lg.state_basis(tau),
+                upper: true,
+                limit: -1.0,
+            },
+            PointConstraint::Control {
+                i: 0,
+                comp: 3,
+                tau,
+                basis: tr.lg.control_basis(tau),
+                upper: false,
+                limit: -15.0,
+            },
+            PointConstraint::Attitude {
+                i: 0,
+                tau,
+                basis: tr.lg.control_basis(tau),
+                yaw: None,
+                margin: 0.01,
+            },
+            PointConstraint::Attitude {
+                i: 0,
+                tau: 0.0,
+                basis: tr.lg.control_basis(0.0),
+                yaw: Some(0.2),
+                margin: 0.0,
+            },
+        ]);
+        cases.push(tr);
+        // Two airframes crossing: separation rows between them.
+        let two = Transcription::new(
+            LegendreGauss::new(11).unwrap(),
+            vec![[-40.0, 0.0, -10.0], [40.0, 2.0, -10.0]],
+            vec![[40.0, 0.0, -10.0], [-40.0, 2.0, -10.0]],
+            crate::convex::tests::limits(),
+            5.0,
+            0.0,
+        );
+        cases.push(two);
+        for (case, tr) in cases.iter().enumerate() {
+            let lay = Layout {
+                na: tr.airframes(),
+                k: tr.lg.k,
+            };
+            let x0 = crate::guess::straight(tr, 10.0, 8.0);
+            let zb = from_transcription(tr, &x0, &lay);
+            let ko_p = [30.0, 12.0, -3.0];
+            let ko = crate::convex::Keepout {
+                i: 0,
+                node: Some(4),
+                basis: Vec::new(),
+                p: ko_p,
+            };
+            let seps = match case {
+                0 => vec![SepRow::keepout(tr, &zb, &lay, &ko)],
+                3 => (0..tr.lg.k)
+                    .map(|k| SepRow::linearised(tr, &zb, &lay, 0, 1, Where::Node(k)).0)
+                    .collect(),
+                _ => Vec::new(),
+            };
+            let sp = build(tr, &lay, &zb, &seps, 10.0);
+            let col = column_scale(tr, &lay, zb[lay.isig()], lay.n() + seps.len());
+            let reference = solve_scaled(&scaled(&sp, &col), &col, lay.n(), true)
+                .unwrap_or_else(|_| panic!("case {case}: clarabel failed"));
+            let prog = Condensed::new(tr, &lay, &zb, &seps, 10.0);
+            let sol = solve(&prog, &Settings::default());
+            assert_eq!(sol.status, IpmStatus::Solved, "case {case}");
+            let (z, slack) = prog.to_layout(&sol.x, &lay);
+            let isig = lay.isig();
+            assert!(
+                (z[isig] - reference.z[isig]).abs() < 1e-8 * reference.z[isig],
+                "case {case}: σ {} against {}",
+                z[isig],
+                reference.z[isig]
+            );
+            // The sparse subproblem (scaled as clarabel sees it) at our solution: objective and rows.
+            let ssp = scaled(&sp, &col);
+            let zt: Vec<f64> = z.iter().chain(&slack).zip(&col).map(|(v, c)| v / c).collect();
+            let zr: Vec<f64> = reference
+                .z
+                .iter()
+                .chain(&reference.slack)
+                .zip(&col)
+                .map(|(v, c)| v / c)
+                .collect();
+            let objective = |x: &[f64]| {
+                let mut v = x.iter().zip(&ssp.q).map(|(a, b)| a * b).sum::<f64>();
+                for c in 0..ssp.p.n {
+                    for e in ssp.p.colptr[c]..ssp.p.colptr[c + 1] {
+                        let r = ssp.p.rowval[e];
+                        let f = if r == c { 0.5 } else { 1.0 };
+                        v += f * ssp.p.nzval[e] * x[r] * x[c];
+                    }
+                }
+                v
+            };
+            let (om, or) = (objective(&zt), objective(&zr));
+            assert!(
+                (om - or).abs() < 1e-8 * (1.0 + or.abs()),
+                "case {case}: objective {om} against {or}"
+            );
+            let mut r = ssp.b.clone();
+            for c in 0..ssp.a.n {
+                for e in ssp.a.colptr[c]..ssp.a.colptr[c + 1] {
+                    r[ssp.a.rowval[e]] -= ssp.a.nzval[e] * zt[c];
+                }
+            }
+            let mut row = 0;
+            let mut worst = 0.0_f64;
+            for cone in &ssp.cones {
+                use clarabel::solver::SupportedConeT::*;
+                match cone {
+                    ZeroConeT(m) => {
+                        worst = r[row..row + m].iter().fold(worst, |a, x| a.max(x.abs()));
+                        row += m;
+                    }
+                    NonnegativeConeT(m) => {
+                        worst = r[row..row + m].iter().fold(worst, |a, x| a.max(-x));
+                        row += m;
+                    }
+                    SecondOrderConeT(m) => {
+                        let t = r[row];
+                        let nx = r[row + 1..row + m].iter().map(|x| x * x).sum::<f64>().sqrt();
+                        worst = worst.max(nx - t);
+                        row += m;
+                    }
+                    _ => unreachable!(),
+                }
+            }
+            assert!(
+                worst < 1e-6,
+                "case {case}: the sparse subproblem's rows at our solution: worst violation {worst:.2e}"
+            );
+            for (a, b) in slack.iter().zip(&reference.slack) {
+                assert!((a - b).abs() < 1e-6, "case {case}: slack {a} against {b}");
+            }
+        }
+    }
+}
