@@ -373,27 +373,35 @@ fn a_step_that_crowds_few_airframes_is_repaired_over_them() {
 /// `solver.max_iterations` bounds the subproblems over all rounds, repairs included: a repair
 /// spends the iterations the step left, no more, a repair that runs out gives way to the whole
 /// re-solve (not to a nested solve), and a round that would start with none left ends the solve.
-/// With a budget of 1-6 subproblems (7 converge), generated 20 airframes seed 3 never exceeds it,
-/// with strict or provisional rounds, and ends `iteration_limit` with no plan. (Before this was
-/// checked, a budget of 2 gave 3 subproblems with strict rounds, and 7 and a plan with
+/// Generated 20 airframes seed 3, with strict or provisional rounds: the unlimited solve takes `n`
+/// subproblems over several rounds and repairs a step (checked, so that the budgets below run out
+/// inside the first round's repair, in later rounds and in the last one); with a budget of 1, 2,
+/// `n / 2` and `n − 1` it spends exactly the budget and ends `iteration_limit` with no plan. (Before
+/// this was checked, a budget of 2 gave 3 subproblems with strict rounds, and 7 and a plan with
 /// provisional ones: every round had at least one.)
 #[test]
 fn the_iteration_budget_holds_over_rounds_and_repairs() {
     for strict_rounds in [true, false] {
-        for budget in 1..=6 {
+        let opts = Options {
+            strict_rounds,
+            ..convex()
+        };
+        let free = solve(&Scenario::generated(20, 3, 20), &opts).unwrap();
+        let f = &free.summary;
+        assert_eq!(f.status, Status::Converged, "{}", f.text());
+        let n = f.iterations;
+        assert!(
+            n >= 5 && f.refinements >= 2 && f.repairs >= 1,
+            "strict rounds {strict_rounds}: the unlimited solve must span rounds and a repair: {}",
+            f.text()
+        );
+        for budget in [1, 2, n / 2, n - 1] {
             let mut scn = Scenario::generated(20, 3, 20);
             scn.solver.max_iterations = budget;
-            let sol = solve(
-                &scn,
-                &Options {
-                    strict_rounds,
-                    ..convex()
-                },
-            )
-            .unwrap();
+            let sol = solve(&scn, &opts).unwrap();
             let s = &sol.summary;
-            let case = format!("budget {budget}, strict rounds {strict_rounds}");
-            assert!(s.iterations <= budget, "{case}: {}", s.text());
+            let case = format!("budget {budget} of {n}, strict rounds {strict_rounds}");
+            assert_eq!(s.iterations, budget, "{case}: {}", s.text());
             assert_eq!(s.status, Status::IterationLimit, "{case}: {}", s.text());
             assert!(sol.plan.is_none(), "{case}");
         }

@@ -16,9 +16,40 @@ fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name)
 }
 
-/// Independent check of a plan on a dense grid: separation and the state bounds by `sample`
-/// (the controls: `common::check_controls`).
-fn check_plan(plan: &Plan, scn: &Scenario) -> (f64, f64) {
+/// The acceleration of the controls `[φ, θ, ψ, T]` by eq. 4, `V̇ = g e3 + T R(φ, θ, ψ) e3` (NED,
+/// Z-Y-X Euler angles; `common`'s `attitude` is its inverse).
+fn acceleration(u: [f64; 4]) -> [f64; 3] {
+    let [phi, theta, psi, t] = u;
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    [
+        t * (cp * st * cf + sp * sf),
+        t * (sp * st * cf - cp * sf),
+        9.81 + t * ct * cf,
+    ]
+}
+
+/// What [`check_plan`] finds.
+#[derive(Debug, Clone, Copy)]
+struct PlanCheck {
+    /// Smallest distance between two airframes on the grid (m).
+    min_sep: f64,
+    /// Largest excess over the state bounds on the grid (m or m/s).
+    bound_excess: f64,
+    /// Largest `|V̇ − a(u)|` at the control times (m/s²): the derivative of the plan's velocity
+    /// interpolant against the acceleration its controls give by eq. 4.
+    dynamics: f64,
+    /// Largest distance of a trajectory's ends from its start and goal (m).
+    ends: f64,
+}
+
+/// Independent check of a plan: separation and the state bounds on a dense grid by `sample`,
+/// the ends against the scenario's start and goal, and the plan's motion against its controls
+/// (eq. 4 at every control time, [`acceleration`], the velocity interpolant differentiated by the product formula
+/// of `common::lagrange`, not the planner's barycentric one), so a plan whose controls do not fly
+/// its path (a constant hover, say) fails. The bounds on the controls: `common::check_controls`.
+fn check_plan(plan: &Plan, scn: &Scenario) -> PlanCheck {
     let tf = plan.tf_s;
     let n = 2000;
     let b = &scn.bounds;
@@ -41,23 +72,60 @@ fn check_plan(plan: &Plan, scn: &Scenario) -> (f64, f64) {
             }
         }
     }
-    (min_sep, worst)
+    let (mut dynamics, mut ends) = (0.0_f64, 0.0_f64);
+    for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
+        let d = tr.data();
+        let v = |t: f64| {
+            let w = common::lagrange(&d.state_t_s, t);
+            [0, 1, 2].map(|c| w.iter().zip(&d.v_ned_m_s).map(|(w, v)| w * v[c]).sum::<f64>())
+        };
+        let h = 1e-4 * (d.tf_s - d.t0_s);
+        for (t, u) in d.control_t_s.iter().zip(&d.controls) {
+            let (vp, vm) = (v(t + h), v(t - h));
+            let acc = acceleration(*u);
+            for c in 0..3 {
+                dynamics = dynamics.max(((vp[c] - vm[c]) / (2.0 * h) - acc[c]).abs());
+            }
+        }
+        let (s, e) = (tr.sample(d.t0_s), tr.sample(plan.tf_s));
+        for c in 0..3 {
+            ends = ends
+                .max((s.p_ned[c] - a.start[c]).abs())
+                .max((e.p_ned[c] - a.goal[c]).abs());
+        }
+    }
+    PlanCheck {
+        min_sep,
+        bound_excess: worst,
+        dynamics,
+        ends,
+    }
 }
 
-fn check_ends(plan: &Plan, scn: &Scenario) {
-    for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
-        let s = tr.sample(0.0);
-        let e = tr.sample(plan.tf_s);
-        for c in 0..3 {
-            assert!((s.p_ned[c] - a.start[c]).abs() < 1e-9);
-            // The state polynomial at t_f against the quadrature end point (eq. 15-16).
-            assert!(
-                (e.p_ned[c] - a.goal[c]).abs() < 0.05,
-                "end {:?} vs goal {:?}",
-                e.p_ned,
-                a.goal
-            );
-        }
+/// The plan of `plan`'s paths with every control a level hover (`[0, 0, 0, −g]`), or, with
+/// `still`, hovering at the starts throughout: what a solver that returned its guess's controls,
+/// or nothing at all, would deliver.
+fn hovering(plan: &Plan, still: bool) -> Plan {
+    let trajectories = plan
+        .trajectories
+        .iter()
+        .map(|tr| {
+            let mut d = tr.data().clone();
+            for u in &mut d.controls {
+                *u = [0.0, 0.0, 0.0, -9.81];
+            }
+            d.a_ned_m_s2.iter_mut().for_each(|a| *a = [0.0; 3]);
+            if still {
+                let p0 = d.p_ned_m[0];
+                d.p_ned_m.iter_mut().for_each(|p| *p = p0);
+                d.v_ned_m_s.iter_mut().for_each(|v| *v = [0.0; 3]);
+            }
+            ipc_types::Trajectory::new(d).unwrap()
+        })
+        .collect();
+    Plan {
+        tf_s: plan.tf_s,
+        trajectories,
     }
 }
 
@@ -99,10 +167,15 @@ fn crossing_scenario_is_separated_between_the_nodes() {
     let sol = solve(&scn, &Options::default()).unwrap();
     assert_eq!(sol.summary.status, Status::Converged, "{}", sol.summary.text());
     let plan = sol.plan.unwrap();
-    let (sep, worst) = check_plan(&plan, &scn);
-    assert!(sep >= 5.0 - 1e-6, "separation {sep}");
-    assert!(worst <= 1e-3, "bound excess {worst}");
-    check_ends(&plan, &scn);
+    let pc = check_plan(&plan, &scn);
+    assert!(pc.min_sep >= 5.0 - 1e-6, "{pc:?}");
+    assert!(pc.bound_excess <= 1e-3, "{pc:?}");
+    assert!(pc.dynamics <= 1e-4 && pc.ends <= 0.05, "{pc:?}");
+    // The check fails a plan whose controls do not fly its path, or that does not fly at all.
+    let moving = check_plan(&hovering(&plan, false), &scn);
+    assert!(moving.dynamics > 1.0, "hover controls on the plan's path: {moving:?}");
+    let still = check_plan(&hovering(&plan, true), &scn);
+    assert!(still.ends > 10.0, "hovering at the starts: {still:?}");
     // Controls between the nodes too (E20), and E17 at t0: level thrust, zero yaw.
     let a = scn.bounds.angle_deg.to_radians();
     let c = common::check_controls(&plan, a, a, scn.bounds.thrust_min_m_s2, 2000);

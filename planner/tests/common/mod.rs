@@ -7,7 +7,7 @@ use ipc_types::Plan;
 const G: f64 = 9.81;
 
 /// The Lagrange basis of `nodes` at `t` by the product formula.
-fn lagrange(nodes: &[f64], t: f64) -> Vec<f64> {
+pub fn lagrange(nodes: &[f64], t: f64) -> Vec<f64> {
     (0..nodes.len())
         .map(|k| {
             (0..nodes.len())
