@@ -134,6 +134,9 @@ enum Cmd {
         /// own interior-point method (experimental: its plans differ from the coupled rounds').
         #[arg(long)]
         separable: bool,
+        /// Threads that solve the airframes of a separable round (with --separable; not with --verbose).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -159,6 +162,9 @@ enum Cmd {
         /// Solve airframes apart where they are not coupled (see `solve --separable`).
         #[arg(long)]
         separable: bool,
+        /// Threads for the parts of a separable round (see `solve --threads`).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
     },
     /// The robustness sweep: generated scenarios, both guesses, the paper's problem and the
     /// flight plan; every case must converge to a dense-grid-safe plan (exit 1 otherwise).
@@ -334,6 +340,7 @@ fn main() -> ExitCode {
             strict_rounds,
             no_repair,
             separable,
+            threads,
             publish,
         } => {
             let scn = match Scenario::load(&scenario) {
@@ -357,6 +364,7 @@ fn main() -> ExitCode {
                 strict_rounds,
                 no_repair,
                 separable,
+                threads,
             };
             let sol = match planner::solve(&scn, &opts) {
                 Ok(s) => s,
@@ -402,6 +410,7 @@ fn main() -> ExitCode {
             method,
             strict_rounds,
             separable,
+            threads,
         } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
@@ -422,7 +431,7 @@ fn main() -> ExitCode {
                 },
             );
             if separable {
-                println!("separable rounds (--separable)");
+                println!("separable rounds (--separable), {threads} thread(s) for their parts");
             }
             println!("{}", planner::bench::HEADER);
             let res = planner::bench::run(
@@ -433,6 +442,7 @@ fn main() -> ExitCode {
                     method: method.map(Method::from),
                     strict_rounds,
                     separable,
+                    threads,
                     ..Options::default()
                 },
                 runs,

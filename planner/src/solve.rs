@@ -57,6 +57,8 @@ pub struct Options {
     /// Solve the airframes of a round apart where no separation row couples them, the
     /// one-airframe subproblems by [`crate::ipm`] ([`crate::convex::ConvexSettings::separable`]).
     pub separable: bool,
+    /// Threads for the parts of a separable round (0 or 1: one).
+    pub threads: usize,
 }
 
 /// The summary `planner solve` prints.
@@ -560,6 +562,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                         ConvexSettings::default().repair_max_fraction
                     },
                     separable: opts.separable,
+                    part_threads: opts.threads.max(1),
                     ..ConvexSettings::default()
                 };
                 let r = match &round {

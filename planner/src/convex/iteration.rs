@@ -59,6 +59,8 @@ pub struct ConvexSettings {
     pub separable: bool,
     /// See `separable` (0: clarabel for every subproblem).
     pub ipm_max_airframes: usize,
+    /// Threads that solve the parts of a separable round (1: one after the other).
+    pub part_threads: usize,
 }
 
 impl Default for ConvexSettings {
@@ -74,6 +76,7 @@ impl Default for ConvexSettings {
             repair_max_fraction: 0.5,
             separable: false,
             ipm_max_airframes: 1,
+            part_threads: 1,
         }
     }
 }

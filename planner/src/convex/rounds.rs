@@ -34,6 +34,7 @@ use crate::iteration_log::IterationRecord;
 use crate::scenario::dist;
 use crate::status::Status;
 use crate::transcription::{Limits, PointConstraint, Transcription, NV};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Largest node-constraint violation ([`max_node_violation`]) a merged round may have; the rounds
 /// over all airframes end at 1e-8 to 5e-7.
@@ -500,7 +501,8 @@ fn components(tr: &Transcription, x0: &[f64], ids: &[usize], band_m: f64) -> Vec
 
 /// A round over the airframes `ids` solved apart by [`components`], merged ([`merge`]), or `None`
 /// if they form one component, or a part does not converge, or the merge fails its check (the
-/// caller then solves them together); with the parts' counts spent either way.
+/// caller then solves them together); with the parts' counts spent either way. The parts run on
+/// [`ConvexSettings::part_threads`] threads when there is no log to write.
 fn decomposed(
     tr: &Transcription,
     x0: &[f64],
@@ -512,6 +514,42 @@ fn decomposed(
     let comps = components(tr, x0, ids, s.band_m);
     if comps.len() < 2 {
         return Err(None);
+    }
+    let threads = s.part_threads.clamp(1, comps.len());
+    if threads > 1 && log.is_none() {
+        // The parts are independent: each on the next free thread, with the whole budget (a
+        // part's result does not depend on its limit unless it reaches it), the sum checked after.
+        let next = AtomicUsize::new(0);
+        let mut slots: Vec<Option<Part>> = (0..comps.len()).map(|_| None).collect();
+        std::thread::scope(|sc| {
+            let workers: Vec<_> = (0..threads)
+                .map(|_| {
+                    sc.spawn(|| {
+                        let mut mine = Vec::new();
+                        loop {
+                            let c = next.fetch_add(1, Ordering::Relaxed);
+                            if c >= comps.len() {
+                                break mine;
+                            }
+                            mine.push((c, solve_part(tr, x0, &comps[c], s, None, floor)));
+                        }
+                    })
+                })
+                .collect();
+            for w in workers {
+                for (c, part) in w.join().expect("a thread of a separable round panicked") {
+                    slots[c] = Some(part);
+                }
+            }
+        });
+        let parts: Vec<Part> = slots.into_iter().map(|p| p.expect("every part is solved")).collect();
+        if parts.iter().map(|p| p.r.iterations).sum::<usize>() > s.max_iterations {
+            let mut sum = parts[0].r.clone();
+            sum.iterations = s.max_iterations;
+            sum.status = Status::IterationLimit;
+            return Err(Some(sum));
+        }
+        return merge(tr, x0, &parts).map_err(Some);
     }
     let mut parts = Vec::with_capacity(comps.len());
     let mut left = s.max_iterations;

@@ -129,6 +129,7 @@ fn a_provisional_end_stops_at_the_first_feasible_step() {
 /// time scale of its own, and merge at the largest. That is exact here: t_f of the coupled
 /// iteration to 1e-6 relative, whether the one-airframe subproblems go to [`crate::ipm`] or
 /// to clarabel (within 1e-6 of each other too), and the merged plan meets every node constraint.
+/// The parts solved on two threads give the same iterate, to the bit.
 #[test]
 fn separable_rounds_match_the_coupled_iteration_where_nothing_couples() {
     let tr = Transcription::new(
@@ -143,20 +144,26 @@ fn separable_rounds_match_the_coupled_iteration_where_nothing_couples() {
     let coupled = solve(&tr, &x0, &ConvexSettings::default(), None);
     assert_eq!(coupled.status, Status::Converged);
     let tf = tr.tf(&coupled.x);
-    for ipm_max_airframes in [1, 0] {
+    let mut first: Option<Vec<f64>> = None;
+    for (ipm_max_airframes, part_threads) in [(1, 1), (1, 2), (0, 1)] {
+        let case = format!("ipm_max_airframes {ipm_max_airframes}, part_threads {part_threads}");
         let st = ConvexSettings {
             separable: true,
             ipm_max_airframes,
+            part_threads,
             ..ConvexSettings::default()
         };
         let apart = solve(&tr, &x0, &st, None);
-        assert_eq!(apart.status, Status::Converged, "ipm_max_airframes {ipm_max_airframes}");
+        assert_eq!(apart.status, Status::Converged, "{case}");
+        assert_eq!(apart.iterations, 3, "{case}: one subproblem per airframe");
         let ta = tr.tf(&apart.x);
-        assert!(
-            (ta - tf).abs() < 1e-6 * tf,
-            "ipm_max_airframes {ipm_max_airframes}: t_f {ta} against the coupled {tf}"
-        );
+        assert!((ta - tf).abs() < 1e-6 * tf, "{case}: t_f {ta} against the coupled {tf}");
         let v = max_node_violation(&tr, &apart.x, tr.sep);
-        assert!(v < 1e-6, "ipm_max_airframes {ipm_max_airframes}: node violation {v}");
+        assert!(v < 1e-6, "{case}: node violation {v}");
+        match (&first, part_threads) {
+            (None, _) => first = Some(apart.x.clone()),
+            (Some(x), 2) => assert!(x == &apart.x, "{case}: not the one-thread iterate"),
+            _ => {}
+        }
     }
 }
