@@ -6,15 +6,35 @@
 //!   on `converged`.
 //! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5] [--strict-rounds]`: Table-4-style
 //!   medians.
+//! * `planner sweep [--airframes 2,3,5,8,12,16] [--seeds 1,2,3,4,5] [--jobs 1] [--out DIR]`: the
+//!   robustness sweep over generated scenarios (exit 1 if a case does not converge safely).
 //!
-//! Exit status: 0 converged, 2 solved without a plan (infeasible, iteration limit, numerical
-//! failure, unsafe between nodes), 1 bad input or I/O error.
+//! Exit status (the project's table): 0 converged (the plan written where `--out` asks), 1 solved
+//! without a plan (infeasible, iteration limit, numerical failure, unsafe between nodes) or a
+//! failure at run time (a plan or scenario file that cannot be written, `--publish`), 2 bad input
+//! or usage (a malformed or invalid scenario, a bad option; clap's usage errors are 2 too).
 
 use clap::{Parser, Subcommand, ValueEnum};
-use planner::sqp::IterationRecord;
+use planner::iteration_log::IterationRecord;
 use planner::{Guess, Method, Options, Scenario, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// Exit status of a converged solve, and of `gen` and `bench` that ran.
+const EXIT_OK: u8 = 0;
+/// Exit status of a solve without a plan, or of a failure at run time.
+const EXIT_FAILURE: u8 = 1;
+/// Exit status of bad input or usage.
+const EXIT_USAGE: u8 = 2;
+
+/// The exit status of a solve that could not run: bad input (the scenario with its overrides, K)
+/// or a failure at run time (a trajectory that is not finite).
+fn solve_error_status(e: &planner::SolveError) -> u8 {
+    match e {
+        planner::SolveError::Scenario(_) | planner::SolveError::Lg(_) => EXIT_USAGE,
+        planner::SolveError::Trajectory { .. } => EXIT_FAILURE,
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -109,6 +129,14 @@ enum Cmd {
         /// airframes over those (for comparison; slower on crowded scenarios).
         #[arg(long)]
         no_repair: bool,
+        /// Solve the airframes of a round apart where no separation row couples them (each with a
+        /// time scale of its own, merged at the largest), one airframe's subproblem by the planner's
+        /// own interior-point method (experimental: its plans differ from the coupled rounds').
+        #[arg(long)]
+        separable: bool,
+        /// Threads that solve the airframes of a separable round (with --separable; not with --verbose).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -131,7 +159,103 @@ enum Cmd {
         /// End every round at convergence (see `solve --strict-rounds`).
         #[arg(long)]
         strict_rounds: bool,
+        /// Solve airframes apart where they are not coupled (see `solve --separable`).
+        #[arg(long)]
+        separable: bool,
+        /// Threads for the parts of a separable round (see `solve --threads`).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
     },
+    /// The robustness sweep: generated scenarios, both guesses, the paper's problem and the
+    /// flight plan; every case must converge to a dense-grid-safe plan (exit 1 otherwise).
+    Sweep {
+        /// Comma-separated airframe counts.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![2usize, 3, 5, 8, 12, 16])]
+        airframes: Vec<usize>,
+        /// Comma-separated seeds.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![1u64, 2, 3, 4, 5])]
+        seeds: Vec<u64>,
+        /// Number of LG points of the generated scenarios.
+        #[arg(long, default_value_t = 20)]
+        k: usize,
+        /// Cases solved at once (each on its own thread).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Directory for the ordered table (`sweep.txt`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// The `sweep` subcommand: runs the cases on `jobs` threads, prints each line as it completes and
+/// the totals, writes the ordered table to `out/sweep.txt`; true if every case passed.
+fn sweep(
+    airframes: &[usize],
+    seeds: &[u64],
+    k: usize,
+    jobs: usize,
+    out: Option<&std::path::Path>,
+) -> Result<bool, String> {
+    use planner::sweep::{self, Case};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let cases = sweep::cases(airframes, seeds);
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<planner::Summary, String>)>();
+    println!("{}", sweep::HEADER);
+    let mut results: Vec<Option<(Case, planner::Summary)>> = vec![None; cases.len()];
+    let mut failure = None;
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1) {
+            let tx = tx.clone();
+            let (cases, next) = (&cases, &next);
+            scope.spawn(move || loop {
+                let c = next.fetch_add(1, Ordering::Relaxed);
+                let Some(case) = cases.get(c) else { break };
+                let r = sweep::run(case, k).map_err(|e| e.to_string());
+                if tx.send((c, r)).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for (c, r) in rx {
+            match r {
+                Ok(s) => {
+                    println!("{}", sweep::line(&cases[c], &s));
+                    results[c] = Some((cases[c], s));
+                }
+                Err(e) => {
+                    let case = &cases[c];
+                    failure.get_or_insert(format!(
+                        "{} airframes seed {} {} {}: {e}",
+                        case.airframes,
+                        case.seed,
+                        case.guess.name(),
+                        case.problem()
+                    ));
+                }
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let results: Vec<(Case, planner::Summary)> = results.into_iter().flatten().collect();
+    let totals = sweep::totals(&results);
+    println!("{totals}");
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut text = format!("{}\n", sweep::HEADER);
+        for (c, s) in &results {
+            text += &sweep::line(c, s);
+            text.push('\n');
+        }
+        text += &totals;
+        text.push('\n');
+        let path = dir.join("sweep.txt");
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(results.iter().all(|(_, s)| sweep::passed(s)))
 }
 
 fn log_iteration(r: &IterationRecord) {
@@ -144,6 +268,36 @@ fn log_iteration(r: &IterationRecord) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.cmd {
+        Cmd::Sweep {
+            airframes,
+            seeds,
+            k,
+            jobs,
+            out,
+        } => {
+            if let Some(&n) = airframes
+                .iter()
+                .find(|&&n| !(1..=planner::scenario::MAX_AIRFRAMES).contains(&n))
+            {
+                eprintln!(
+                    "error: --airframes {n}: must be in 1..={}",
+                    planner::scenario::MAX_AIRFRAMES
+                );
+                return ExitCode::from(EXIT_USAGE);
+            }
+            if let Err(e) = planner::lg::LegendreGauss::new(k) {
+                eprintln!("error: --k {k}: {e}");
+                return ExitCode::from(EXIT_USAGE);
+            }
+            match sweep(&airframes, &seeds, k, jobs, out.as_deref()) {
+                Ok(true) => ExitCode::from(EXIT_OK),
+                Ok(false) => ExitCode::from(EXIT_FAILURE),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_FAILURE)
+                }
+            }
+        }
         Cmd::Gen {
             airframes,
             seed,
@@ -155,24 +309,24 @@ fn main() -> ExitCode {
                     "error: --airframes = {airframes}: must be in 1..={}",
                     planner::scenario::MAX_AIRFRAMES
                 );
-                return ExitCode::from(1);
+                return ExitCode::from(EXIT_USAGE);
             }
             let scn = Scenario::generated(airframes, seed, k);
             if let Err(e) = scn.validate(std::path::Path::new("<generated>")) {
                 eprintln!("error: {e}");
-                return ExitCode::from(1);
+                return ExitCode::from(EXIT_USAGE);
             }
             let text = scn.to_toml();
             match out {
                 Some(p) => {
                     if let Err(e) = std::fs::write(&p, text) {
                         eprintln!("error: {}: {e}", p.display());
-                        return ExitCode::from(1);
+                        return ExitCode::from(EXIT_FAILURE);
                     }
                 }
                 None => print!("{text}"),
             }
-            ExitCode::SUCCESS
+            ExitCode::from(EXIT_OK)
         }
         Cmd::Solve {
             scenario,
@@ -185,13 +339,15 @@ fn main() -> ExitCode {
             verbose,
             strict_rounds,
             no_repair,
+            separable,
+            threads,
             publish,
         } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(1);
+                    return ExitCode::from(EXIT_USAGE);
                 }
             };
             let opts = Options {
@@ -207,12 +363,14 @@ fn main() -> ExitCode {
                 on_iteration: if verbose { Some(log_iteration) } else { None },
                 strict_rounds,
                 no_repair,
+                separable,
+                threads,
             };
             let sol = match planner::solve(&scn, &opts) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {}: {e}", scenario.display());
-                    return ExitCode::from(1);
+                    return ExitCode::from(solve_error_status(&e));
                 }
             };
             if json {
@@ -227,7 +385,7 @@ fn main() -> ExitCode {
                 (Some(plan), Some(path)) => {
                     if let Err(e) = plan.write(path) {
                         eprintln!("error: {e}");
-                        return ExitCode::from(1);
+                        return ExitCode::from(EXIT_FAILURE);
                     }
                 }
                 (None, Some(path)) => eprintln!("no plan written to {}: status {}", path.display(), sol.summary.status),
@@ -236,13 +394,13 @@ fn main() -> ExitCode {
             if let (Some(prefix), Some(plan)) = (&publish, &sol.plan) {
                 if let Err(e) = publish_and_serve(prefix, plan) {
                     eprintln!("error: --publish {prefix}: {e}");
-                    return ExitCode::from(1);
+                    return ExitCode::from(EXIT_FAILURE);
                 }
             }
             if sol.summary.status == Status::Converged {
-                ExitCode::SUCCESS
+                ExitCode::from(EXIT_OK)
             } else {
-                ExitCode::from(2)
+                ExitCode::from(EXIT_FAILURE)
             }
         }
         Cmd::Bench {
@@ -251,12 +409,14 @@ fn main() -> ExitCode {
             runs,
             method,
             strict_rounds,
+            separable,
+            threads,
         } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(1);
+                    return ExitCode::from(EXIT_USAGE);
                 }
             };
             println!(
@@ -268,8 +428,11 @@ fn main() -> ExitCode {
                     ", strict rounds"
                 } else {
                     " (t_f nodes: the first round's first feasible step; --strict-rounds for the optimum)"
-                }
+                },
             );
+            if separable {
+                println!("separable rounds (--separable), {threads} thread(s) for their parts");
+            }
             println!("{}", planner::bench::HEADER);
             let res = planner::bench::run(
                 &scn,
@@ -278,6 +441,8 @@ fn main() -> ExitCode {
                 &Options {
                     method: method.map(Method::from),
                     strict_rounds,
+                    separable,
+                    threads,
                     ..Options::default()
                 },
                 runs,
@@ -286,10 +451,10 @@ fn main() -> ExitCode {
                 },
             );
             match res {
-                Ok(_) => ExitCode::SUCCESS,
+                Ok(_) => ExitCode::from(EXIT_OK),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(1)
+                    ExitCode::from(solve_error_status(&e))
                 }
             }
         }

@@ -39,10 +39,10 @@ impl Guess {
 /// Which NLP and iteration solve the transcription.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// The SQP on the convex reformulation with thrust-vector controls ([`crate::scp`]): convex cone
+    /// The SQP on the convex reformulation with thrust-vector controls ([`crate::convex`]): convex cone
     /// subproblems, separation linearised. The default.
     Convex,
-    /// The SQP on the Euler-angle NLP of [`crate::transcription`] ([`crate::sqp`]): the paper's
+    /// The SQP on the Euler-angle NLP of [`crate::transcription`] ([`crate::nlp`]): the paper's
     /// controls as they are, QP subproblems with a convexified Hessian and a line search.
     Nlp,
 }
@@ -184,12 +184,16 @@ impl Default for RrtSettings {
 /// Planning inside tighter limits than the hard ones, so the autopilot has room to correct errors,
 /// and a small weight on control rates against bang-bang switching. With the `convex` method a
 /// flight plan also arrives level (hover thrust at t_f), so the reference acceleration does not
-/// jump to zero at the goal (lock-step paper10: largest tracking error 0.43 m instead of 1.6 m). The comparison figures use the
-/// paper's problem as is (no margin).
+/// jump to zero at the goal. The comparison figures use the paper's problem as is (no margin).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightMargin {
     /// Tilt limit `|φ|, |θ|` (deg), below the hard `angle_deg`.
     pub tilt_deg: f64,
+    /// Yaw limit `|ψ|` (deg), at most the hard `angle_deg`. 0 by default: a flight plan holds the
+    /// heading, since the helicopter's yaw authority is low (pedal, E12) and a plan that swings
+    /// the yaw through its bound leaves the attitude loop less room; the paper's problem uses the
+    /// whole yaw range (E23).
+    pub yaw_deg: f64,
     /// Speed limit per axis (m/s), below the hard `speed_m_s`.
     pub speed_m_s: f64,
     /// Weight `ρ` of the control-rate term added to the objective. Method `convex`:
@@ -203,15 +207,13 @@ pub struct FlightMargin {
 
 impl Default for FlightMargin {
     /// Documented defaults for flight: 20° tilt (5° under the hard limit), 8 m/s per axis (2 m/s
-    /// under), 1 m of extra separation (the lock-step flights track within 1.6 m, mostly along the
-    /// path) and a control-rate weight of 1e-2. Measured on paper10 with the convex method and the
-    /// lock-step flight of `tools sim --plan`: the weight costs 1 % of t_f (33.07 s against
-    /// 32.73 s) and cuts the largest tracking error from 3.5 m (weight 1e-3) to 1.6 m, with the
-    /// smallest separation in flight 9.4 m. Without it the dense-grid refinement of paper10 does not
-    /// settle in 10 rounds. (With the `nlp` method the weight converges poorly.)
+    /// under), 1 m of extra separation (more than the lock-step flights' tracking error) and a
+    /// control-rate weight of 1e-2, which costs about 1 % of t_f on paper10 and keeps its
+    /// dense-grid refinement settling (the measurements are in docs/planner.md, "Flight margin").
     fn default() -> Self {
         Self {
             tilt_deg: 20.0,
+            yaw_deg: 0.0,
             speed_m_s: 8.0,
             control_rate_weight: 1e-2,
             separation_extra_m: 1.0,
@@ -334,6 +336,7 @@ struct RawRrt {
 #[serde(deny_unknown_fields)]
 struct RawFlight {
     tilt_deg: Option<f64>,
+    yaw_deg: Option<f64>,
     speed_m_s: Option<f64>,
     control_rate_weight: Option<f64>,
     separation_extra_m: Option<f64>,
@@ -551,6 +554,7 @@ impl Scenario {
                 let d = FlightMargin::default();
                 let fm = FlightMargin {
                     tilt_deg: ck.positive(f.tilt_deg.unwrap_or(d.tilt_deg), "flight_margin.tilt_deg")?,
+                    yaw_deg: ck.finite(f.yaw_deg.unwrap_or(d.yaw_deg), "flight_margin.yaw_deg")?,
                     speed_m_s: ck.positive(f.speed_m_s.unwrap_or(d.speed_m_s), "flight_margin.speed_m_s")?,
                     control_rate_weight: ck.finite(
                         f.control_rate_weight.unwrap_or(d.control_rate_weight),
@@ -629,6 +633,13 @@ impl Scenario {
                     "flight_margin.tilt_deg",
                     f.tilt_deg,
                     &format!("must be in (0, bounds.angle_deg = {}]", self.bounds.angle_deg),
+                ));
+            }
+            if !(f.yaw_deg >= 0.0 && f.yaw_deg <= self.bounds.angle_deg) {
+                return Err(ck.invalid(
+                    "flight_margin.yaw_deg",
+                    f.yaw_deg,
+                    &format!("must be in [0, bounds.angle_deg = {}]", self.bounds.angle_deg),
                 ));
             }
             if !(f.speed_m_s > 0.0 && f.speed_m_s <= self.bounds.speed_m_s) {
@@ -749,8 +760,8 @@ impl Scenario {
         );
         if let Some(f) = &self.flight_margin {
             t += &format!(
-                "\n[flight_margin]\ntilt_deg = {:?}\nspeed_m_s = {:?}\ncontrol_rate_weight = {:e}\nseparation_extra_m = {:?}\n",
-                f.tilt_deg, f.speed_m_s, f.control_rate_weight, f.separation_extra_m
+                "\n[flight_margin]\ntilt_deg = {:?}\nyaw_deg = {:?}\nspeed_m_s = {:?}\ncontrol_rate_weight = {:e}\nseparation_extra_m = {:?}\n",
+                f.tilt_deg, f.yaw_deg, f.speed_m_s, f.control_rate_weight, f.separation_extra_m
             );
         }
         for a in &self.airframes {

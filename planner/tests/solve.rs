@@ -1,6 +1,8 @@
 //! End-to-end solves: paper10 (E20 dense-grid safety, t_f against the independent GPM solver), a
 //! small crossing scenario, infeasible scenarios (explicit status, nothing written) and the CLI.
 
+mod common;
+
 use ipc_types::{Plan, Reference};
 use planner::{solve, Guess, Method, Options, Scenario, Status};
 use std::path::{Path, PathBuf};
@@ -14,101 +16,149 @@ fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name)
 }
 
-/// Independent check of a plan on a dense grid: separation and bounds by `sample_full`.
-fn check_plan(plan: &Plan, scn: &Scenario) -> (f64, f64) {
+/// The acceleration of the controls `[φ, θ, ψ, T]` by eq. 4, `V̇ = g e3 + T R(φ, θ, ψ) e3` (NED,
+/// Z-Y-X Euler angles; `common`'s `attitude` is its inverse).
+fn acceleration(u: [f64; 4]) -> [f64; 3] {
+    let [phi, theta, psi, t] = u;
+    let (sf, cf) = phi.sin_cos();
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    [
+        t * (cp * st * cf + sp * sf),
+        t * (sp * st * cf - cp * sf),
+        9.81 + t * ct * cf,
+    ]
+}
+
+/// What [`check_plan`] finds.
+#[derive(Debug, Clone, Copy)]
+struct PlanCheck {
+    /// Smallest distance between two airframes on the grid (m).
+    min_sep: f64,
+    /// Largest excess over the state bounds on the grid (m or m/s).
+    bound_excess: f64,
+    /// Largest `|V̇ − a(u)|` at the control times (m/s²): the derivative of the plan's velocity
+    /// interpolant against the acceleration its controls give by eq. 4.
+    dynamics: f64,
+    /// Largest distance of a trajectory's ends from its start and goal (m).
+    ends: f64,
+}
+
+/// Independent check of a plan: separation and the state bounds on a dense grid by `sample`,
+/// the ends against the scenario's start and goal, and the plan's motion against its controls
+/// (eq. 4 at every control time, [`acceleration`], the velocity interpolant differentiated by the product formula
+/// of `common::lagrange`, not the planner's barycentric one), so a plan whose controls do not fly
+/// its path (a constant hover, say) fails. The bounds on the controls: `common::check_controls`.
+fn check_plan(plan: &Plan, scn: &Scenario) -> PlanCheck {
     let tf = plan.tf_s;
     let n = 2000;
     let b = &scn.bounds;
-    let ang = b.angle_deg.to_radians();
     let (mut min_sep, mut worst) = (f64::INFINITY, 0.0_f64);
-    let ctl = &plan.trajectories[0].data().control_t_s;
-    let (c0, c1) = (ctl[0], ctl[ctl.len() - 1]);
     for s in 0..=n {
         let t = tf * s as f64 / n as f64;
-        let samples: Vec<_> = plan.trajectories.iter().map(|tr| tr.sample_full(t)).collect();
-        for (r, u) in &samples {
-            // Controls are bounded at the nodes (checked below); between them only states are.
-            let _ = (u, c0, c1);
-            let u: [f64; 4] = [0.0, 0.0, 0.0, -9.81];
+        let samples: Vec<_> = plan.trajectories.iter().map(|tr| tr.sample(t)).collect();
+        for r in &samples {
             worst = worst.max(r.p_ned[0].abs() - b.xy_m).max(r.p_ned[1].abs() - b.xy_m);
             worst = worst.max(r.p_ned[2]).max(-r.p_ned[2] - b.alt_max_m);
             for c in 0..3 {
                 worst = worst.max(r.v_ned[c].abs() - b.speed_m_s);
-                worst = worst.max(u[c].abs() - ang);
             }
-            worst = worst.max(b.thrust_min_m_s2 - u[3]).max(u[3] - b.thrust_max_m_s2);
         }
         for i in 0..samples.len() {
             for j in i + 1..samples.len() {
-                let (a, c) = (samples[i].0.p_ned, samples[j].0.p_ned);
+                let (a, c) = (samples[i].p_ned, samples[j].p_ned);
                 let d = ((a[0] - c[0]).powi(2) + (a[1] - c[1]).powi(2) + (a[2] - c[2]).powi(2)).sqrt();
                 min_sep = min_sep.min(d);
             }
         }
     }
-    (min_sep, worst)
-}
-
-fn check_ends(plan: &Plan, scn: &Scenario) {
+    let (mut dynamics, mut ends) = (0.0_f64, 0.0_f64);
     for (tr, a) in plan.trajectories.iter().zip(&scn.airframes) {
-        let s = tr.sample(0.0);
-        let e = tr.sample(plan.tf_s);
-        for c in 0..3 {
-            assert!((s.p_ned[c] - a.start[c]).abs() < 1e-9);
-            // The state polynomial at t_f against the quadrature end point (eq. 15-16).
-            assert!(
-                (e.p_ned[c] - a.goal[c]).abs() < 0.05,
-                "end {:?} vs goal {:?}",
-                e.p_ned,
-                a.goal
-            );
-        }
-        let (_, u0) = tr.sample_full(0.0);
-        for c in 0..3 {
-            assert!(u0[c].abs() < 1e-5, "Θ(t0) = {:?} (E17)", u0);
-        }
-    }
-}
-
-#[test]
-fn paper10_k20_nlp_converges_safely_and_matches_the_reference() {
-    let scn = scenario("paper10.toml");
-    // The straight-line guess (E21: at N = 10 the RRT guess did not help IPOPT either; the RRT
-    // guess is measured by the benchmark). The Euler-angle NLP is the paper's problem as it is,
-    // the one the independent IPOPT solver solved.
-    for guess in [Guess::Straight] {
-        let sol = solve(
-            &scn,
-            &Options {
-                guess: Some(guess),
-                method: Some(Method::Nlp),
-                ..Options::default()
-            },
-        )
-        .unwrap();
-        let s = &sol.summary;
-        assert_eq!(s.status, Status::Converged, "{}", s.text());
-        let plan = sol.plan.expect("a converged solve yields a plan");
-        assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
-        assert!(s.dense_max_bound_violation <= 1e-3, "{}", s.text());
-        assert!(s.max_node_violation <= 1e-5, "{}", s.text());
-        // IPOPT on the same transcription: 26.06 s at K = 20 (ERRATA reference values).
-        assert!((s.tf_s - 26.06).abs() <= 0.005 * 26.06, "t_f = {} ({guess:?})", s.tf_s);
-        let (sep, worst) = check_plan(&plan, &scn);
-        assert!(sep >= 5.0 - 1e-6, "independent dense check: separation {sep}");
-        assert!(worst <= 1e-3, "independent dense check: bound excess {worst}");
-        check_ends(&plan, &scn);
-        for tr in &plan.trajectories {
-            for u in &tr.data().controls {
-                for c in 0..3 {
-                    assert!(u[c].abs() <= 25f64.to_radians() + 1e-9);
-                }
-                assert!(u[3] >= -19.62 - 1e-9 && u[3] <= 1e-9);
+        let d = tr.data();
+        let v = |t: f64| {
+            let w = common::lagrange(&d.state_t_s, t);
+            [0, 1, 2].map(|c| w.iter().zip(&d.v_ned_m_s).map(|(w, v)| w * v[c]).sum::<f64>())
+        };
+        let h = 1e-4 * (d.tf_s - d.t0_s);
+        for (t, u) in d.control_t_s.iter().zip(&d.controls) {
+            let (vp, vm) = (v(t + h), v(t - h));
+            let acc = acceleration(*u);
+            for c in 0..3 {
+                dynamics = dynamics.max(((vp[c] - vm[c]) / (2.0 * h) - acc[c]).abs());
             }
         }
-        assert_eq!(plan.trajectories.len(), 10);
-        assert_eq!(plan.trajectories[0].data().state_t_s.len(), 21);
+        let (s, e) = (tr.sample(d.t0_s), tr.sample(plan.tf_s));
+        for c in 0..3 {
+            ends = ends
+                .max((s.p_ned[c] - a.start[c]).abs())
+                .max((e.p_ned[c] - a.goal[c]).abs());
+        }
     }
+    PlanCheck {
+        min_sep,
+        bound_excess: worst,
+        dynamics,
+        ends,
+    }
+}
+
+/// The plan of `plan`'s paths with every control a level hover (`[0, 0, 0, −g]`), or, with
+/// `still`, hovering at the starts throughout: what a solver that returned its guess's controls,
+/// or nothing at all, would deliver.
+fn hovering(plan: &Plan, still: bool) -> Plan {
+    let trajectories = plan
+        .trajectories
+        .iter()
+        .map(|tr| {
+            let mut d = tr.data().clone();
+            for u in &mut d.controls {
+                *u = [0.0, 0.0, 0.0, -9.81];
+            }
+            d.a_ned_m_s2.iter_mut().for_each(|a| *a = [0.0; 3]);
+            if still {
+                let p0 = d.p_ned_m[0];
+                d.p_ned_m.iter_mut().for_each(|p| *p = p0);
+                d.v_ned_m_s.iter_mut().for_each(|v| *v = [0.0; 3]);
+            }
+            ipc_types::Trajectory::new(d).unwrap()
+        })
+        .collect();
+    Plan {
+        tf_s: plan.tf_s,
+        trajectories,
+    }
+}
+
+/// The Euler-angle NLP is the paper's problem as it is, the one the independent IPOPT solver
+/// solved: at the nodes its t_f matches IPOPT's 26.06 s at K = 20 (ERRATA reference values), from
+/// the straight-line guess (E21: at N = 10 the RRT guess did not help IPOPT either; the RRT guess
+/// is measured by the benchmark). Its minimum-time controls are bang-bang, and between the nodes
+/// their interpolant leaves the bounds (E20); the NLP does not refine its controls, so it delivers
+/// no plan and names the bound, where and by how much.
+#[test]
+fn paper10_k20_nlp_matches_the_reference_at_the_nodes_and_names_its_control_excess() {
+    let mut scn = scenario("paper10.toml");
+    scn.solver.max_refinements = 5;
+    let sol = solve(
+        &scn,
+        &Options {
+            guess: Some(Guess::Straight),
+            method: Some(Method::Nlp),
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    let s = &sol.summary;
+    assert!((s.tf_nodes_s - 26.06).abs() <= 0.005 * 26.06, "{}", s.text());
+    assert!(s.max_node_violation <= 1e-5, "{}", s.text());
+    assert_eq!(s.status, Status::UnsafeBetweenNodes, "{}", s.text());
+    assert!(sol.plan.is_none());
+    assert!(s.dense_max_control_excess > 1e-3, "{}", s.text());
+    let c = s.conflicts.join("; ");
+    assert!(
+        c.contains("control bound exceeded by") && c.contains("does not refine") && c.contains("airframe"),
+        "{c}"
+    );
 }
 
 #[test]
@@ -117,9 +167,20 @@ fn crossing_scenario_is_separated_between_the_nodes() {
     let sol = solve(&scn, &Options::default()).unwrap();
     assert_eq!(sol.summary.status, Status::Converged, "{}", sol.summary.text());
     let plan = sol.plan.unwrap();
-    let (sep, worst) = check_plan(&plan, &scn);
-    assert!(sep >= 5.0 - 1e-6, "separation {sep}");
-    assert!(worst <= 1e-3, "bound excess {worst}");
+    let pc = check_plan(&plan, &scn);
+    assert!(pc.min_sep >= 5.0 - 1e-6, "{pc:?}");
+    assert!(pc.bound_excess <= 1e-3, "{pc:?}");
+    assert!(pc.dynamics <= 1e-4 && pc.ends <= 0.05, "{pc:?}");
+    // The check fails a plan whose controls do not fly its path, or that does not fly at all.
+    let moving = check_plan(&hovering(&plan, false), &scn);
+    assert!(moving.dynamics > 1.0, "hover controls on the plan's path: {moving:?}");
+    let still = check_plan(&hovering(&plan, true), &scn);
+    assert!(still.ends > 10.0, "hovering at the starts: {still:?}");
+    // Controls between the nodes too (E20), and E17 at t0: level thrust, zero yaw.
+    let a = scn.bounds.angle_deg.to_radians();
+    let c = common::check_controls(&plan, a, a, scn.bounds.thrust_min_m_s2, 2000);
+    assert!(c.node_excess <= 1e-9 && c.dense_excess <= 1e-3, "{c:?}");
+    assert!(c.yaw_t0 <= 1e-6 && c.a_h_t0 <= 1e-6, "{c:?}");
     // Four airframes through one point cannot all fly straight: the lower bound is 8 + 10/a.
     assert!(sol.summary.tf_s > 8.0);
 }
@@ -147,7 +208,8 @@ fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
         ])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    // Solved without a plan: exit 1 (2 is bad input or usage).
+    assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["status"], "infeasible");
     assert!(!plan.exists());
@@ -155,7 +217,7 @@ fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
 }
 
 #[test]
-fn sqp_detects_infeasibility_the_presolve_misses() {
+fn both_methods_detect_infeasibility_the_presolve_misses() {
     // Two airframes; t_f capped between the presolve bound and the true optimum.
     let text = "separation_m = 5.0\nk = 10\n[bounds]\nxy_m = 300.0\nalt_max_m = 300.0\nspeed_m_s = 10.0\nangle_deg = 25.0\n\
                 thrust_min_m_s2 = -19.62\nthrust_max_m_s2 = 0.0\n[solver]\nguess = \"straight\"\ntf_max_s = 5.95\n\
@@ -177,8 +239,18 @@ fn sqp_detects_infeasibility_the_presolve_misses() {
             ..Options::default()
         };
         let opt = solve(&free, &opts).unwrap().summary;
-        assert_eq!(opt.status, Status::Converged, "{method:?}");
-        assert!(opt.tf_s > 6.0, "optimum {} must exceed the cap ({method:?})", opt.tf_s);
+        // The NLP's bang-bang controls leave their bounds between the nodes (it does not refine
+        // them), but its nodes-only optimum is what the cap must cut.
+        let solved = match method {
+            Method::Convex => opt.status == Status::Converged,
+            Method::Nlp => matches!(opt.status, Status::Converged | Status::UnsafeBetweenNodes),
+        };
+        assert!(solved, "{method:?}: {}", opt.text());
+        assert!(
+            opt.tf_nodes_s > 6.0,
+            "optimum {} must exceed the cap ({method:?})",
+            opt.tf_nodes_s
+        );
         let sol = solve(&scn, &opts).unwrap();
         assert_eq!(
             sol.summary.status,
@@ -241,4 +313,48 @@ fn cli_solve_writes_plan_and_json_summary() {
         .unwrap();
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(Scenario::load(&g).unwrap().airframes.len(), 3);
+}
+
+/// `planner sweep` runs the robustness sweep in Rust (no python): one line per case, both guesses,
+/// the paper's problem and the flight plan, the totals, the ordered table in `--out`; exit 0 when
+/// every case converged, 2 on a bad option.
+#[test]
+fn cli_sweep_runs_the_cases_and_reports_them() {
+    let d = std::env::temp_dir().join(format!("planner-test-{}-sweep", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args([
+            "sweep",
+            "--airframes",
+            "2",
+            "--seeds",
+            "1",
+            "--jobs",
+            "2",
+            "--out",
+            d.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    let cases: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(cases.len(), 4, "{text}");
+    for problem in ["nodes", "flight"] {
+        for guess in ["rrt", "straight"] {
+            assert!(
+                cases
+                    .iter()
+                    .any(|l| l.starts_with(&format!("2 1 {guess} {problem} converged"))),
+                "{text}"
+            );
+        }
+    }
+    assert!(text.contains("# 4 cases, 4 converged"), "{text}");
+    let table = std::fs::read_to_string(d.join("sweep.txt")).unwrap();
+    assert_eq!(table.lines().count(), 6, "{table}");
+    let bad = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args(["sweep", "--airframes", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
 }

@@ -1,0 +1,81 @@
+//! The `convex` method (the default): an SQP on the convex reformulation of eq. 4, every subproblem
+//! a convex quadratic cone program solved by clarabel.
+//!
+//! # Why a reformulation
+//! In the time-scaled variables of [`crate::transcription`] (`W = sV`, `σ = s²`) write the control as
+//! the specific thrust vector `F̂ = σ R(Θ) e3 T` instead of `(Θ, T̂)`. Then eq. 4 collocates linearly,
+//!
+//! * `Σ_m D_km P_m − W_k = 0`, `Σ_m D_km W_m − σ g e3 − F̂_k = 0` (eq. 17),
+//! * end point by quadrature (eq. 15-16): `Σ_k w_k W_k = P_goal − P_0`, `Σ_k w_k (σ g e3 + F̂_k) = 0`,
+//!
+//! and every bound of eq. 5 and E16 becomes a convex cone:
+//!
+//! * speed `|V_c| ≤ v_max` ⇔ `W_c² ≤ v_max² σ` (a rotated second-order cone),
+//! * thrust `|T| ≤ 2g` ⇔ `‖F̂‖ ≤ |T_min| σ` (a second-order cone); `T ≤ 0` follows from the
+//!   attitude rows,
+//! * attitude `|φ|, |θ|, |ψ| ≤ α` (eq. 5, E23): the set of thrust directions it reaches is not
+//!   convex (a notch on each axis), so each node's `F̂` is held in one of its convex pieces, chosen
+//!   from the iterate ([`crate::attitude`]: linear rows and one second-order cone per node); the
+//!   yaw is free, and the plan's yaws are chosen after the solve ([`crate::yaw`]),
+//! * the initial attitude of eq. 8 / E17: `F̂_x, F̂_y` of the control interpolant vanish at
+//!   `τ = −1` (the attitude of the interpolated thrust is level at t0, and its yaw interpolant is
+//!   zero there).
+//!
+//! Between the nodes (E20) the dense check adds the same cones on the interpolants of eq. 13-14
+//! (speed, thrust and attitude at a refinement point), and thrust and attitude hold at the midpoint
+//! of every interval between LG points from the first round. A flight plan
+//! (`Transcription::level_at_end`) also ends at hover thrust, `F̂(τ = 1) = −σ g e3`, and holds the
+//! yaw at 0 (its [`crate::FlightMargin::yaw_deg`]), which leaves one piece, the ψ = 0 square.
+//!
+//! E17 read on the thrust vector differs from the Euler-angle NLP's reading, on its attitude
+//! interpolant (whose acceleration interpolant need not be level at t0): at K = 20 it costs
+//! paper10 about 0.1 s of t_f (docs/planner.md).
+
+//! # The iteration
+//! Only the separation of eq. 9 / E18 stays nonconvex. Its Lagrangian curvature is negative
+//! semidefinite (`‖·‖` is convex and the constraint is `‖·‖ ≥ s_min`), so the convexified Hessian
+//! the SQP uses ([`crate::nlp`] clips it) is exactly the objective's own; the subproblem keeps the
+//! convex constraints exact and linearises the separation at the current iterate,
+//! `n̂ᵀ(P_i − P_j) ≥ s_min` with `n̂` the unit direction between the airframes. That half-space lies
+//! inside the true feasible set, so from a feasible iterate every subproblem is feasible, every
+//! step is feasible and `t_f` decreases monotonically (the convex-concave procedure): no merit
+//! function or line search is needed. (A flight plan's control-rate weight trades σ against the
+//! rate term, and σ then moves by up to about 1e-5 relative either way between late steps, as on
+//! the generated 40-airframe flight plans.) From an infeasible guess the separation rows carry ℓ1
+//! slacks with a growing penalty until they vanish.
+//!
+//! Separation rows enter for the node pairs closer than `s_min + band`; a step that brings an outside
+//! pair below `s_min` is re-solved with that pair added, or, where those pairs concern few
+//! airframes, repaired by a partial round over them with the others held at the step
+//! ([`ConvexSettings::repair_max_fraction`]; σ may then end above the previous iterate's, the one
+//! exception to its monotone decrease). Refinement points (E20) enter as the
+//! same rows on the interpolants of eq. 13-14. The iteration ends when a feasible step no longer
+//! lowers σ (relative change below `tol_obj`), or at once when no separation row binds at the step:
+//! then the step solves the true problem locally, since `‖Δ‖ ≥ n̂ᵀΔ > s_min` there. With
+//! [`ConvexSettings::provisional`] it ends at the first feasible step instead, and the caller goes on
+//! from there.
+
+//!
+//! # Modules, by role
+//! [`layout`] (the variables and their map to the transcription's), [`separation`] (the linearised
+//! rows), [`assembly`] (one subproblem), [`condensed`] (one airframe's subproblem in fewer variables,
+//! for [`crate::ipm`]), [`scaling`], [`subproblem`] (clarabel, or [`crate::ipm`] for one airframe), [`feasibility`]
+//! (node-constraint check, infeasibility report), [`iteration`] (the sequence of subproblems) and
+//! [`rounds`] (partial rounds and repairs, and the driver of the iteration).
+
+pub mod assembly;
+pub mod condensed;
+pub mod feasibility;
+pub mod iteration;
+pub mod layout;
+pub mod rounds;
+pub mod scaling;
+pub mod separation;
+pub mod subproblem;
+#[cfg(test)]
+pub(crate) mod tests;
+
+pub use feasibility::max_node_violation;
+pub use iteration::{ConvexResult, ConvexSettings};
+pub use rounds::{point_airframes, solve, solve_round, solve_with};
+pub use separation::Keepout;

@@ -1,0 +1,816 @@
+//! Rounds of the convex method that solve only the airframes they concern (refinement rounds, E20,
+//! and repairs of steps that crowd few airframes), and the driver of the iteration that runs them.
+//!
+//! # Why
+//! A round adds point constraints to some airframes, and the airframes are coupled only through
+//! the common `σ` and the separation rows. So a round solves the airframes its new points are on
+//! and holds the others, which enter the subproblem as fixed points to keep `s_min` from
+//! ([`Keepout`]): their positions at the nodes where a pair is within the working set's band, and
+//! at the refinement separation points of a solved and a held airframe.
+//!
+//! # Why the held airframes stay feasible
+//! A round only adds constraints, so its `σ` is bounded below by the current one (imposed as
+//! `t_f ≥` the current `t_f`). A held airframe keeps `P` and `W` at the nodes (its path in `τ`, and
+//! its distance to every other held airframe, are unchanged) and takes `F̂ = D W − σ g e3` at the
+//! new `σ`, which keeps eq. 17 and both end-point equations exact. With `Δσ ≥ 0` every convex
+//! constraint of the program only loosens: `W² ≤ v² σ`; `‖F̂ − Δσ g e3‖ ≤ ‖F̂‖ + Δσ g ≤ 2g σ`; the
+//! tilt rows `|F̂_x|, |F̂_y| ≤ tan α (−F̂_z)`; the hover end `F̂(1) = −σ g e3`; the control-rate term
+//! (differences of `F̂`) does not change. The merged iterate is checked against every node
+//! constraint of the whole program all the same (the separation of solved from held airframes
+//! included), and a round whose subproblems do not converge, or whose merged iterate fails the
+//! check, is solved again over all airframes. Between the nodes, the dense check that follows
+//! every round sees a solved airframe too close to a held one and adds a separation point.
+//!
+//! What it gives up: a held airframe in contact with a solved one does not move aside for it, so
+//! a round may end at a slightly different local optimum. A flight plan's objective also weighs
+//! the control rates, and a whole round may trade `σ` down against them; a partial round keeps `σ`
+//! at or above its current value, as the held airframes need.
+
+use super::feasibility::max_node_violation;
+use super::iteration::{ConvexResult, ConvexSettings, Iteration};
+use super::layout::hold_at_sigma;
+use super::separation::Keepout;
+use crate::iteration_log::IterationRecord;
+use crate::scenario::dist;
+use crate::status::Status;
+use crate::transcription::{Limits, PointConstraint, Transcription, NV};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Largest node-constraint violation ([`max_node_violation`]) a merged round may have; the rounds
+/// over all airframes end at 1e-8 to 5e-7.
+const HELD_TOL: f64 = 1e-6;
+
+/// The airframes a point constraint is on.
+pub fn point_airframes(pc: &PointConstraint) -> [Option<usize>; 2] {
+    match pc {
+        PointConstraint::Separation { i, j, .. } => [Some(*i), Some(*j)],
+        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => {
+            [Some(*i), None]
+        }
+    }
+}
+
+/// What the solved airframes (`map[i]` is `Some`) keep `s_min` from: the held airframes'
+/// positions in `x0` at the nodes where a pair is closer than `s_min + band_m`, and at every
+/// refinement separation point between a solved and a held airframe.
+fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) -> Vec<Keepout> {
+    let na = tr.airframes();
+    let p = |i: usize, k: usize| tr.node_pos(x0, i, k);
+    let mut out = Vec::new();
+    for i in 0..na {
+        let Some(a) = map[i] else { continue };
+        for j in (0..na).filter(|&j| map[j].is_none()) {
+            for k in 0..tr.lg.k {
+                if dist(p(i, k), p(j, k)) < tr.sep + band_m {
+                    out.push(Keepout {
+                        i: a,
+                        node: Some(k),
+                        basis: Vec::new(),
+                        p: p(j, k),
+                    });
+                }
+            }
+        }
+    }
+    for pc in &tr.extra {
+        let PointConstraint::Separation { i, j, basis, .. } = pc else {
+            continue;
+        };
+        let (solved, held) = match (map[*i], map[*j]) {
+            (Some(a), None) => (a, *j),
+            (None, Some(a)) => (a, *i),
+            _ => continue,
+        };
+        out.push(Keepout {
+            i: solved,
+            node: None,
+            basis: basis.clone(),
+            // Summed as the separation rows sum the interpolant (start term apart), so that the
+            // keep-out and the row agree to the bit (`Transcription::pos_at` sums in another order).
+            p: {
+                let mut q = [0.0; 3];
+                for (c, qc) in q.iter_mut().enumerate() {
+                    *qc = basis[0] * tr.starts[held][c]
+                        + (1..basis.len()).map(|m| basis[m] * p(held, m - 1)[c]).sum::<f64>();
+                }
+                q
+            },
+        });
+    }
+    out
+}
+
+/// `pc` with its airframe indices mapped by `map`, or `None` if one is not mapped.
+fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstraint> {
+    let mut out = pc.clone();
+    match &mut out {
+        PointConstraint::Separation { i, j, .. } => {
+            *i = map[*i]?;
+            *j = map[*j]?;
+        }
+        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => {
+            *i = map[*i]?
+        }
+    }
+    Some(out)
+}
+
+/// Runs the iteration on `tr` from the transcription variables `x0`, repairing steps that crowd
+/// few airframes ([`ConvexSettings::repair_max_fraction`]); with [`ConvexSettings::separable`],
+/// the airframes apart where no separation row couples them at `x0` ([`components`]), merged at
+/// the largest t_f, or all together where they are coupled or the merge fails.
+pub fn solve(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ConvexResult {
+    if !s.separable {
+        return drive(tr, x0, s, &[], log, true);
+    }
+    let ids: Vec<usize> = (0..tr.airframes()).collect();
+    let spent = match decomposed(
+        tr,
+        x0,
+        &ids,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        false,
+    ) {
+        Ok(r) => return r,
+        Err(spent) => spent,
+    };
+    with_spent(spent, s, x0, |st| drive(tr, x0, st, &[], log, true))
+}
+
+/// `run` with the iterations `spent` has left, its counts added; the round ending where it began
+/// (`x0`) when none are left.
+fn with_spent(
+    spent: Option<ConvexResult>,
+    s: &ConvexSettings,
+    x0: &[f64],
+    run: impl FnOnce(&ConvexSettings) -> ConvexResult,
+) -> ConvexResult {
+    let Some(spent) = spent else {
+        return run(s);
+    };
+    let left = s.max_iterations.saturating_sub(spent.iterations);
+    if left == 0 {
+        return ConvexResult {
+            x: x0.to_vec(),
+            status: Status::IterationLimit,
+            conflicts: Vec::new(),
+            ..spent
+        };
+    }
+    let mut r = run(&ConvexSettings {
+        max_iterations: left,
+        ..*s
+    });
+    r.iterations += spent.iterations;
+    r.qp_s += spent.qp_s;
+    r.eval_s += spent.eval_s;
+    r
+}
+
+/// [`solve`] with separation rows to fixed points besides those between the airframes, without
+/// repairs.
+pub fn solve_with(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ConvexSettings,
+    keepouts: &[Keepout],
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ConvexResult {
+    drive(tr, x0, s, keepouts, log, false)
+}
+
+/// Runs a refinement round of the convex method on `tr` from `x0` (the previous round's solution),
+/// solving the airframes in `touched` (those the round's new points are on) and holding the
+/// others; over all airframes when `touched` holds every one, or when the partial round fails
+/// (module doc).
+pub fn solve_round(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ConvexSettings,
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> ConvexResult {
+    round(tr, x0, touched, s, log, true)
+}
+
+/// The iteration, with repairs when `repair`: a step that asks for one gets a round over its
+/// airframes from the step (whose own whole-program fallback does not repair, so repairs do not
+/// nest), within the iterations the step left.
+fn drive(
+    tr: &Transcription,
+    x0: &[f64],
+    s: &ConvexSettings,
+    keepouts: &[Keepout],
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
+) -> ConvexResult {
+    let mut it = Iteration::new(tr, x0, s, keepouts);
+    while let Some(rep) = it.run(
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        repair,
+    ) {
+        let r = round(
+            tr,
+            &rep.step,
+            &rep.airframes,
+            &ConvexSettings {
+                max_iterations: it.iterations_left(),
+                ..*s
+            },
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            false,
+        );
+        it.repaired(r);
+    }
+    it.finish()
+}
+
+/// [`solve_round`], whose whole-program fallback repairs steps only when `repair`; with
+/// [`ConvexSettings::separable`], the touched airframes apart where no separation row couples
+/// them ([`decomposed`]), else together.
+fn round(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
+) -> ConvexResult {
+    if !s.separable {
+        return round_together(tr, x0, touched, s, log, repair);
+    }
+    let na = tr.airframes();
+    let ids: Vec<usize> = (0..na).filter(|i| touched.is_empty() || touched.contains(i)).collect();
+    let spent = match decomposed(
+        tr,
+        x0,
+        &ids,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        true,
+    ) {
+        Ok(r) => return r,
+        Err(spent) => spent,
+    };
+    with_spent(spent, s, x0, |st| round_together(tr, x0, touched, st, log, repair))
+}
+
+/// A round over the airframes in `touched` as one program (all of them when `touched` is empty
+/// or holds every one), falling back to the whole program when a partial round fails.
+fn round_together(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    repair: bool,
+) -> ConvexResult {
+    let na = tr.airframes();
+    if touched.is_empty() || (0..na).all(|i| touched.contains(&i)) {
+        return drive(tr, x0, s, &[], log, repair);
+    }
+    let part = match partial(
+        tr,
+        x0,
+        touched,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+    ) {
+        Ok(merged) => return merged,
+        Err(part) => part,
+    };
+    // The whole round, within the iterations the partial one left.
+    let left = s.max_iterations.saturating_sub(part.iterations);
+    if left == 0 {
+        // Out of iterations: the round ends where it began (`part.x` is the partial program's).
+        return ConvexResult {
+            x: x0.to_vec(),
+            status: Status::IterationLimit,
+            conflicts: Vec::new(),
+            ..part
+        };
+    }
+    let mut full = drive(
+        tr,
+        x0,
+        &ConvexSettings {
+            max_iterations: left,
+            ..*s
+        },
+        &[],
+        log,
+        repair,
+    );
+    full.iterations += part.iterations;
+    full.qp_s += part.qp_s;
+    full.eval_s += part.eval_s;
+    full
+}
+
+/// The partial round of [`solve_round`] alone: the airframes in `touched` (some, not all)
+/// solved, the others held at `x0`. `Ok` with the merged iterate when the partial round converged
+/// and the merge meets every node constraint of `tr`; `Err` with the partial round's own result
+/// (for its iteration count and times) otherwise. Its iteration never repairs a step itself.
+fn partial(
+    tr: &Transcription,
+    x0: &[f64],
+    touched: &[usize],
+    s: &ConvexSettings,
+    log: Option<&mut dyn FnMut(&IterationRecord)>,
+) -> Result<ConvexResult, ConvexResult> {
+    let ids: Vec<usize> = (0..tr.airframes()).filter(|i| touched.contains(i)).collect();
+    debug_assert!(
+        !ids.is_empty() && ids.len() < tr.airframes(),
+        "a partial round solves some airframes, not all"
+    );
+    let part = solve_part(tr, x0, &ids, s, log, true);
+    merge(tr, x0, std::slice::from_ref(&part))
+}
+
+/// One part of a round: the airframes `ids` of `tr` solved as a program of their own from `x0`,
+/// keeping `s_min` from the others held at `x0` ([`keepouts`]), with `t_f` at least the current
+/// one when `floor` (a refinement round only adds constraints).
+struct Part {
+    ids: Vec<usize>,
+    sub: Transcription,
+    r: ConvexResult,
+}
+
+fn solve_part(
+    tr: &Transcription,
+    x0: &[f64],
+    ids: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Part {
+    let na = tr.airframes();
+    let mut map = vec![None; na];
+    for (a, &i) in ids.iter().enumerate() {
+        map[i] = Some(a);
+    }
+    let mut sub = Transcription::new(
+        tr.lg.clone(),
+        ids.iter().map(|&i| tr.starts[i]).collect(),
+        ids.iter().map(|&i| tr.goals[i]).collect(),
+        Limits {
+            tf_min: if floor {
+                tr.limits.tf_min.max(tr.tf(x0))
+            } else {
+                tr.limits.tf_min
+            },
+            ..tr.limits
+        },
+        tr.sep,
+        tr.rate_weight,
+    );
+    sub.level_at_end = tr.level_at_end;
+    sub.band = tr.band;
+    sub.extra = tr.extra.iter().filter_map(|pc| remapped(pc, &map)).collect();
+    let mut y0 = vec![0.0; sub.isig() + 1];
+    for (a, &i) in ids.iter().enumerate() {
+        copy_airframe(x0, tr, i, &mut y0, &sub, a);
+    }
+    y0[sub.isig()] = x0[tr.isig()];
+    let r = {
+        let mut fwd = |rec: &IterationRecord| {
+            if let Some(f) = log.as_mut() {
+                f(rec)
+            }
+        };
+        solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
+    };
+    Part {
+        ids: ids.to_vec(),
+        sub,
+        r,
+    }
+}
+
+/// Copies airframe `fi` of `from` (in the layout of `ft`) to airframe `ti` of `to` (layout `tt`).
+fn copy_airframe(from: &[f64], ft: &Transcription, fi: usize, to: &mut [f64], tt: &Transcription, ti: usize) {
+    for k in 0..ft.lg.k {
+        for c in 0..NV {
+            to[tt.ix(ti, k, c)] = from[ft.ix(fi, k, c)];
+        }
+    }
+}
+
+/// The parts merged into `tr`'s iterate: every airframe at the largest σ of the parts (each
+/// stretched to it, which keeps it feasible, module doc), the airframes of no part held at `x0`.
+/// `Ok` if every part converged and the merge meets every node constraint of `tr` (the
+/// separation between parts and from the held airframes included); `Err` with the parts' summed
+/// counts otherwise.
+fn merge(tr: &Transcription, x0: &[f64], parts: &[Part]) -> Result<ConvexResult, ConvexResult> {
+    let sigma = parts
+        .iter()
+        .map(|p| p.r.x[p.sub.isig()])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut sum = parts[0].r.clone();
+    for p in &parts[1..] {
+        sum.iterations += p.r.iterations;
+        sum.qp_s += p.r.qp_s;
+        sum.eval_s += p.r.eval_s;
+        sum.provisional |= p.r.provisional;
+        if p.r.status != Status::Converged && sum.status == Status::Converged {
+            sum.status = p.r.status;
+            sum.conflicts = p.r.conflicts.clone();
+        }
+    }
+    if parts.iter().any(|p| p.r.status != Status::Converged) {
+        return Err(sum);
+    }
+    let mut x = hold_at_sigma(tr, x0, sigma);
+    for p in parts {
+        // The part at the common σ as it is (stretching by nothing is not exact in floating point).
+        let y = if p.r.x[p.sub.isig()] == sigma {
+            p.r.x.clone()
+        } else {
+            hold_at_sigma(&p.sub, &p.r.x, sigma)
+        };
+        for (a, &i) in p.ids.iter().enumerate() {
+            copy_airframe(&y, &p.sub, a, &mut x, tr, i);
+        }
+    }
+    // The argument above, checked on the merged iterate: it also covers the node separation of
+    // the parts from each other and from the held airframes beyond the keep-outs' band, and the
+    // linearised lower thrust bound of a scenario with `thrust_max < 0`, which the argument does
+    // not.
+    if max_node_violation(tr, &x, tr.sep) > HELD_TOL {
+        return Err(sum);
+    }
+    Ok(ConvexResult {
+        x,
+        airframes_solved: parts.iter().map(|p| p.ids.len()).sum(),
+        repairs: 0,
+        ..sum
+    })
+}
+
+/// The airframes `ids` in groups that no separation row of the coming subproblems couples at
+/// `x0`: two airframes join when a node pair of them is within `s_min + band_m` or a refinement
+/// separation point joins them.
+fn components(tr: &Transcription, x0: &[f64], ids: &[usize], band_m: f64) -> Vec<Vec<usize>> {
+    let na = tr.airframes();
+    let mut root: Vec<usize> = (0..na).collect();
+    fn find(root: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while root[r] != r {
+            r = root[r];
+        }
+        root[i] = r;
+        r
+    }
+    let join = |root: &mut Vec<usize>, i: usize, j: usize| {
+        let (a, b) = (find(root, i), find(root, j));
+        if a != b {
+            root[a.max(b)] = a.min(b);
+        }
+    };
+    for (n, &i) in ids.iter().enumerate() {
+        for &j in &ids[n + 1..] {
+            if (0..tr.lg.k).any(|k| dist(tr.node_pos(x0, i, k), tr.node_pos(x0, j, k)) < tr.sep + band_m) {
+                join(&mut root, i, j);
+            }
+        }
+    }
+    for pc in &tr.extra {
+        if let PointConstraint::Separation { i, j, .. } = pc {
+            if ids.contains(i) && ids.contains(j) {
+                join(&mut root, *i, *j);
+            }
+        }
+    }
+    let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
+    for &i in ids {
+        let r = find(&mut root, i);
+        match groups.iter_mut().find(|g| g.0 == r) {
+            Some(g) => g.1.push(i),
+            None => groups.push((r, vec![i])),
+        }
+    }
+    let groups: Vec<Vec<usize>> = groups.into_iter().map(|g| g.1).collect();
+    groups
+}
+
+/// A round over the airframes `ids` solved apart by [`components`], merged ([`merge`]), or `None`
+/// if they form one component, or a part does not converge, or the merge fails its check (the
+/// caller then solves them together); with the parts' counts spent either way. The parts run on
+/// [`ConvexSettings::part_threads`] threads when there is no log to write.
+fn decomposed(
+    tr: &Transcription,
+    x0: &[f64],
+    ids: &[usize],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Result<ConvexResult, Option<ConvexResult>> {
+    let comps = components(tr, x0, ids, s.band_m);
+    if comps.len() < 2 {
+        return Err(None);
+    }
+    let threads = s.part_threads.clamp(1, comps.len());
+    if threads > 1 && log.is_none() {
+        // The parts are independent: each on the next free thread, with the whole budget (a
+        // part's result does not depend on its limit unless it reaches it), the sum checked after.
+        let next = AtomicUsize::new(0);
+        let mut slots: Vec<Option<Part>> = (0..comps.len()).map(|_| None).collect();
+        std::thread::scope(|sc| {
+            let workers: Vec<_> = (0..threads)
+                .map(|_| {
+                    sc.spawn(|| {
+                        let mut mine = Vec::new();
+                        loop {
+                            let c = next.fetch_add(1, Ordering::Relaxed);
+                            if c >= comps.len() {
+                                break mine;
+                            }
+                            mine.push((c, solve_part(tr, x0, &comps[c], s, None, floor)));
+                        }
+                    })
+                })
+                .collect();
+            for w in workers {
+                for (c, part) in w.join().expect("a thread of a separable round panicked") {
+                    slots[c] = Some(part);
+                }
+            }
+        });
+        let parts: Vec<Part> = slots.into_iter().map(|p| p.expect("every part is solved")).collect();
+        if parts.iter().map(|p| p.r.iterations).sum::<usize>() > s.max_iterations {
+            let mut sum = parts[0].r.clone();
+            sum.iterations = s.max_iterations;
+            sum.status = Status::IterationLimit;
+            return Err(Some(sum));
+        }
+        return merge(tr, x0, &parts).map_err(Some);
+    }
+    let mut parts = Vec::with_capacity(comps.len());
+    let mut left = s.max_iterations;
+    for c in &comps {
+        let budget = ConvexSettings {
+            max_iterations: left,
+            ..*s
+        };
+        if left == 0 {
+            break;
+        }
+        let part = solve_part(
+            tr,
+            x0,
+            c,
+            &budget,
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            floor,
+        );
+        left = left.saturating_sub(part.r.iterations);
+        parts.push(part);
+    }
+    if parts.len() < comps.len() {
+        let mut sum = parts[0].r.clone();
+        sum.iterations = s.max_iterations;
+        sum.status = Status::IterationLimit;
+        return Err(Some(sum));
+    }
+    merge(tr, x0, &parts).map_err(Some)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lg::LegendreGauss;
+
+    /// Three airframes crossing at the origin and a fourth, 200 m away, on the longest leg: it
+    /// sets `t_f`, and no node pair of it comes near the others.
+    fn four() -> Transcription {
+        four_with_rate(0.0)
+    }
+
+    fn four_with_rate(rate_weight: f64) -> Transcription {
+        let lim = crate::convex::tests::limits();
+        Transcription::new(
+            LegendreGauss::new(11).unwrap(),
+            vec![
+                [-40.0, 0.0, -10.0],
+                [40.0, 0.0, -10.0],
+                [0.0, -40.0, -10.0],
+                [200.0, -60.0, -10.0],
+            ],
+            vec![
+                [40.0, 0.0, -10.0],
+                [-40.0, 0.0, -10.0],
+                [0.0, 40.0, -10.0],
+                [200.0, 60.0, -10.0],
+            ],
+            lim,
+            5.0,
+            rate_weight,
+        )
+    }
+
+    fn solved() -> (Transcription, Vec<f64>) {
+        solved_from(four())
+    }
+
+    fn solved_from(tr: Transcription) -> (Transcription, Vec<f64>) {
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let r = solve(&tr, &x0, &ConvexSettings::default(), None);
+        assert_eq!(r.status, Status::Converged);
+        (tr, r.x)
+    }
+
+    /// A speed point (0.9 v_max between two nodes mid-flight) on airframe 3, the one that sets t_f.
+    fn speed_point(tr: &mut Transcription) {
+        let tau = 0.5 * (tr.lg.tau[4] + tr.lg.tau[5]);
+        tr.add_points(vec![PointConstraint::State {
+            i: 3,
+            comp: 4,
+            tau,
+            basis: tr.lg.state_basis(tau),
+            upper: true,
+            limit: 9.0,
+        }]);
+    }
+
+    /// The argument of the module doc, checked on the constraints themselves: a solution held at a
+    /// 10 % larger σ meets every node constraint of the convex program; at a 10 % smaller one it
+    /// does not (the speed and thrust cones tighten), so the direction of the argument matters.
+    #[test]
+    fn held_airframes_stay_feasible_only_when_sigma_rises() {
+        let (tr, x) = solved();
+        let sig = x[tr.isig()];
+        assert!(max_node_violation(&tr, &x, tr.sep) < 1e-6);
+        let up = hold_at_sigma(&tr, &x, 1.1 * sig);
+        assert!((up[tr.isig()] - 1.1 * sig).abs() < 1e-12 * sig);
+        let v_up = max_node_violation(&tr, &up, tr.sep);
+        assert!(v_up < 1e-6, "held at 1.1 σ: violation {v_up}");
+        let down = hold_at_sigma(&tr, &x, 0.9 * sig);
+        let v_down = max_node_violation(&tr, &down, tr.sep);
+        assert!(v_down > 1e-2, "held at 0.9 σ: violation only {v_down}");
+    }
+
+    /// A round that adds a speed point (0.9 v_max between two nodes mid-flight) to the airframe
+    /// that sets t_f solves that airframe alone, and ends where the round over all four ends: same
+    /// t_f to 1e-7 relative, every node constraint of the full program met.
+    #[test]
+    fn a_partial_round_matches_the_full_round() {
+        let (mut tr, x) = solved();
+        speed_point(&mut tr);
+        let s = ConvexSettings::default();
+        let part = solve_round(&tr, &x, &[3], &s, None);
+        assert_eq!(part.airframes_solved, 1);
+        let full = solve(&tr, &x, &s, None);
+        assert_eq!(part.status, Status::Converged);
+        assert_eq!(full.status, Status::Converged);
+        let (tp, tfull) = (tr.tf(&part.x), tr.tf(&full.x));
+        assert!(
+            tfull > tr.tf(&x) * (1.0 + 1e-4),
+            "the point did not bind: t_f {tfull} from {}",
+            tr.tf(&x)
+        );
+        assert!(
+            (tp - tfull).abs() < 1e-7 * tfull,
+            "partial t_f {tp} against full {tfull}"
+        );
+        let v = max_node_violation(&tr, &part.x, tr.sep);
+        assert!(v < 1e-6, "partial round: node violation {v}");
+    }
+
+    /// A flight plan's round (control-rate weight, level arrival) solves the touched airframe alone
+    /// too: the held ones keep their node positions and velocities and their thrust differences (the
+    /// rate term), t_f does not fall, every node constraint of the full program holds, and t_f ends
+    /// within 1e-4 relative of the round over all four.
+    #[test]
+    fn a_partial_flight_round_holds_the_others_and_their_rate_term() {
+        let mut tr = four_with_rate(1e-2);
+        tr.level_at_end = true;
+        let (mut tr, x) = solved_from(tr);
+        speed_point(&mut tr);
+        let s = ConvexSettings::default();
+        let part = solve_round(&tr, &x, &[3], &s, None);
+        assert_eq!(part.status, Status::Converged);
+        assert_eq!(part.airframes_solved, 1);
+        let v = max_node_violation(&tr, &part.x, tr.sep);
+        assert!(v < 1e-6, "partial flight round: node violation {v}");
+        assert!(
+            tr.tf(&part.x) >= tr.tf(&x),
+            "t_f fell: {} from {}",
+            tr.tf(&part.x),
+            tr.tf(&x)
+        );
+        // F̂, the control the rate term weighs.
+        let thrust = |x: &[f64], i: usize, k: usize| crate::convex::layout::f_hat(&tr, x, i, k);
+        for i in 0..3 {
+            for k in 0..tr.lg.k {
+                for c in 0..6 {
+                    assert_eq!(
+                        part.x[tr.ix(i, k, c)],
+                        x[tr.ix(i, k, c)],
+                        "airframe {i} node {k} state {c}"
+                    );
+                }
+                if k + 1 < tr.lg.k {
+                    let (a0, a1) = (thrust(&x, i, k), thrust(&x, i, k + 1));
+                    let (b0, b1) = (thrust(&part.x, i, k), thrust(&part.x, i, k + 1));
+                    for c in 0..3 {
+                        let (da, db) = (a1[c] - a0[c], b1[c] - b0[c]);
+                        assert!(
+                            (da - db).abs() < 1e-9 * (1.0 + da.abs()),
+                            "airframe {i} node {k}: ΔF̂ {db} against {da}"
+                        );
+                    }
+                }
+            }
+        }
+        let full = solve(&tr, &x, &s, None);
+        assert_eq!(full.status, Status::Converged);
+        let (tp, tfull) = (tr.tf(&part.x), tr.tf(&full.x));
+        assert!(
+            (tp - tfull).abs() < 1e-4 * tfull,
+            "partial t_f {tp} against full {tfull}"
+        );
+        // Airframe 0 alone would trade σ down against its rate term; the round keeps t_f, which
+        // the held airframe 3 needs, and solves airframe 0 alone.
+        let other = solve_round(&tr, &part.x, &[0], &s, None);
+        assert_eq!(other.status, Status::Converged);
+        assert_eq!(other.airframes_solved, 1);
+        assert!(tr.tf(&other.x) >= tp, "t_f fell: {} from {tp}", tr.tf(&other.x));
+    }
+
+    /// The keep-outs of a round that solves airframe 0: the held positions at every node where a
+    /// held airframe is within `s_min + band` of it (the crossing two), none of the far fourth.
+    #[test]
+    fn keepouts_are_the_held_positions_near_a_solved_airframe() {
+        let (tr, x) = solved();
+        let band = ConvexSettings::default().band_m;
+        let ko = keepouts(&tr, &x, &[Some(0), None, None, None], band);
+        let p = |i: usize, k: usize| tr.node_pos(&x, i, k);
+        let mut want = Vec::new();
+        for j in 1..4 {
+            for k in 0..tr.lg.k {
+                if dist(p(0, k), p(j, k)) < tr.sep + band {
+                    want.push((j, k));
+                }
+            }
+        }
+        assert!(want.iter().any(|w| w.0 == 1) && want.iter().any(|w| w.0 == 2));
+        assert!(want.iter().all(|w| w.0 != 3));
+        assert_eq!(ko.len(), want.len());
+        for (o, (j, k)) in ko.iter().zip(&want) {
+            assert_eq!((o.i, o.node), (0, Some(*k)));
+            assert_eq!(o.p, p(*j, *k));
+        }
+    }
+
+    /// A keep-out holds an airframe off a fixed point on its straight path, at a node and at a
+    /// point between nodes (a state basis); without it the path passes within 1 m.
+    #[test]
+    fn a_keepout_holds_an_airframe_off_a_fixed_point() {
+        let tr = Transcription::new(
+            LegendreGauss::new(11).unwrap(),
+            vec![[-40.0, 0.0, -10.0]],
+            vec![[40.0, 0.0, -10.0]],
+            crate::convex::tests::limits(),
+            5.0,
+            0.0,
+        );
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let s = ConvexSettings::default();
+        let at = |x: &[f64], b: &[f64]| tr.pos_at(x, 0, b);
+        let node = tr.lg.state_basis(tr.lg.tau[5]);
+        let tau = 0.5 * (tr.lg.tau[6] + tr.lg.tau[7]);
+        let between = tr.lg.state_basis(tau);
+        let free = solve(&tr, &x0, &s, None);
+        assert_eq!(free.status, Status::Converged);
+        let (p_node, p_between) = (at(&free.x, &node), at(&free.x, &between));
+        let near = |q: [f64; 3]| [q[0], q[1] + 1.0, q[2]];
+        assert!(dist(p_node, near(p_node)) < 1.5);
+        let ko = [
+            Keepout {
+                i: 0,
+                node: Some(5),
+                basis: Vec::new(),
+                p: near(p_node),
+            },
+            Keepout {
+                i: 0,
+                node: None,
+                basis: between.clone(),
+                p: near(p_between),
+            },
+        ];
+        let held = solve_with(&tr, &x0, &s, &ko, None);
+        assert_eq!(held.status, Status::Converged);
+        for (k, b) in [(0, &node), (1, &between)] {
+            let d = dist(at(&held.x, b), ko[k].p);
+            assert!(d >= tr.sep - 1e-6, "keep-out {k}: {d} m");
+        }
+        assert!(held.x[tr.isig()] > free.x[tr.isig()], "the detour costs no time");
+    }
+}
