@@ -461,24 +461,12 @@ fn main() -> ExitCode {
     }
 }
 
-/// `--publish`: publishes `plan` with history and serves it until SIGINT/SIGTERM. iceoryx2 hands the
-/// history sample to a late subscriber only while the publisher lives and updates its connections, so
-/// the planner stays up (every 10 ms it delivers the plan to subscribers that connected since).
+/// `--publish`: publishes `plan` with history and serves it until SIGINT/SIGTERM
+/// (`ipc_types::services::serve_plan`, shared with `plan-serve`).
 fn publish_and_serve(prefix: &str, plan: &ipc_types::Plan) -> Result<(), String> {
-    use ipc_types::services::{self, PlanPublisher, StackServices};
     ipc_types::shutdown::install().map_err(|e| e.to_string())?;
-    let svc = StackServices::new(prefix, plan.trajectories.len()).map_err(|e| e.to_string())?;
-    let node = services::create_node(&services::planner_node_name(prefix)).map_err(|e| e.to_string())?;
-    let mut publisher = PlanPublisher::new(&node, &svc).map_err(|e| e.to_string())?;
-    publisher.publish(plan).map_err(|e| e.to_string())?;
-    eprintln!(
-        "planner: plan published on {}; serving it until SIGINT/SIGTERM",
-        svc.name("plan")
-    );
-    while !ipc_types::shutdown::requested() {
-        publisher.serve_once();
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    ipc_types::services::serve_plan(prefix, plan, "planner", &ipc_types::shutdown::requested)
+        .map_err(|e| e.to_string())?;
     eprintln!("planner: stopping");
     Ok(())
 }

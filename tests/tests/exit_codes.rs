@@ -42,6 +42,30 @@ fn cases() -> Vec<(&'static str, Vec<&'static str>, &'static str)> {
             vec!["mavlink-sim", "--plan", "/nonexistent/plan.json"],
             "/nonexistent/plan.json",
         ),
+        (
+            "plant",
+            vec!["--airframes", "1", "--config", "/nonexistent/plant.toml", "--check"],
+            "/nonexistent/plant.toml",
+        ),
+        (
+            "autopilot",
+            vec![
+                "--airframe",
+                "0",
+                "--airframes",
+                "1",
+                "--config",
+                "/nonexistent/ap.toml",
+                "--check",
+            ],
+            "/nonexistent/ap.toml",
+        ),
+        (
+            "planner",
+            vec!["solve", "--scenario", "/nonexistent/scenario.toml"],
+            "/nonexistent/scenario.toml",
+        ),
+        ("bench-ulog", vec!["--records", "0"], "--records"),
     ]
 }
 
