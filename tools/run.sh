@@ -6,6 +6,7 @@
 #                [--prefix P] [--bin-dir DIR] [--plan plan.json] [--no-cpu-dma-latency]
 #                [--plant emulator|mavlink] [--sim-host H] [--sim-port-base P]
 #                [--mavlink-state odometry|hil-state-quaternion] [--rate-hz R] [--ap-config FILE]
+#                [--phase-step-us US]
 #
 # From a fresh clone it builds in release mode if needed (cargo is quick when nothing changed), then:
 #   1. `planner solve --flight --publish PREFIX` solves the scenario, writes plan.json and stays up
@@ -60,6 +61,7 @@ LOCKSTEP=0
 DURATION=""
 OUT=""
 WAKE="timer"
+PHASE_STEP_US=""
 PLANT_CONFIG=""
 HOVER=3
 BASELINE_S=10
@@ -91,6 +93,7 @@ while [ $# -gt 0 ]; do
     --duration) need_arg "$@"; DURATION="$2"; shift 2 ;;
     --out) need_arg "$@"; OUT="$2"; shift 2 ;;
     --wake) need_arg "$@"; WAKE="$2"; shift 2 ;;
+    --phase-step-us) need_arg "$@"; PHASE_STEP_US="$2"; shift 2 ;;
     --plant-config) need_arg "$@"; PLANT_CONFIG="$2"; shift 2 ;;
     --hover) need_arg "$@"; HOVER="$2"; shift 2 ;;
     --baseline-s) need_arg "$@"; BASELINE_S="$2"; shift 2 ;;
@@ -110,6 +113,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$WAKE" in timer|event) ;; *) die "--wake '$WAKE': must be timer or event" ;; esac
+if [ -n "$PHASE_STEP_US" ]; then [[ "$PHASE_STEP_US" =~ ^[0-9]+$ ]] || die "--phase-step-us '$PHASE_STEP_US': must be a whole number of µs"; fi
 case "$PLANT_KIND" in emulator|mavlink) ;; *) die "--plant '$PLANT_KIND': must be emulator or mavlink" ;; esac
 case "$MAVLINK_STATE" in odometry|hil-state-quaternion) ;; *) die "--mavlink-state '$MAVLINK_STATE': must be odometry or hil-state-quaternion" ;; esac
 EXTERNAL_SIM=0; [ -n "$SIM_HOST$SIM_PORT_BASE" ] && EXTERNAL_SIM=1
@@ -349,6 +353,8 @@ PLANT_ARGS=(--prefix "$PREFIX" --airframes "$N" --mode "$MODE" --hover "$HOVER" 
 [ -n "$RATE_HZ" ] && PLANT_ARGS+=(--rate-hz "$RATE_HZ")
 AP_EXTRA=()
 [ -n "$AP_CONFIG" ] && AP_EXTRA+=(--config "$AP_CONFIG")
+# Timer wake: the phase step between the airframes that share a core (autopilot --phase-step-us, default 80).
+[ -n "$PHASE_STEP_US" ] && AP_EXTRA+=(--phase-step-us "$PHASE_STEP_US")
 RT_ARGS=()
 [ "$DMA_ZERO" = 1 ] && [ "$MODE" = realtime ] && RT_ARGS+=(--cpu-dma-latency-zero)
 # The health monitor (heartbeats of every process; health.json at the end), not real time. It also
