@@ -62,9 +62,10 @@ fn vertical_climb_reaches_the_analytic_minimum_time() {
 }
 
 /// paper10 at K = 20 with the paper's attitude set (E23: ψ free, the set described by convex
-/// pieces per node, `planner::attitude`). At the nodes its t_f lies within 0.5 % above the
+/// pieces per node, `planner::attitude`). At the nodes its t_f lies within 0.8 % above the
 /// independent IPOPT value of the Euler-angle NLP (26.06 s), which reads E17 on the Euler angles
-/// where the convex method reads it on the thrust vector; the delivered plan meets the bounds on
+/// where the convex method reads it on the thrust vector, and has no position collocation at the
+/// start (E22: 26.171 s at the nodes without it, 26.257 s with it); the delivered plan meets the bounds on
 /// its controls between the nodes too (E20), which costs more (within 1.5 %). Checked on the plan
 /// alone by an independent interpolation and E6's attitude formula: node controls within eq. 5
 /// and E16, with yaws used; the controls recovered from the interpolated acceleration and yaw
@@ -85,7 +86,7 @@ fn paper10_k20_convex_is_safe_and_close_to_the_reference() {
         let s = &sol.summary;
         assert_eq!(s.status, Status::Converged, "{guess:?}: {}", s.text());
         assert!(
-            s.tf_nodes_s >= 26.06 * (1.0 - 5e-4) && s.tf_nodes_s <= 26.06 * 1.005,
+            s.tf_nodes_s >= 26.06 * (1.0 - 5e-4) && s.tf_nodes_s <= 26.06 * 1.008,
             "{guess:?}: {}",
             s.text()
         );

@@ -47,6 +47,41 @@ fn differentiation_matrix_is_exact_up_to_degree_k() {
     }
 }
 
+/// The position collocation at the start (E22) is assembled as `Σ_k L_k(−1) W_k`, the control
+/// basis at −1 on the LG rows' derivatives: for every polynomial of degree ≤ K that is its
+/// derivative at −1 (`Ṗ` has degree K−1 and the LG rows give it at K points), against the
+/// derivative of its monomial form. For the Legendre polynomial `P_K`, zero at the LG points
+/// (the part of `V − Ṗ` the LG rows alone cannot see), it gives `P'_K(−1) = (−1)^(K+1) K (K+1) / 2`.
+#[test]
+fn start_derivative_from_the_lg_rows_is_exact_up_to_degree_k() {
+    for k in [2, 3, 5, 10, 20, 40] {
+        let lg = LegendreGauss::new(k).unwrap();
+        let at_start = lg.control_basis(-1.0);
+        let start_derivative = |vals: &[f64]| -> f64 {
+            (0..k)
+                .map(|row| at_start[row] * lg.d[row].iter().zip(vals).map(|(a, b)| a * b).sum::<f64>())
+                .sum()
+        };
+        for deg in 0..=k {
+            let c = coeffs(deg, 300 + deg as u64);
+            let vals: Vec<f64> = lg.support.iter().map(|&t| poly(&c, t)).collect();
+            let d = start_derivative(&vals);
+            let ex = dpoly_direct(&c, -1.0);
+            assert!(
+                (d - ex).abs() <= 1e-9 * (1.0 + ex.abs()) * (k * k) as f64,
+                "K={k} deg={deg}: {d} vs {ex}"
+            );
+        }
+        let pk: Vec<f64> = lg.support.iter().map(|&t| planner::lg::legendre(k, t).0).collect();
+        let d = start_derivative(&pk);
+        let ex = (-1f64).powi(k as i32 + 1) * (k * (k + 1)) as f64 / 2.0;
+        assert!(
+            (d - ex).abs() <= 1e-9 * ex.abs() * k as f64,
+            "K={k}: P_K'(-1) {d} vs {ex}"
+        );
+    }
+}
+
 #[test]
 fn differentiation_matrix_is_not_exact_beyond_degree_k() {
     // The support has K+1 points: t^(K+1) is not reproduced, so the test above can fail.

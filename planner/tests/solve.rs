@@ -185,6 +185,51 @@ fn crossing_scenario_is_separated_between_the_nodes() {
     assert!(sol.summary.tf_s > 8.0);
 }
 
+/// The position polynomial the planner checks is the integral of the velocity polynomial the
+/// autopilots fly (E22): the position is collocated at the start too, so `Ṗ = V` holds between the
+/// nodes, not only at the LG points. Without that row `V − Ṗ = −Ṗ(t0) (−1)^K P_K(τ)` and the two
+/// positions part by centimetres mid-flight. Checked twice: by `ipc_types`' integrated reference,
+/// and independently by central differences of the position polynomial against the velocity one.
+#[test]
+fn the_flown_position_is_the_checked_position_polynomial() {
+    let scn = scenario("cross4.toml");
+    for margin in [None, Some(planner::FlightMargin::default())] {
+        let flight = margin.is_some();
+        let opts = Options {
+            flight_margin: margin,
+            ..Options::default()
+        };
+        let sol = solve(&scn, &opts).unwrap();
+        assert_eq!(sol.summary.status, Status::Converged, "{}", sol.summary.text());
+        let plan = sol.plan.unwrap();
+        for tr in &plan.trajectories {
+            let offset = tr.max_reference_offset_m(2000);
+            assert!(
+                offset < 1e-6,
+                "flight {flight}, airframe {}: offset {offset:e} m",
+                tr.airframe()
+            );
+            let (t0, tf) = (tr.t0_s(), tr.tf_s());
+            let h = 1e-4;
+            let mut worst = 0.0_f64;
+            for n in 0..=1000 {
+                let t = t0 + h + (tf - t0 - 2.0 * h) * n as f64 / 1000.0;
+                let (pa, _) = tr.position_velocity(t - h);
+                let (pb, _) = tr.position_velocity(t + h);
+                let (_, v) = tr.position_velocity(t);
+                for c in 0..3 {
+                    worst = worst.max(((pb[c] - pa[c]) / (2.0 * h) - v[c]).abs());
+                }
+            }
+            assert!(
+                worst < 1e-5,
+                "flight {flight}, airframe {}: |dP/dt - V| {worst:e} m/s",
+                tr.airframe()
+            );
+        }
+    }
+}
+
 #[test]
 fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
     let scn = scenario("infeasible_tf20.toml");

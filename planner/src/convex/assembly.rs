@@ -93,7 +93,8 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
     } else {
         Vec::new()
     };
-    // Equalities: collocation (eq. 17), quadrature end point (eq. 15-16), initial attitude (E17).
+    // Equalities: collocation (eq. 17, the position also at τ_0: E22), quadrature end point
+    // (eq. 15-16), initial attitude (E17).
     let zero_start = rw.m();
     for i in 0..na {
         for k in 0..kk {
@@ -116,6 +117,19 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
                 }
                 rw.row(&e, 0.0);
             }
+        }
+        // The position collocated at the start too (E22): `Ṗ(τ_0) = W_0`, `W_0 = 0` (rest). With
+        // it `V − Ṗ` (a multiple of the Legendre polynomial P_K, zero at the LG points) vanishes at
+        // τ_0 as well, so the position polynomial is the velocity polynomial's integral and the
+        // reference flown is the one checked. Eq. 17's row at τ_0, `Σ_m D_0m P_m`, equals
+        // `Σ_k L_k(−1) W_k` (Ṗ is the degree-(K−1) interpolant of the W_k, by the LG rows); the
+        // latter is the row, its coefficients O(1) where D_0m's grow as K².
+        for c in 0..3 {
+            e.clear();
+            for k in 0..kk {
+                e.push((lay.iz(i, k, 3 + c), tr.theta0_basis()[k]));
+            }
+            rw.row(&e, 0.0);
         }
         for c in 0..3 {
             e.clear();

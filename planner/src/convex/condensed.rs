@@ -9,8 +9,8 @@
 //! `W = A (F̂ + σ g e3)` and `P = P_0 + A W` per axis, exactly. So the program's variables are
 //! `f = F̂ / (g σ̄)` per airframe, node and axis, `s = σ / σ̄` (σ̄ the iterate's σ), and the slacks
 //! of the separation rows; `P` and `W` are linear in them. What is left of the equalities, per
-//! airframe: the end point by quadrature (eq. 15-16, six rows), the initial attitude (E17, two)
-//! and, for a flight plan, the level end (three).
+//! airframe: the end point by quadrature (eq. 15-16, six rows), the position collocated at the
+//! start (E22, three), the initial attitude (E17, two) and, for a flight plan, the level end (three).
 //!
 //! # Structure
 //! Every cone of the subproblem acts on a local quantity `q = B x` of a few components, each the
@@ -211,6 +211,19 @@ impl Condensed {
                 }
                 if c == 2 {
                     row[is] = G * wsum * cs;
+                }
+                me.a_eq.push(row);
+                me.b_eq.push(0.0);
+            }
+            // The position collocated at the start (E22): `Σ_k L_k(−1) W_k = W_0 = 0`, as assembled.
+            for c in 0..3 {
+                let mut row = vec![0.0; n];
+                for kk in 0..k {
+                    let (v, s) = me.velocity_map(&node_basis(kk), c);
+                    for j in 0..k {
+                        row[base(c) + j] += tr.theta0_basis()[kk] * v[j];
+                    }
+                    row[is] += tr.theta0_basis()[kk] * s;
                 }
                 me.a_eq.push(row);
                 me.b_eq.push(0.0);
