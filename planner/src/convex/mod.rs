@@ -7,6 +7,9 @@
 //!
 //! * `Σ_m D_km P_m − W_k = 0`, `Σ_m D_km W_m − σ g e3 − F̂_k = 0` (eq. 17),
 //! * end point by quadrature (eq. 15-16): `Σ_k w_k W_k = P_goal − P_0`, `Σ_k w_k (σ g e3 + F̂_k) = 0`,
+//! * the position collocated at the start too (E22): `Σ_k L_k(−1) W_k = W_0` (eq. 17's row at τ_0
+//!   given the LG rows, `W_0 = 0` at rest), so `Ṗ = V` holds between the nodes too and the flown
+//!   reference `P(t0) + ∫V` is the position polynomial the node and dense checks measure,
 //!
 //! and every bound of eq. 5 and E16 becomes a convex cone:
 //!
