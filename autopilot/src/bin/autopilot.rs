@@ -10,20 +10,21 @@
 //!
 //! How it wakes: lock-step, and real time with `--wake event`, on the plant's `af<I>/state_ready`
 //! event; real time with `--wake timer` (the default) on its own absolute deadlines on the plant's
-//! period grid shifted by a phase (`autopilot::phase`; docs/latency.md says why a timer).
+//! period grid shifted by a phase (`autopilot::runtime::timer_pacer`; docs/latency.md says why a timer).
 //!
 //! With `--out DIR`: `ap<I>.ulg` (the flight log in PX4's ULog format: `ipc_types::ulog`, docs/ulog.md),
 //! `ap<I>.csv` (50 Hz, the `ipc_types::record` schema), `autopilot-<I>.hlog` (latency) and
 //! `ap<I>-summary.json` (`ipc_types::summary::AutopilotSummary`). Exit status:
-//! `ipc_types::process` (0 done, 1 failure, 2 bad input).
+//! `ipc_types::process` (0 done, 1 failure, 2 bad input; `autopilot::runtime::ApError`).
 
-use autopilot::phase::timer_phase_ns;
-use autopilot::runtime::{AutopilotLoop, IoxPlantPorts, LogInfo, RunFiles, PENDING};
+use autopilot::runtime::{
+    timer_pacer, ApError, AutopilotLoop, IoxPlantPorts, LogInfo, RunFiles, TimerPhase, Wake, PENDING,
+};
 use autopilot::{Autopilot, AutopilotConfig};
-use clap::{Parser, ValueEnum};
-use ipc_types::clock::{monotonic_ns, MonotonicClock, Periodic};
+use clap::Parser;
+use ipc_types::clock::{monotonic_ns, MonotonicClock};
 use ipc_types::mode::RunMode;
-use ipc_types::process::{self, BadArg, Classified, Exit, PrefixArg, RtArgs};
+use ipc_types::process::{self, PrefixArg, RtArgs};
 use ipc_types::services::{self, StackServices};
 use ipc_types::{rt, shutdown, Reference};
 use nalgebra::Vector3;
@@ -31,12 +32,6 @@ use plant::HeliParams;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum Wake {
-    Timer,
-    Event,
-}
 
 /// Default timer-wake phase step between airframes on one core (µs; docs/latency.md).
 const DEFAULT_PHASE_STEP_US: u64 = 80;
@@ -91,41 +86,6 @@ struct Args {
     check: bool,
 }
 
-/// Why the autopilot process stopped with an error.
-#[derive(Debug)]
-enum ApError {
-    Arg(BadArg),
-    Config(autopilot::ConfigError),
-    Service(String),
-    Plan(services::PlanServiceError),
-    Output(String),
-}
-
-impl std::fmt::Display for ApError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Arg(e) => write!(f, "{e}"),
-            Self::Config(e) => write!(f, "{e}"),
-            Self::Service(e) | Self::Output(e) => write!(f, "{e}"),
-            Self::Plan(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl Classified for ApError {
-    fn exit(&self) -> Exit {
-        use services::PlanServiceError as P;
-        match self {
-            Self::Arg(_) | Self::Config(_) | Self::Plan(P::AirframeCount { .. } | P::Sample(_)) => Exit::BadInput,
-            _ => Exit::Failure,
-        }
-    }
-}
-
-fn arg(name: &'static str, value: impl ToString, why: impl Into<String>) -> ApError {
-    ApError::Arg(BadArg::new(name, value, why))
-}
-
 fn main() -> ExitCode {
     let a = Args::parse();
     let tag = format!("autopilot {}", a.airframe);
@@ -139,21 +99,22 @@ fn run(a: Args) -> Result<(), ApError> {
     let (me, n) = (a.airframe, a.airframes);
     // Everything the command line says is checked before anything starts.
     let svc = StackServices::new(&a.prefix.prefix, n)
-        .map_err(|_| arg("airframes", n, "must be in 1..=64 (and --prefix of [A-Za-z0-9_-])"))?;
+        .map_err(|_| ApError::arg("airframes", n, "must be in 1..=64 (and --prefix of [A-Za-z0-9_-])"))?;
     if me >= n {
-        return Err(arg("airframe", me, format!("must be below --airframes = {n}")));
+        return Err(ApError::arg("airframe", me, format!("must be below --airframes = {n}")));
     }
     if a.cores == 0 {
-        return Err(arg("cores", 0, "must be at least 1"));
+        return Err(ApError::arg("cores", 0, "must be at least 1"));
     }
     if !(a.plan_timeout.is_finite() && a.plan_timeout > 0.0) {
-        return Err(arg("plan-timeout", a.plan_timeout, "must be finite and > 0"));
+        return Err(ApError::arg("plan-timeout", a.plan_timeout, "must be finite and > 0"));
     }
     let cfg = match &a.config {
         Some(p) => AutopilotConfig::load(p).map_err(ApError::Config)?,
         None => AutopilotConfig::default(),
     };
-    Autopilot::try_new(&cfg, HeliParams::table1()).map_err(|e| arg("config", e.field.clone(), e.to_string()))?;
+    let ap = Autopilot::try_new(&cfg, HeliParams::table1())
+        .map_err(|e| ApError::arg("config", e.field.clone(), e.to_string()))?;
     if a.check {
         return Ok(());
     }
@@ -185,23 +146,22 @@ fn run(a: Args) -> Result<(), ApError> {
         "{tag}: plan received (t_f = {:.3} s); mode {}, wake {:?}; {rt_report}",
         plan.tf_s, a.mode, a.wake
     );
-    let ap =
-        Autopilot::try_new(&cfg, HeliParams::table1()).map_err(|e| arg("config", e.field.clone(), e.to_string()))?;
     let mut lp = AutopilotLoop::new(me, n, ap, traj, goal, a.mode == RunMode::Lockstep);
     let clock = MonotonicClock;
     let wall = Instant::now();
-    let end = match (a.mode, a.wake) {
-        (RunMode::Lockstep, _) | (RunMode::Realtime, Wake::Event) => {
-            lp.run_event(&mut ports, &clock, &mut tel, &shutdown::requested)
-        }
-        (RunMode::Realtime, Wake::Timer) => {
-            let period_ns = (cfg.rates.inner_dt_s() * 1e9).round() as u64;
-            let phase_ns = match a.phase_us {
-                Some(u) => u * 1_000,
-                None => timer_phase_ns(me, n, a.cores, period_ns, a.phase_step_us * 1_000),
-            } % period_ns;
-            let start = (monotonic_ns() / period_ns + 2) * period_ns + phase_ns;
-            let mut pacer = Periodic::new(period_ns, start).map_err(|e| ApError::Output(e.to_string()))?;
+    let wake = a.wake.in_mode(a.mode);
+    let end = match wake {
+        Wake::Event => lp.run_event(&mut ports, &clock, &mut tel, &shutdown::requested),
+        Wake::Timer => {
+            let rank = TimerPhase::Rank {
+                airframe: me,
+                airframes: n,
+                cores: a.cores,
+                step_ns: a.phase_step_us * 1_000,
+            };
+            let phase = a.phase_us.map_or(rank, |u| TimerPhase::Fixed(u * 1_000));
+            let mut pacer =
+                timer_pacer(&cfg.rates, phase, monotonic_ns()).map_err(|e| ApError::Output(e.to_string()))?;
             lp.run_timer(&mut ports, &clock, &mut pacer, &mut tel, &shutdown::requested)
         }
     };
@@ -209,12 +169,7 @@ fn run(a: Args) -> Result<(), ApError> {
     lp.finish(&mut ports, &clock);
     drop(rt_report);
     drop(tel);
-    let wake = if a.mode == RunMode::Lockstep {
-        "event"
-    } else {
-        ["timer", "event"][a.wake as usize]
-    };
-    let mut s = lp.summary(end, a.mode, wake, wall_time_s);
+    let mut s = lp.summary(end, a.mode, wake.name(), wall_time_s);
     files.finish(&mut s).map_err(|e| ApError::Output(e.to_string()))?;
     eprintln!(
         "{tag}: end ({}) after {} steps; state seq gaps {}; tracking max {:.3e} m at {:.2} s, rms {:.3e} m",

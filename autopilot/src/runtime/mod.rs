@@ -6,15 +6,22 @@
 //! * [`PlantPorts`] (`ports.rs`) and its iceoryx2 implementation [`IoxPlantPorts`] (`iox.rs`).
 //! * [`LoopTelemetry`] (`telemetry.rs`): records and timing leave through lock-free rings.
 //! * [`RunFiles`] (`files.rs`): the files of `--out` behind that telemetry, and the summary.
+//! * [`Wake`] (`wake.rs`): what wakes the loop, and [`timer_pacer`], the timer wake's deadlines on the
+//!   plant's period grid.
+//! * [`ApError`] (`error.rs`): why the `autopilot` process stops, and its exit status.
 
+mod error;
 mod files;
 mod iox;
 mod looper;
 mod ports;
 mod telemetry;
+mod wake;
 
+pub use error::ApError;
 pub use files::{FilesError, LogInfo, RunFiles};
 pub use iox::{IoxPlantPorts, PLANT_POKE_MIN_MS, PLANT_POLL_MS};
 pub use looper::{AutopilotLoop, EVENT_WAIT_LOCKSTEP_NS, EVENT_WAIT_REALTIME_NS, NEIGHBOUR_WAIT_NS, PENDING};
 pub use ports::PlantPorts;
 pub use telemetry::{LoopTelemetry, RingTelemetry};
+pub use wake::{timer_pacer, TimerPhase, Wake};
