@@ -95,7 +95,7 @@ impl InnerLoop {
     /// inner loop's own disturbance compensation (the second state of Lemma 1's system).
     ///
     /// With a feed-forward attitude `ff` (its value, rate and acceleration known exactly), the
-    /// filter of eq. 27 runs on `Θ_d − ff` alone and the reference model of [`Self::follow`] on
+    /// filter of eq. 27 runs on `Θ_d − ff` alone and the reference model of `InnerLoop::follow` on
     /// `ff` is added back to its three outputs, so the filter's lag and its numerical derivatives
     /// act only on the feedback part of `Θ_d`.
     pub fn step(&mut self, x: &State, theta_d: &Vector3<f64>, ff: Option<&[Jet; 3]>, col_rad: f64) -> InnerOutput {

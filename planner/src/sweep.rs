@@ -68,7 +68,7 @@ pub fn passed(s: &Summary) -> bool {
     s.status == Status::Converged
 }
 
-/// Header of [`line`].
+/// Header of [`line()`].
 pub const HEADER: &str =
     "# airframes seed guess problem status tf_s subproblems total_s dense_min_sep_m dense_max_bound dense_max_control";
 

@@ -117,7 +117,7 @@ fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstrai
 
 /// Runs the iteration on `tr` from the transcription variables `x0`, repairing steps that crowd
 /// few airframes ([`ConvexSettings::repair_max_fraction`]); with [`ConvexSettings::separable`],
-/// the airframes apart where no separation row couples them at `x0` ([`components`]), merged at
+/// the airframes apart where no separation row couples them at `x0` (`components`), merged at
 /// the largest t_f, or all together where they are coupled or the merge fails.
 pub fn solve(
     tr: &Transcription,

@@ -60,7 +60,7 @@ pub struct BridgeArgs {
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits); never printed.
     #[arg(long)]
     pub signing_key: Option<PathBuf>,
-    /// Plant TOML whose [limits] normalise the controls (they must be the simulator's; default the
+    /// Plant TOML whose `[limits]` normalise the controls (they must be the simulator's; default the
     /// plant's defaults).
     #[arg(long)]
     pub config: Option<PathBuf>,
