@@ -32,6 +32,8 @@ pub struct Autopilot {
     a_prev_v: Vector3<f64>,
     tick: u64,
     observed: bool,
+    /// Inner periods the next measurement comes after the one before (1 but after a gap).
+    gap_periods: u32,
     last_inner: InnerOutput,
     last_cmd: Command,
 }
@@ -75,6 +77,7 @@ impl Autopilot {
             a_prev_v: Vector3::zeros(),
             tick: 0,
             observed: false,
+            gap_periods: 1,
             last_inner: InnerOutput::default(),
             last_cmd: Command::default(),
         }
@@ -93,6 +96,18 @@ impl Autopilot {
             self.step_outer(x, r, neighbors_p_ned);
         }
         self.step_inner(x, r)
+    }
+
+    /// Says that the next measurement comes `periods` inner periods after the previous one instead
+    /// of one: a plant that integrated missed deadlines in one step, a simulator step that never
+    /// arrived. The observer then predicts over the whole interval (the command held, as the plant
+    /// held it), so the gap is not read as a disturbance: read as one period, each missed
+    /// millisecond at 5 m/s² is a 5 mm/s innovation; a gap every 17 steps on a 7 m/s² move kicked
+    /// Δ̂ to 0.47 m/s² and the tracking error to 56 mm (told: 0.016 m/s², 1.4 mm; without gaps
+    /// 0.014 m/s², 0.75 mm; `autopilot/tests/robustness.rs`). The rest of the controller still
+    /// counts one period per step. `0` counts as 1.
+    pub fn measurement_after(&mut self, periods: u32) {
+        self.gap_periods = periods.max(1);
     }
 
     /// True if the next [`Autopilot::step_inner`] is the first of an outer period.
@@ -207,8 +222,10 @@ impl Autopilot {
             return;
         }
         if self.law == Law::Extended {
-            self.obs_v.update(&x.v_ned, &self.a_prev_v, self.dt_s);
+            self.obs_v
+                .update(&x.v_ned, &self.a_prev_v, self.dt_s * f64::from(self.gap_periods));
         }
+        self.gap_periods = 1;
         self.observed = true;
     }
 

@@ -3,7 +3,9 @@
 //! the stale-state level hold and its recovery, the exits (end of run, plant gone, request), and the
 //! bounded lock-step wait for the neighbours.
 
-use autopilot::runtime::{AutopilotLoop, LoopTelemetry, PlantPorts, NEIGHBOUR_WAIT_NS, PENDING};
+use autopilot::runtime::{
+    gap_periods, AutopilotLoop, LoopTelemetry, PlantPorts, MAX_GAP_PERIODS, NEIGHBOUR_WAIT_NS, PENDING,
+};
 use autopilot::{Autopilot, AutopilotConfig, Quintic};
 use ipc_types::clock::{Clock, ManualClock, Pacer, Tick};
 use ipc_types::latency::MetricId;
@@ -254,6 +256,7 @@ fn a_stale_state_holds_level_until_states_return() {
     );
     let s = lp.summary(end, ipc_types::mode::RunMode::Realtime, "timer", 0.0);
     assert_eq!((s.degraded_steps, s.degraded_episodes), (30, 1));
+    assert_eq!(s.plant_step_gaps, 0, "the held steps counted the stale time");
     assert_eq!(s.first_degraded_t_s, Some(9.0 * 1e-3), "the stale state's time");
     // Tracking weighs each state once: the held steps repeat state 9 and add nothing.
     assert_eq!(s.tracking.samples, 40, "{:?}", s.tracking);
@@ -392,4 +395,36 @@ fn lockstep_waits_for_the_neighbours_of_the_step_but_not_forever() {
     assert!(plant.yields >= 30 + NEIGHBOUR_WAIT_NS / 10_000, "{}", plant.yields);
     // No level hold in lock-step, however long the wait.
     assert!(plant.commands.iter().all(|c| c.flags == 0));
+}
+
+/// A plant that integrates a missed deadline in one step publishes a state two steps after the one
+/// before (its `seq` still consecutive): the loop tells the observer the gap and counts it; steps the
+/// controller's time already passed (after a level hold) are not gaps.
+#[test]
+fn plant_steps_never_published_are_gaps_for_the_observer() {
+    let clock = ManualClock::default();
+    let mut script = Vec::new();
+    let steps = [0u64, 1, 2, 4, 5, 6, 9, 10];
+    for (seq, &k) in steps.iter().enumerate() {
+        let mut s = state(0, k, k * MS);
+        s.seq = seq as u64;
+        script.push((k * MS + 100_000, 0, s));
+    }
+    let mut plant = ScriptPlant::new(&clock, 1, script);
+    let mut lp = hover_loop(1, false);
+    let mut pacer = Ticks {
+        clock: clock.clone(),
+        next_ns: MS,
+    };
+    let mut tel = Kept::default();
+    let end = lp.run_timer(&mut plant, &clock, &mut pacer, &mut tel, &stop_after(15 * MS, &clock));
+    let s = lp.summary(end, ipc_types::mode::RunMode::Realtime, "timer", 0.0);
+    assert_eq!((s.plant_step_gaps, s.state_seq_missing), (2, 0));
+    assert_eq!(plant.commands.len(), steps.len(), "one command per state");
+    assert_eq!(gap_periods(None, 7), 1, "the first state");
+    assert_eq!(gap_periods(Some(6), 7), 1);
+    assert_eq!(gap_periods(Some(6), 9), 3);
+    assert_eq!(gap_periods(Some(6), 6), 1, "a state the controller's time reached");
+    assert_eq!(gap_periods(Some(6), 2), 1, "a state the controller's time passed");
+    assert_eq!(gap_periods(Some(0), 1000), MAX_GAP_PERIODS, "a long gap is capped");
 }

@@ -168,6 +168,10 @@ pub struct AutopilotSummary {
     pub deadline_misses: u64,
     pub state_seq_missing: u64,
     pub state_seq_out_of_order: u64,
+    /// States that came more than one plant step after the one before (the plant integrated missed
+    /// deadlines in one step); the observer predicted over each gap.
+    #[serde(default)]
+    pub plant_step_gaps: u64,
     pub states_received: u64,
     pub commands_sent: u64,
     /// Lock-step: outer steps that went ahead without every neighbour's state of the step (the wait
@@ -445,6 +449,7 @@ mod tests {
             deadline_misses: 0,
             state_seq_missing: 0,
             state_seq_out_of_order: 0,
+            plant_step_gaps: 0,
             states_received: 10,
             commands_sent: 10,
             neighbour_wait_timeouts: 0,

@@ -58,6 +58,12 @@ pub struct AutopilotLoop<R: Reference> {
     /// Step index of each airframe's newest state (own entry unused).
     neighbour_step: Vec<u64>,
     last: Option<AirframeStateSample>,
+    /// The plant step the controller's time has reached: the newest stepped state's, one more per
+    /// level-hold step on a stale one.
+    controller_step: Option<u64>,
+    /// States that came more than one plant step after the controller's time (the plant caught up
+    /// missed deadlines in one step, or a simulator step was skipped).
+    plant_step_gaps: u64,
     /// States received since the last step, oldest first.
     pending: [AirframeStateSample; PENDING],
     last_rx_ns: u64,
@@ -94,6 +100,8 @@ impl<R: Reference> AutopilotLoop<R> {
             neighbour_seen: vec![false; n],
             neighbour_step: vec![0; n],
             last: None,
+            controller_step: None,
+            plant_step_gaps: 0,
             pending: [AirframeStateSample::default(); PENDING],
             last_rx_ns: 0,
             cmd_seq: 0,
@@ -243,6 +251,7 @@ impl<R: Reference> AutopilotLoop<R> {
             ticks_without_new_state: self.no_new_state,
             deadline_misses: self.deadline_misses,
             state_seq_missing: self.seq.missing,
+            plant_step_gaps: self.plant_step_gaps,
             state_seq_out_of_order: self.seq.out_of_order,
             states_received: self.seq.received,
             commands_sent: self.cmd_seq,
@@ -356,6 +365,12 @@ impl<R: Reference> AutopilotLoop<R> {
                 self.update_neighbours(ports);
             }
         }
+        let periods = gap_periods(self.controller_step, s.step_index);
+        self.controller_step = Some(self.controller_step.map_or(s.step_index, |c| s.step_index.max(c + 1)));
+        if periods > 1 {
+            self.plant_step_gaps += 1;
+        }
+        self.ap.measurement_after(periods);
         let r = self.reference.sample(s.sim_time_s);
         let t_start = clock.now_ns();
         let u: Command = if degraded {
@@ -461,6 +476,21 @@ impl<R: Reference> AutopilotLoop<R> {
             sim_time_s: self.last.map_or(0.0, |s| s.sim_time_s),
             metric_m: self.tracking.whole().max_pos_err_m,
         });
+    }
+}
+
+/// Longest gap (plant steps) the observer predicts over ([`Autopilot::measurement_after`]): the
+/// plant integrates at most 5 missed periods in one step (`plant::runtime::Timeouts`); a longer one
+/// comes after a stale-state hold, whose steps already counted the time.
+pub const MAX_GAP_PERIODS: u32 = 8;
+
+/// Inner periods between the controller's time (`controller_step`, none before the first state) and
+/// a state of plant step `step_index`: 1 normally, more when plant steps were never published, at
+/// most [`MAX_GAP_PERIODS`]; 1 for a state the controller's time already passed.
+pub fn gap_periods(controller_step: Option<u64>, step_index: u64) -> u32 {
+    match controller_step {
+        Some(c) if step_index > c => (step_index - c).min(u64::from(MAX_GAP_PERIODS)) as u32,
+        _ => 1,
     }
 }
 

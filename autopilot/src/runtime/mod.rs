@@ -21,7 +21,10 @@ mod wake;
 pub use error::ApError;
 pub use files::{FilesError, LogInfo, RunFiles};
 pub use iox::{IoxPlantPorts, PLANT_POKE_MIN_MS, PLANT_POLL_MS};
-pub use looper::{AutopilotLoop, EVENT_WAIT_LOCKSTEP_NS, EVENT_WAIT_REALTIME_NS, NEIGHBOUR_WAIT_NS, PENDING};
+pub use looper::{
+    gap_periods, AutopilotLoop, EVENT_WAIT_LOCKSTEP_NS, EVENT_WAIT_REALTIME_NS, MAX_GAP_PERIODS, NEIGHBOUR_WAIT_NS,
+    PENDING,
+};
 pub use ports::PlantPorts;
 pub use telemetry::{LoopTelemetry, RingTelemetry};
 pub use wake::{timer_pacer, TimerPhase, Wake};
