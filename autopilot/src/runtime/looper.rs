@@ -5,6 +5,9 @@
 //!   [`PENDING`], the own subscriber's buffer): the filters and the observer assume one inner period
 //!   per step, so after a stall the loop catches up instead of treating a jump of several plant steps
 //!   as one.
+//! * **Plant-step gaps**: a state more plant steps after the controller's time than one (a late plant
+//!   tick integrates the missed periods and publishes one state) is told to the observer
+//!   ([`gap_periods`], `Autopilot::measurement_after`), which predicts over the whole gap.
 //! * **Neighbours** enter only the outer loop (the collision potential, eq. 20-21) and are read at its
 //!   rate. In lock-step the loop waits for every neighbour's state of the own state's step, so runs are
 //!   deterministic; the wait is bounded ([`NEIGHBOUR_WAIT_NS`]) and notices a dead plant.
