@@ -49,4 +49,9 @@ cargo build --workspace --release --bins
 # starts a dozen processes, and four flights at once on two cores starved an autopilot's start-up
 # (its commands never reached the plant in one clean-clone run; see the issue note).
 cargo test --workspace --release --exclude e2e-tests "$@"
-exec cargo test --release -p e2e-tests "$@" -- --test-threads=1
+# Selected by target name within the workspace rather than with `-p e2e-tests`: the features the
+# workspace resolves are then the ones the binaries were built with, so nothing is built again (with
+# `-p` a clean clone rebuilt nalgebra and our crates for two minutes).
+e2e=()
+for f in tests/tests/*.rs; do e2e+=(--test "$(basename "$f" .rs)"); done
+exec cargo test --release --workspace "${e2e[@]}" "$@" -- --test-threads=1
