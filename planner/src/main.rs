@@ -196,64 +196,16 @@ fn sweep(
     jobs: usize,
     out: Option<&std::path::Path>,
 ) -> Result<bool, String> {
-    use planner::sweep::{self, Case};
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    let cases = sweep::cases(airframes, seeds);
-    let next = AtomicUsize::new(0);
-    let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<planner::Summary, String>)>();
+    use planner::sweep;
     println!("{}", sweep::HEADER);
-    let mut results: Vec<Option<(Case, planner::Summary)>> = vec![None; cases.len()];
-    let mut failure = None;
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.max(1) {
-            let tx = tx.clone();
-            let (cases, next) = (&cases, &next);
-            scope.spawn(move || loop {
-                let c = next.fetch_add(1, Ordering::Relaxed);
-                let Some(case) = cases.get(c) else { break };
-                let r = sweep::run(case, k).map_err(|e| e.to_string());
-                if tx.send((c, r)).is_err() {
-                    break;
-                }
-            });
-        }
-        drop(tx);
-        for (c, r) in rx {
-            match r {
-                Ok(s) => {
-                    println!("{}", sweep::line(&cases[c], &s));
-                    results[c] = Some((cases[c], s));
-                }
-                Err(e) => {
-                    let case = &cases[c];
-                    failure.get_or_insert(format!(
-                        "{} airframes seed {} {} {}: {e}",
-                        case.airframes,
-                        case.seed,
-                        case.guess.name(),
-                        case.problem()
-                    ));
-                }
-            }
-        }
-    });
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let results: Vec<(Case, planner::Summary)> = results.into_iter().flatten().collect();
-    let totals = sweep::totals(&results);
-    println!("{totals}");
+    let cases = sweep::cases(airframes, seeds);
+    let results =
+        sweep::run_all(&cases, k, jobs, |c, s| println!("{}", sweep::line(c, s))).map_err(|e| e.to_string())?;
+    println!("{}", sweep::totals(&results));
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let mut text = format!("{}\n", sweep::HEADER);
-        for (c, s) in &results {
-            text += &sweep::line(c, s);
-            text.push('\n');
-        }
-        text += &totals;
-        text.push('\n');
         let path = dir.join("sweep.txt");
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::write(&path, sweep::table(&results)).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(results.iter().all(|(_, s)| sweep::passed(s)))
 }

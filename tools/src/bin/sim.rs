@@ -4,7 +4,7 @@
 //! the flight so far. See README.md ("Lock-step simulation") for the options and the metrics.
 //! Exit status: `ipc_types::process` (0 done or stopped, 1 a log not written, 2 bad input).
 
-use autopilot::{AutopilotConfig, Gains, Law, Rates};
+use autopilot::{AutopilotConfig, Law};
 use clap::{Parser, ValueEnum};
 use ipc_types::process::{self, Classified, Exit};
 use ipc_types::shutdown;
@@ -125,28 +125,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn parse_rates(s: &str) -> Result<Rates, String> {
-    let bad = || format!("--rates `{s}`: expected INNER_HZ,OUTER_HZ, e.g. 1000,250");
-    let (a, b) = s.split_once(',').ok_or_else(bad)?;
-    let inner_hz = a.trim().parse().map_err(|_| bad())?;
-    let outer_hz = b.trim().parse().map_err(|_| bad())?;
-    Ok(Rates { inner_hz, outer_hz })
-}
-
-fn load_gains(s: &str) -> Result<Gains, String> {
-    if let Some(g) = Gains::preset(s) {
-        return Ok(g);
-    }
-    let path = PathBuf::from(s);
-    if !path.exists() {
-        return Err(format!(
-            "--gains `{s}`: neither a preset (paper, tuned, extended) nor an existing file"
-        ));
-    }
-    // A gains file is an autopilot configuration fragment with [gains.outer] and [gains.inner].
-    Ok(AutopilotConfig::load(&path).map_err(|e| e.to_string())?.gains)
-}
-
 /// The name a file is known by in a log's info: its file name.
 fn file_name(p: &Path) -> String {
     p.file_name()
@@ -182,10 +160,10 @@ fn run(a: &Args) -> Result<(), CliError> {
         ap.law = law;
     }
     if let Some(g) = &a.gains {
-        ap.gains = load_gains(g)?;
+        ap.gains = lockstep::args::load_gains(g)?;
     }
     if let Some(r) = &a.rates {
-        ap.rates = parse_rates(r)?;
+        ap.rates = lockstep::args::parse_rates(r)?;
     }
     ap.validate()
         .map_err(|(f, v, r)| format!("autopilot configuration: `{f}` = {v}: {r}"))?;
@@ -258,7 +236,7 @@ fn run(a: &Args) -> Result<(), CliError> {
     if a.json {
         println!("{}", lockstep::report_json(&report));
     } else {
-        print_table(&report);
+        print!("{}", lockstep::report_text(&report));
     }
     if let Some(t) = report.interrupted_at_s {
         eprintln!("sim: stopped at t = {t:.3} s on request");
@@ -267,63 +245,4 @@ fn run(a: &Args) -> Result<(), CliError> {
         eprintln!("sim: logs in {}", d.display());
     }
     Ok(())
-}
-
-fn print_table(r: &lockstep::SimReport) {
-    println!("airframes            {}", r.airframes_n);
-    println!("diverged             {}", r.diverged);
-    if let Some(t) = r.interrupted_at_s {
-        println!("interrupted at       {t:.3} s (figures up to there)");
-    }
-    println!(
-        "max_pos_err_m        {:.3e}   (whole flight, at {:.2} s)",
-        r.max_pos_err_m, r.max_pos_err_t_s
-    );
-    println!("rms_pos_err_m        {:.3e}", r.rms_pos_err_m);
-    println!("final_pos_err_m      {:.3e}", r.final_pos_err_m);
-    println!("settle_time_s        {:.3}", r.settle_time_s);
-    println!(
-        "max_att_err_rad      phi {:.4}  theta {:.4}  psi {:.4}",
-        r.max_att_err_rad[0], r.max_att_err_rad[1], r.max_att_err_rad[2]
-    );
-    println!("max_tilt_deg         {:.2}", r.max_tilt_deg);
-    println!(
-        "peak_cmd (limit)     col {:.4} ({})  lon {:.4} ({})  lat {:.4} ({})  ped {:.4} ({})",
-        r.peak_cmd[0],
-        r.cmd_limits[0],
-        r.peak_cmd[1],
-        r.cmd_limits[1],
-        r.peak_cmd[2],
-        r.cmd_limits[2],
-        r.peak_cmd[3],
-        r.cmd_limits[3]
-    );
-    let rv = &r.cmd_reversals_1pct_per_s;
-    println!(
-        "reversals > 1 %/s    col {:.1}  lon {:.1}  lat {:.1}  ped {:.1}",
-        rv[0], rv[1], rv[2], rv[3]
-    );
-    if let Some(w) = &r.after_transient {
-        println!(
-            "after transient      t >= {} s: max_pos_err_m {:.3e} (at {:.2} s), rms {:.3e}, att phi {:.4} theta {:.4} psi {:.4}",
-            r.transient_s,
-            w.tracking.max_pos_err_m,
-            w.tracking.max_pos_err_t_s,
-            w.tracking.rms_pos_err_m,
-            w.tracking.max_att_err_rad[0],
-            w.tracking.max_att_err_rad[1],
-            w.tracking.max_att_err_rad[2]
-        );
-    }
-    if let Some(s) = r.min_separation_m {
-        println!("min_separation_m     {s:.3}");
-    }
-    if r.airframes_n > 1 {
-        for a in &r.airframes {
-            println!(
-                "airframe {:>3}         max {:.3e} m at {:.2} s, rms {:.3e} m, final {:.1e} m",
-                a.airframe, a.max_pos_err_m, a.max_pos_err_t_s, a.rms_pos_err_m, a.final_pos_err_m
-            );
-        }
-    }
 }

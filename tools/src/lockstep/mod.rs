@@ -6,7 +6,9 @@
 //! stack shares) goes to the run's sinks in this thread: [`logs`] opens the ULog and CSV files of a
 //! run folder, [`run_with`] takes any sinks (a record writer's ring, for one).
 
+pub mod args;
 pub mod logs;
+mod text;
 
 use autopilot::record::control_step;
 use autopilot::tracking::{TrackingStats, TrackingSummary};
@@ -20,6 +22,7 @@ use plant::kinematics::tilt;
 use plant::{Command, Fleet, PlantConfig};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+pub use text::report_text;
 
 /// Where the airframes' references come from.
 #[derive(Debug, Clone)]
