@@ -12,6 +12,7 @@
 //! * [`progress`]: the one updating line `tools/run.sh` shows during a flight (`status-monitor --progress`).
 //! * [`health`]: the stack's health from every process's heartbeat (`status-monitor`).
 //! * [`mavlink`]: the MAVLink bridge's flight-controller links and their `StateSource`.
+//! * [`wake_bench`]: the `wake-bench` experiment (event wake-up against an own timer).
 //! * [`latency_report`]: latency tables, plots and verdicts from HdrHistogram interval logs
 //!   (`latency-report`), and the same-run baselines (`baseline-periodic`, `baseline-udp`).
 
@@ -24,3 +25,4 @@ pub mod lockstep;
 pub mod mavlink;
 pub mod plot_style;
 pub mod progress;
+pub mod wake_bench;
