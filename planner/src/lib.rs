@@ -45,3 +45,4 @@ pub mod yaw;
 pub use scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
 pub use solve::{solve, Options, Solution, SolveError, Summary};
 pub use status::Status;
+pub use transcription::Start;

@@ -2,8 +2,8 @@
 //!
 //! * `planner gen --airframes N --seed S [--out FILE]`: a generated crossing scenario.
 //! * `planner solve --scenario FILE [--out plan.json] [--guess rrt|straight] [--k K] [--flight]
-//!   [--json] [--verbose] [--strict-rounds] [--no-repair]`: solve and print the summary; the plan is written only
-//!   on `converged`.
+//!   [--method convex|nlp] [--start flown|paper] [--json] [--verbose] [--strict-rounds] [--no-repair]`: solve
+//!   and print the summary; the plan is written only on `converged`.
 //! * `planner bench --scenario FILE [--k 10,20,30,40] [--runs 5] [--strict-rounds]`: Table-4-style
 //!   medians.
 //! * `planner sweep [--airframes 2,3,5,8,12,16] [--seeds 1,2,3,4,5] [--jobs 1] [--out DIR]`: the
@@ -15,24 +15,20 @@
 //! or usage (a malformed or invalid scenario, a bad option; clap's usage errors are 2 too).
 
 use clap::{Parser, Subcommand, ValueEnum};
+use ipc_types::process::Exit;
 use planner::iteration_log::IterationRecord;
 use planner::{Guess, Method, Options, Scenario, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Exit status of a converged solve, and of `gen` and `bench` that ran.
-const EXIT_OK: u8 = 0;
-/// Exit status of a solve without a plan, or of a failure at run time.
-const EXIT_FAILURE: u8 = 1;
-/// Exit status of bad input or usage.
-const EXIT_USAGE: u8 = 2;
-
 /// The exit status of a solve that could not run: bad input (the scenario with its overrides, K)
 /// or a failure at run time (a trajectory that is not finite).
-fn solve_error_status(e: &planner::SolveError) -> u8 {
+fn solve_error_status(e: &planner::SolveError) -> Exit {
     match e {
-        planner::SolveError::Scenario(_) | planner::SolveError::Lg(_) => EXIT_USAGE,
-        planner::SolveError::Trajectory { .. } => EXIT_FAILURE,
+        planner::SolveError::Scenario(_) | planner::SolveError::Lg(_) | planner::SolveError::PaperStartNeedsNlp => {
+            Exit::BadInput
+        }
+        planner::SolveError::Trajectory { .. } => Exit::Failure,
     }
 }
 
@@ -65,6 +61,21 @@ impl From<GuessArg> for Guess {
 enum MethodArg {
     Convex,
     Nlp,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StartArg {
+    Flown,
+    Paper,
+}
+
+impl From<StartArg> for planner::Start {
+    fn from(s: StartArg) -> Self {
+        match s {
+            StartArg::Flown => planner::Start::Flown,
+            StartArg::Paper => planner::Start::Paper,
+        }
+    }
 }
 
 impl From<MethodArg> for Method {
@@ -137,6 +148,11 @@ enum Cmd {
         /// Threads that solve the airframes of a separable round (with --separable; not with --verbose).
         #[arg(long, default_value_t = 1)]
         threads: usize,
+        /// How the trajectory starts: `flown`, at rest and level as flown (E22, E17 on the thrust
+        /// vector); `paper`, E17 on the Euler angles with the start velocity of the position
+        /// polynomial free (the plain GPM transcription; method `nlp` only).
+        #[arg(long, value_enum, default_value = "flown")]
+        start: StartArg,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -235,18 +251,18 @@ fn main() -> ExitCode {
                     "error: --airframes {n}: must be in 1..={}",
                     planner::scenario::MAX_AIRFRAMES
                 );
-                return ExitCode::from(EXIT_USAGE);
+                return Exit::BadInput.code();
             }
             if let Err(e) = planner::lg::LegendreGauss::new(k) {
                 eprintln!("error: --k {k}: {e}");
-                return ExitCode::from(EXIT_USAGE);
+                return Exit::BadInput.code();
             }
             match sweep(&airframes, &seeds, k, jobs, out.as_deref()) {
-                Ok(true) => ExitCode::from(EXIT_OK),
-                Ok(false) => ExitCode::from(EXIT_FAILURE),
+                Ok(true) => Exit::Ok.code(),
+                Ok(false) => Exit::Failure.code(),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(EXIT_FAILURE)
+                    Exit::Failure.code()
                 }
             }
         }
@@ -261,24 +277,24 @@ fn main() -> ExitCode {
                     "error: --airframes = {airframes}: must be in 1..={}",
                     planner::scenario::MAX_AIRFRAMES
                 );
-                return ExitCode::from(EXIT_USAGE);
+                return Exit::BadInput.code();
             }
             let scn = Scenario::generated(airframes, seed, k);
             if let Err(e) = scn.validate(std::path::Path::new("<generated>")) {
                 eprintln!("error: {e}");
-                return ExitCode::from(EXIT_USAGE);
+                return Exit::BadInput.code();
             }
             let text = scn.to_toml();
             match out {
                 Some(p) => {
                     if let Err(e) = std::fs::write(&p, text) {
                         eprintln!("error: {}: {e}", p.display());
-                        return ExitCode::from(EXIT_FAILURE);
+                        return Exit::Failure.code();
                     }
                 }
                 None => print!("{text}"),
             }
-            ExitCode::from(EXIT_OK)
+            Exit::Ok.code()
         }
         Cmd::Solve {
             scenario,
@@ -293,13 +309,14 @@ fn main() -> ExitCode {
             no_repair,
             separable,
             threads,
+            start,
             publish,
         } => {
             let scn = match Scenario::load(&scenario) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(EXIT_USAGE);
+                    return Exit::BadInput.code();
                 }
             };
             let opts = Options {
@@ -317,12 +334,13 @@ fn main() -> ExitCode {
                 no_repair,
                 separable,
                 threads,
+                start: start.into(),
             };
             let sol = match planner::solve(&scn, &opts) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {}: {e}", scenario.display());
-                    return ExitCode::from(solve_error_status(&e));
+                    return solve_error_status(&e).code();
                 }
             };
             if json {
@@ -337,7 +355,7 @@ fn main() -> ExitCode {
                 (Some(plan), Some(path)) => {
                     if let Err(e) = plan.write(path) {
                         eprintln!("error: {e}");
-                        return ExitCode::from(EXIT_FAILURE);
+                        return Exit::Failure.code();
                     }
                 }
                 (None, Some(path)) => eprintln!("no plan written to {}: status {}", path.display(), sol.summary.status),
@@ -346,13 +364,13 @@ fn main() -> ExitCode {
             if let (Some(prefix), Some(plan)) = (&publish, &sol.plan) {
                 if let Err(e) = publish_and_serve(prefix, plan) {
                     eprintln!("error: --publish {prefix}: {e}");
-                    return ExitCode::from(EXIT_FAILURE);
+                    return Exit::Failure.code();
                 }
             }
             if sol.summary.status == Status::Converged {
-                ExitCode::from(EXIT_OK)
+                Exit::Ok.code()
             } else {
-                ExitCode::from(EXIT_FAILURE)
+                Exit::Failure.code()
             }
         }
         Cmd::Bench {
@@ -368,7 +386,7 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {e}");
-                    return ExitCode::from(EXIT_USAGE);
+                    return Exit::BadInput.code();
                 }
             };
             println!(
@@ -403,10 +421,10 @@ fn main() -> ExitCode {
                 },
             );
             match res {
-                Ok(_) => ExitCode::from(EXIT_OK),
+                Ok(_) => Exit::Ok.code(),
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(solve_error_status(&e))
+                    solve_error_status(&e).code()
                 }
             }
         }

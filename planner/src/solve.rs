@@ -12,7 +12,7 @@ use crate::refine::{dense_check, DenseReport, BOUND_TOL};
 use crate::rrt;
 use crate::scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
 use crate::status::Status;
-use crate::transcription::{Limits, PointConstraint, Transcription};
+use crate::transcription::{Limits, PointConstraint, Start, Transcription};
 use crate::yaw::{self, YawError};
 use ipc_types::{Plan, Trajectory, TrajectoryData, TrajectoryError};
 use std::path::Path;
@@ -59,6 +59,8 @@ pub struct Options {
     pub separable: bool,
     /// Threads for the parts of a separable round (0 or 1: one).
     pub threads: usize,
+    /// How the trajectory starts (E17, E22); [`Start::Paper`] needs [`Method::Nlp`].
+    pub start: Start,
 }
 
 /// The summary `planner solve` prints.
@@ -226,6 +228,8 @@ pub enum SolveError {
     Lg(LgError),
     /// A trajectory of the solution is not valid (non-finite values).
     Trajectory { airframe: usize, source: TrajectoryError },
+    /// [`Start::Paper`] asked of the convex method, whose controls are the thrust vector.
+    PaperStartNeedsNlp,
 }
 
 impl std::fmt::Display for SolveError {
@@ -234,6 +238,10 @@ impl std::fmt::Display for SolveError {
             Self::Scenario(e) => write!(f, "{e}"),
             Self::Lg(e) => write!(f, "{e}"),
             Self::Trajectory { airframe, source } => write!(f, "trajectory of airframe {airframe}: {source}"),
+            Self::PaperStartNeedsNlp => write!(
+                f,
+                "start `paper` (E17 on the Euler-angle interpolant) needs method `nlp`: the convex method's controls are the thrust vector"
+            ),
         }
     }
 }
@@ -433,6 +441,9 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
     scn.validate(Path::new("<scenario>")).map_err(SolveError::Scenario)?;
     let guess_kind = opts.guess.unwrap_or(scn.solver.guess);
     let method = opts.method.unwrap_or(scn.solver.method);
+    if opts.start == Start::Paper && method == Method::Convex {
+        return Err(SolveError::PaperStartNeedsNlp);
+    }
     let lg = LegendreGauss::new(scn.k).map_err(SolveError::Lg)?;
     let lim = limits(&scn, scn.flight_margin.as_ref());
     let mut summary = Summary {
@@ -489,6 +500,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         rate,
     );
     tr.level_at_end = scn.flight_margin.is_some() && method == Method::Convex;
+    tr.start = opts.start;
     let t_guess = Instant::now();
     let mut x = match guess_kind {
         Guess::Straight => guess::straight(&tr, lim.speed, tlb),
@@ -507,12 +519,8 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         },
     };
     summary.rrt_s = t_guess.elapsed().as_secs_f64();
-    if method == Method::Convex {
-        // The controls between the nodes (E20): thrust and attitude at the midpoint of every
-        // interval between LG points from the first round, where a bang-bang control's
-        // interpolant overshoots most; the dense check refines the rest.
-        tr.add_points(midpoint_controls(&tr));
-    }
+    // The first round is the nodes-only problem (comparable with the NLP's on the same start);
+    // the controls between the nodes (E20) are refined from the second (below).
     let t_nlp = Instant::now();
     let settings = NlpSettings {
         max_iterations: scn.solver.max_iterations,
@@ -647,7 +655,24 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             summary.status = Status::UnsafeBetweenNodes;
             break;
         }
-        let pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
+        let mut pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
+        if refinements == 0 && method == Method::Convex {
+            // Thrust and attitude at the midpoint of every interval between LG points, where a
+            // bang-bang control's interpolant overshoots most, for each airframe whose controls the
+            // first round left out of bounds: without them the overshoot of a thrust that rides
+            // zero slides from point to point (a vertical climb, `tests/convex.rs`).
+            let over: Vec<usize> = pts
+                .iter()
+                .filter_map(|p| match p {
+                    PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => Some(*i),
+                    _ => None,
+                })
+                .collect();
+            pts.extend(midpoint_controls(&tr).into_iter().filter(|p| match p {
+                PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => over.contains(i),
+                _ => false,
+            }));
+        }
         let mut touched: Vec<usize> = pts.iter().flat_map(convex::point_airframes).flatten().collect();
         touched.sort_unstable();
         touched.dedup();

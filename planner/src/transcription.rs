@@ -19,8 +19,8 @@
 //! Collocation rows are in metres. The NLP is equivalent to the plain GPM transcription (same polynomials,
 //! same collocation and quadrature), so `t_f` compares with an independent GPM solver at equal K.
 //!
-//! Other constraints: initial attitude on the extrapolated control polynomial (eq. 8, E17)
-//! `Σ_k L_k(−1) Θ_k = 0`; position and attitude bounds as variable bounds at the nodes (eq. 5, E15);
+//! Other constraints: the start of eq. 8 ([`Start`]); position and attitude bounds as variable
+//! bounds at the nodes (eq. 5, E15);
 //! separation `‖P_ik − P_jk‖ − s_min ≥ 0` for i < j at the nodes (eq. 9, E18) in a working set of
 //! the pairs closer than `s_min + band`; refinement points (E20) on the interpolants of eq. 13-14.
 //!
@@ -32,6 +32,29 @@ use crate::nlp::{Nlp, Triplets};
 
 /// Variables per node: P (3), W (3), Θ (3), T̂ (1).
 pub const NV: usize = 10;
+
+/// How the trajectory starts (eq. 8 with E17, and E22): three equality rows per airframe for the
+/// initial attitude, and for [`Start::Flown`] three more for the start of the position polynomial.
+///
+/// With E22 the acceleration the autopilot is fed, `P̈ = V̇`, is the degree-(K−1) interpolant of
+/// the nodes' `σ g e3 + R(Θ_k) e3 T̂_k` (the control interpolant of the thrust vector), so a level
+/// start of what is flown means that interpolant's horizontal components vanish at `τ = −1`.
+/// The Euler-angle interpolant of the paper's reading is level there while the thrust-vector
+/// interpolant, which is what the reference demands, need not be (docs/planner.md: 14-16° and
+/// 1.45 g at t0 on paper10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Start {
+    /// The reference flown starts at rest and level: `Σ_k L_k(−1) W_k = W_0 = 0` (E22: eq. 17's
+    /// row at τ_0 given the LG rows, so the position polynomial is the velocity polynomial's
+    /// integral), `Σ_k L_k(−1) [R(Θ_k) e3 T̂_k]_{x,y} = 0` and `Σ_k L_k(−1) ψ_k = 0` (E17 on the
+    /// thrust vector, as the convex method reads it). The default; what the plans are flown with.
+    #[default]
+    Flown,
+    /// The paper's transcription: `Σ_k L_k(−1) Θ_k = 0` (E17 on the Euler-angle interpolant) and
+    /// the position polynomial's start velocity free, comparable with another GPM solver (IPOPT's
+    /// 26.057 s on paper10 at K = 20).
+    Paper,
+}
 
 /// The limits the transcription enforces (the hard bounds of eq. 5, or tighter with a flight margin).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -180,6 +203,8 @@ pub struct Transcription {
     /// Arrive level: the control interpolant extrapolated to `τ = 1` is hover thrust, so the
     /// reference acceleration comes to zero at t_f with the velocity (flight plans; method `convex`).
     pub level_at_end: bool,
+    /// How the trajectory starts (E17, E22).
+    pub start: Start,
     /// Refinement constraints (E20).
     pub extra: Vec<PointConstraint>,
     working: Vec<Ineq>,
@@ -257,6 +282,7 @@ impl Transcription {
             band: 15.0,
             rate_weight,
             level_at_end: false,
+            start: Start::default(),
             extra: Vec::new(),
             working: Vec::new(),
             in_working: vec![false; npairs * k],
@@ -270,6 +296,28 @@ impl Transcription {
     /// The control basis at `τ = −1` (the extrapolation of eq. 14 that E17's initial attitude uses).
     pub fn theta0_basis(&self) -> &[f64] {
         &self.theta0
+    }
+
+    /// The quantity whose control interpolant [`Start`] levels at t0, at LG point `k`: component
+    /// `a` of `R(Θ_k) e3 T̂_k` (a = x, y) for [`Start::Flown`], of `Θ_k` otherwise (and ψ always).
+    fn start_attitude(&self, x: &[f64], i: usize, k: usize, a: usize) -> f64 {
+        let b = self.ix(i, k, 0);
+        match (self.start, a) {
+            (Start::Flown, 0 | 1) => ThrustAxis::new([x[b + 6], x[b + 7], x[b + 8]]).r[a] * x[b + 9],
+            _ => x[b + 6 + a],
+        }
+    }
+
+    /// Equality rows per airframe, in this order: collocation (6 per LG point, eq. 17), end point
+    /// (6, eq. 15-16), initial attitude (3, E17), and for [`Start::Flown`] the start velocity of
+    /// the position polynomial (3, E22).
+    pub fn eq_rows_per_airframe(&self) -> usize {
+        6 * self.lg.k
+            + 9
+            + match self.start {
+                Start::Flown => 3,
+                Start::Paper => 0,
+            }
     }
 
     /// Number of airframes.
@@ -526,7 +574,7 @@ impl Nlp for Transcription {
     }
 
     fn m_eq(&self) -> usize {
-        self.airframes() * (6 * self.lg.k + 9)
+        self.airframes() * self.eq_rows_per_airframe()
     }
 
     fn m_in(&self) -> usize {
@@ -651,8 +699,16 @@ impl Nlp for Transcription {
                 r += 1;
             }
             for a in 0..3 {
-                c_eq[r] = (0..k).map(|kk| self.theta0[kk] * x[self.ix(i, kk, 6 + a)]).sum();
+                c_eq[r] = (0..k)
+                    .map(|kk| self.theta0[kk] * self.start_attitude(x, i, kk, a))
+                    .sum();
                 r += 1;
+            }
+            if self.start == Start::Flown {
+                for c in 0..3 {
+                    c_eq[r] = (0..k).map(|kk| self.theta0[kk] * x[self.ix(i, kk, 3 + c)]).sum();
+                    r += 1;
+                }
             }
         }
         for (q, out) in self.working.iter().zip(c_in.iter_mut()) {
@@ -701,9 +757,28 @@ impl Nlp for Transcription {
             r += 6;
             for a in 0..3 {
                 for kk in 0..k {
-                    jeq.push(r, self.ix(i, kk, 6 + a), self.theta0[kk]);
+                    let l = self.theta0[kk];
+                    if self.start == Start::Paper || a == 2 {
+                        jeq.push(r, self.ix(i, kk, 6 + a), l);
+                    } else {
+                        // `r_a(Θ) T̂`, as in the collocation rows.
+                        let b = self.ix(i, kk, 0);
+                        let ax = ThrustAxis::new([x[b + 6], x[b + 7], x[b + 8]]);
+                        for p in 0..3 {
+                            jeq.push(r, b + 6 + p, l * x[b + 9] * ax.dr[a][p]);
+                        }
+                        jeq.push(r, b + 9, l * ax.r[a]);
+                    }
                 }
                 r += 1;
+            }
+            if self.start == Start::Flown {
+                for c in 0..3 {
+                    for kk in 0..k {
+                        jeq.push(r, self.ix(i, kk, 3 + c), self.theta0[kk]);
+                    }
+                    r += 1;
+                }
             }
         }
         let _ = r;
@@ -799,7 +874,7 @@ impl Nlp for Transcription {
     fn hessian(&self, x: &[f64], lam_eq: &[f64], lam_in: &[f64], delta: f64, h: &mut Triplets) {
         h.clear();
         let k = self.lg.k;
-        let m_af = 6 * k + 9;
+        let m_af = self.eq_rows_per_airframe();
         for i in 0..self.airframes() {
             let base = i * m_af;
             for kk in 0..k {
@@ -812,8 +887,13 @@ impl Nlp for Transcription {
                 for cc in 0..3 {
                     let ld = lam_eq[base + 6 * kk + 3 + cc];
                     let le = lam_eq[base + 6 * k + 3 + cc];
-                    // −λ_d ∇²(−r T̂) − λ_e w ∇²(r T̂) = (λ_d − w λ_e) ∇²(r_c T̂).
-                    let sg = ld - w * le;
+                    // −λ_d ∇²(−r T̂) − λ_e w ∇²(r T̂) = (λ_d − w λ_e) ∇²(r_c T̂), and for a level
+                    // start of the flown thrust vector − λ_0 L_k(−1) ∇²(r_c T̂) (c = x, y).
+                    let l0 = match (self.start, cc) {
+                        (Start::Flown, 0 | 1) => self.theta0[kk] * lam_eq[base + 6 * k + 6 + cc],
+                        _ => 0.0,
+                    };
+                    let sg = ld - w * le - l0;
                     if sg == 0.0 {
                         continue;
                     }
@@ -880,7 +960,7 @@ impl Nlp for Transcription {
 
     fn describe_eq(&self, r: usize) -> String {
         let k = self.lg.k;
-        let m_af = 6 * k + 9;
+        let m_af = self.eq_rows_per_airframe();
         let (i, q) = (r / m_af, r % m_af);
         let names = ["x", "y", "z", "u", "v", "w"];
         if q < 6 * k {
@@ -895,10 +975,22 @@ impl Nlp for Transcription {
             } else {
                 format!("airframe {i}: final velocity {} = 0 (eq. 7, 15-16)", names[c])
             }
+        } else if q < 6 * k + 9 {
+            let a = q - 6 * k - 6;
+            match (self.start, a) {
+                (Start::Flown, 0 | 1) => format!(
+                    "airframe {i}: initial horizontal thrust {} = 0 (eq. 8, E17 on the thrust vector)",
+                    names[a]
+                ),
+                _ => format!(
+                    "airframe {i}: initial attitude {} = 0 (eq. 8, E17)",
+                    ["phi", "theta", "psi"][a]
+                ),
+            }
         } else {
             format!(
-                "airframe {i}: initial attitude {} = 0 (eq. 8, E17)",
-                ["phi", "theta", "psi"][q - 6 * k - 6]
+                "airframe {i}: start velocity {} of the position polynomial = 0 (eq. 17 at τ_0, E22)",
+                names[3 + q - 6 * k - 9]
             )
         }
     }

@@ -158,12 +158,23 @@ fn qp(ivs: &[[f64; 2]], e17: &[f64], samples: &[Sample], rows: &[(usize, [f64; 2
     }
 }
 
+/// How far (relative) a node's horizontal thrust is drawn towards hover when its direction lies
+/// outside the attitude set by no more than the cone solver's tolerance: clarabel meets its
+/// pieces to about 1e-8 relative, the membership tests of [`AttitudeSet`] to 1e-9, and a node on a
+/// corner of a piece (the end of an arc) may fall between the two. The set is star-shaped about
+/// hover, so the nudged direction is inside; the yaw found for it realises the node's own thrust
+/// within 1e-7 rad of the tilt bound.
+const SOLVER_SLACK: f64 = 1e-7;
+
 /// Each node's yaw interval nearest zero.
 fn node_intervals(set: &AttitudeSet, forces: &[[f64; 3]]) -> Result<Vec<[f64; 2]>, YawError> {
     let mut ivs = Vec::with_capacity(forces.len());
     for (node, f) in forces.iter().enumerate() {
-        let iv = set
-            .yaws(*f)
+        let mut yaws = set.yaws(*f);
+        if yaws.is_empty() {
+            yaws = set.yaws([f[0] * (1.0 - SOLVER_SLACK), f[1] * (1.0 - SOLVER_SLACK), f[2]]);
+        }
+        let iv = yaws
             .into_iter()
             .min_by(|a, b| dist(0.0, *a).total_cmp(&dist(0.0, *b)))
             .ok_or(YawError::NoAttitude { node })?;
@@ -264,6 +275,33 @@ mod tests {
             q[j] -= h * e17[i];
             assert!(cost(&q) >= cost(&psi) - 1e-15);
         }
+    }
+
+    /// The corner of the set at the end of an arc (φ = −θ = −ψ = 25°, the largest tilt), pushed
+    /// out by the cone solver's 1e-8 (N = 40 seed 2 ended at such a node): a yaw that realises it
+    /// within 1e-7 rad of the bound; 1e-5 out is still named.
+    #[test]
+    fn a_node_outside_by_the_solvers_tolerance_keeps_its_yaw() {
+        let a = 25f64.to_radians();
+        let set = AttitudeSet::new(a, a);
+        let lg = LegendreGauss::new(4).unwrap();
+        let corner = thrust_vector([-a, a, a, -19.0]);
+        let out = |e: f64| [corner[0] * (1.0 + e), corner[1] * (1.0 + e), corner[2]];
+        assert!(!set.contains(out(1e-8)), "the test needs a node outside the set");
+        let mut forces = [[0.0, 0.0, -9.81]; 4];
+        forces[1] = out(1e-8);
+        let psi = assign(&set, &forces, &lg.control_basis(-1.0), &[]).unwrap();
+        let [phi, theta] = AttitudeSet::roll_pitch(forces[1], psi[1]);
+        assert!(
+            phi.abs().max(theta.abs()) <= a + 1e-7 && psi[1].abs() <= a,
+            "{phi} {theta} {}",
+            psi[1]
+        );
+        forces[1] = out(1e-5);
+        assert_eq!(
+            assign(&set, &forces, &lg.control_basis(-1.0), &[]),
+            Err(YawError::NoAttitude { node: 1 })
+        );
     }
 
     #[test]

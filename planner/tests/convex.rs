@@ -65,7 +65,8 @@ fn vertical_climb_reaches_the_analytic_minimum_time() {
 /// pieces per node, `planner::attitude`). At the nodes its t_f lies within 0.8 % above the
 /// independent IPOPT value of the Euler-angle NLP (26.06 s), which reads E17 on the Euler angles
 /// where the convex method reads it on the thrust vector, and has no position collocation at the
-/// start (E22: 26.171 s at the nodes without it, 26.257 s with it); the delivered plan meets the bounds on
+/// start (E22; 26.196 s at the nodes with both, as the NLP finds on the same start:
+/// `tests/solve.rs`); the delivered plan meets the bounds on
 /// its controls between the nodes too (E20), which costs more (within 1.5 %). Checked on the plan
 /// alone by an independent interpolation and E6's attitude formula: node controls within eq. 5
 /// and E16, with yaws used; the controls recovered from the interpolated acceleration and yaw
@@ -134,7 +135,7 @@ fn assert_quicker_and_close(quick: &planner::Summary, strict: &planner::Summary,
 
 /// Rounds of the paper's problem end at their first feasible step (`ConvexSettings::provisional`),
 /// with a strict round where the dense check adds nothing: fewer subproblems than strict rounds, a
-/// plan as safe and within 1e-4 relative in t_f (the refinement of the controls between the nodes
+/// plan as safe and within 3e-4 relative in t_f (the refinement of the controls between the nodes
 /// takes a path of its own either way), and a first-round t_f that bounds the strict nodes-only
 /// optimum from above. Generated 6 airframes, seed 3.
 #[test]
@@ -155,7 +156,8 @@ fn provisional_rounds_match_strict_rounds_in_fewer_subproblems() {
         assert!(s.dense_min_separation_m >= 5.0, "{}", s.text());
         assert!(s.dense_max_control_excess <= 1e-3, "{}", s.text());
     }
-    assert_quicker_and_close(&quick, &strict, 1e-4);
+    // 2.1e-4 since the midpoint controls join at the first refinement, not the first round.
+    assert_quicker_and_close(&quick, &strict, 3e-4);
     assert!(
         quick.tf_nodes_s >= strict.tf_nodes_s * (1.0 - 1e-9),
         "first round {} below the optimum {}",

@@ -3,9 +3,9 @@
 use planner::lg::LegendreGauss;
 use planner::nlp::{Nlp, Triplets};
 use planner::prng::SplitMix64;
-use planner::transcription::{Limits, PointConstraint, Transcription};
+use planner::transcription::{Limits, PointConstraint, Start, Transcription};
 
-fn problem() -> (Transcription, Vec<f64>) {
+fn problem_starting(start: Start) -> (Transcription, Vec<f64>) {
     let lg = LegendreGauss::new(6).unwrap();
     let starts = vec![[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 10.0, -2.0]];
     let goals = vec![[20.0, 20.0, -5.0], [5.0, 25.0, 0.0], [25.0, 5.0, -1.0]];
@@ -21,6 +21,7 @@ fn problem() -> (Transcription, Vec<f64>) {
         tf_max: 100.0,
     };
     let mut tr = Transcription::new(lg, starts, goals, lim, 5.0, 1e-3);
+    tr.start = start;
     tr.band = 1e6; // every node pair in the working set
     let mut rng = SplitMix64::new(42);
     let n = tr.n();
@@ -86,21 +87,32 @@ fn dense(t: &Triplets, m: usize, n: usize) -> Vec<Vec<f64>> {
     a
 }
 
+fn problem() -> (Transcription, Vec<f64>) {
+    problem_starting(Start::Flown)
+}
+
+/// Both starts (E17 on the thrust vector with E22, and the paper's on the Euler angles).
 #[test]
 fn constraint_jacobians_match_finite_differences() {
-    let (tr, x) = problem();
+    for start in [Start::Flown, Start::Paper] {
+        let (tr, x) = problem_starting(start);
+        jacobians_match(&tr, &x);
+    }
+}
+
+fn jacobians_match(tr: &Transcription, x: &[f64]) {
     let (n, me, mi) = (tr.n(), tr.m_eq(), tr.m_in());
     assert!(
         mi > 5 * 3 * 6,
         "working set holds static rows, node pairs and points: {mi}"
     );
     let (mut je, mut ji) = (Triplets::default(), Triplets::default());
-    tr.jacobian(&x, &mut je, &mut ji);
+    tr.jacobian(x, &mut je, &mut ji);
     let (je, ji) = (dense(&je, me, n), dense(&ji, mi, n));
     let mut worst: f64 = 0.0;
     for j in 0..n {
         let h = 1e-6 * (1.0 + x[j].abs());
-        let (mut xp, mut xm) = (x.clone(), x.clone());
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
         xp[j] += h;
         xm[j] -= h;
         let (mut ep, mut em, mut ip, mut im) = (vec![0.0; me], vec![0.0; me], vec![0.0; mi], vec![0.0; mi]);

@@ -150,6 +150,26 @@ fn cli_rejects_a_bad_scenario_without_panic_or_plan() {
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
+    // The paper's start exists for the Euler-angle method only: named, exit 2, no plan.
+    let good = d.join("paper10.toml");
+    std::fs::write(&good, paper10_text()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args([
+            "solve",
+            "--scenario",
+            good.to_str().unwrap(),
+            "--start",
+            "paper",
+            "--method",
+            "convex",
+        ])
+        .args(["--out", plan.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("start `paper`") && err.contains("method `nlp`"), "{err}");
+    assert!(!plan.exists());
 }
 
 #[test]

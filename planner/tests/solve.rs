@@ -4,7 +4,7 @@
 mod common;
 
 use ipc_types::{Plan, Reference};
-use planner::{solve, Guess, Method, Options, Scenario, Status};
+use planner::{solve, Guess, Method, Options, Scenario, Start, Status};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -129,8 +129,8 @@ fn hovering(plan: &Plan, still: bool) -> Plan {
     }
 }
 
-/// The Euler-angle NLP is the paper's problem as it is, the one the independent IPOPT solver
-/// solved: at the nodes its t_f matches IPOPT's 26.06 s at K = 20 (ERRATA reference values), from
+/// The Euler-angle NLP with the paper's start (`Start::Paper`) is the paper's problem as it is, the
+/// one the independent IPOPT solver solved: at the nodes its t_f matches IPOPT's 26.06 s at K = 20 (ERRATA reference values), from
 /// the straight-line guess (E21: at N = 10 the RRT guess did not help IPOPT either; the RRT guess
 /// is measured by the benchmark). Its minimum-time controls are bang-bang, and between the nodes
 /// their interpolant leaves the bounds (E20); the NLP does not refine its controls, so it delivers
@@ -144,6 +144,7 @@ fn paper10_k20_nlp_matches_the_reference_at_the_nodes_and_names_its_control_exce
         &Options {
             guess: Some(Guess::Straight),
             method: Some(Method::Nlp),
+            start: Start::Paper,
             ..Options::default()
         },
     )
@@ -159,6 +160,31 @@ fn paper10_k20_nlp_matches_the_reference_at_the_nodes_and_names_its_control_exce
         c.contains("control bound exceeded by") && c.contains("does not refine") && c.contains("airframe"),
         "{c}"
     );
+}
+
+/// The two methods on the start that is flown (`Start::Flown`: E22, E17 on the thrust vector)
+/// reach the same nodes-only optimum on paper10 at K = 20, by different means: the convex
+/// method's strict first round (cones on the thrust vector, attitude pieces, clarabel) and the
+/// Euler-angle NLP's first round (SQP with a line search on (Θ, T̂)). Both lie above the paper's
+/// 26.06 s, the price of starting what is flown at rest and level.
+#[test]
+fn paper10_k20_methods_agree_at_the_nodes_on_the_flown_start() {
+    let mut scn = scenario("paper10.toml");
+    scn.solver.max_refinements = 1;
+    let nodes = |method| {
+        let o = Options {
+            guess: Some(Guess::Straight),
+            method: Some(method),
+            strict_rounds: true,
+            ..Options::default()
+        };
+        let s = solve(&scn, &o).unwrap().summary;
+        assert!(s.max_node_violation <= 1e-5, "{method:?}: {}", s.text());
+        s.tf_nodes_s
+    };
+    let (convex, nlp) = (nodes(Method::Convex), nodes(Method::Nlp));
+    assert!((convex - nlp).abs() <= 2e-4 * nlp, "convex {convex} s, nlp {nlp} s");
+    assert!(nlp > 26.06 * 1.003 && nlp < 26.06 * 1.01, "nlp {nlp} s");
 }
 
 #[test]

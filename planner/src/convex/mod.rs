@@ -25,14 +25,16 @@
 //!   zero there).
 //!
 //! Between the nodes (E20) the dense check adds the same cones on the interpolants of eq. 13-14
-//! (speed, thrust and attitude at a refinement point), and thrust and attitude hold at the midpoint
-//! of every interval between LG points from the first round. A flight plan
+//! (speed, thrust and attitude at a refinement point) where it finds them out of bounds; the
+//! first round is the nodes-only problem. A flight plan
 //! (`Transcription::level_at_end`) also ends at hover thrust, `F̂(τ = 1) = −σ g e3`, and holds the
 //! yaw at 0 (its [`crate::FlightMargin::yaw_deg`]), which leaves one piece, the ψ = 0 square.
 //!
-//! E17 read on the thrust vector differs from the Euler-angle NLP's reading, on its attitude
-//! interpolant (whose acceleration interpolant need not be level at t0): at K = 20 it costs
-//! paper10 about 0.1 s of t_f (docs/planner.md).
+//! This is [`crate::transcription::Start::Flown`]: with E22 the control interpolant of `F̂` is the
+//! acceleration the autopilot is fed, so levelling it levels what is flown. The Euler-angle NLP
+//! solves the same start (`planner solve --method nlp`: the same nodes-only t_f on paper10, to
+//! 1e-4) and the paper's too (`--start paper`, E17 on its attitude interpolant and no E22: the
+//! reference's 26.057 s, whose flown reference starts tilted; docs/planner.md).
 
 //! # The iteration
 //! Only the separation of eq. 9 / E18 stays nonconvex. Its Lagrangian curvature is negative

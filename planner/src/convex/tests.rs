@@ -39,8 +39,8 @@ pub(crate) fn crossing() -> Transcription {
 }
 
 /// The cone program's solution, mapped back to `(Θ, T̂)`, satisfies the Euler-angle NLP's own
-/// collocation and end-point equations (eq. 15-17), evaluated by the independent code of
-/// [`Transcription`]: the reformulation is exact at the nodes.
+/// collocation, end-point and start equations (eq. 15-17, E17 and E22 of [`crate::transcription::Start::Flown`]),
+/// evaluated by the independent code of [`Transcription`]: the reformulation is exact at the nodes.
 #[test]
 fn solution_satisfies_the_euler_angle_collocation() {
     let mut tr = crossing();
@@ -51,10 +51,11 @@ fn solution_satisfies_the_euler_angle_collocation() {
     let mut ceq = vec![0.0; tr.m_eq()];
     let mut cin = vec![0.0; tr.m_in()];
     tr.constraints(&res.x, &mut ceq, &mut cin);
-    let per = 6 * tr.lg.k + 9;
+    // Every row, the flown start's E17 on the thrust vector and E22 included, but the yaw's
+    // (the plan's yaws are chosen after the solve, `crate::yaw`, and checked there).
+    let (per, psi_row) = (tr.eq_rows_per_airframe(), 6 * tr.lg.k + 8);
     for (r, c) in ceq.iter().enumerate() {
-        // The last three rows per airframe are E17 on Θ, which this method imposes on F̂.
-        if r % per < 6 * tr.lg.k + 6 {
+        if r % per != psi_row {
             assert!(c.abs() < 1e-6, "row {r}: {}", tr.describe_eq(r));
         }
     }
