@@ -355,16 +355,20 @@ fn realtime_run_reports_its_rt_setup_and_stops_cleanly() {
         }
         assert!(s.died.is_empty(), "{:?}", s.died);
         // The flight itself: every airframe flew its plan, no sample lost on either side, and the
-        // plant received every autopilot's commands (real time: about one per period).
+        // plant received every autopilot's commands (real time: about one per period the plant
+        // kept; over a stall of the whole host, all ten once answered 1779 of 2000, the plant
+        // stepping over the deadlines it missed with one state for all of them).
         let p = plant_summary(&out);
         assert_eq!(p.end_reason, EndReason::Duration);
         assert_eq!(s.state_seq_missing_total, 0, "{s:?}");
         assert_eq!(p.cmd_seq_missing, vec![0; 10]);
+        let kept = p.steps.saturating_sub(p.deadline_misses);
         assert!(
-            p.cmds_received.iter().all(|c| *c >= p.steps * 9 / 10),
-            "{:?} of {}",
+            p.cmds_received.iter().all(|c| *c >= kept * 9 / 10),
+            "{:?} of {} steps, {} deadlines missed",
             p.cmds_received,
-            p.steps
+            p.steps,
+            p.deadline_misses
         );
         for (i, a) in s.airframes.iter().enumerate() {
             let t = a.tracking.expect("tracking");
