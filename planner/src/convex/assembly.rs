@@ -74,6 +74,29 @@ pub(super) struct Subproblem {
     pub(super) b: Vec<f64>,
     /// Cones of the rows of `A`, in order.
     pub(super) cones: Vec<SupportedConeT<f64>>,
+    /// Auxiliary columns after the slacks, one per component of the thrust vector's control
+    /// interpolant at a refinement point (E20): column `n + ns + a` is defined by the equality row
+    /// `z_a = Σ_k L_k(τ*) F̂_k` with the columns and weights `aux[a]`, and the point's cones act on
+    /// it alone. Why: cones written on the interpolant directly are dense in an airframe's K
+    /// thrust vectors, and their rows' fill dominated the factorisation (docs/planner.md).
+    pub(super) aux: Vec<Vec<(usize, f64)>>,
+    /// Typical magnitude of each auxiliary column (that of `F̂`).
+    pub(super) aux_scale: Vec<f64>,
+}
+
+impl Subproblem {
+    /// The column scales `col` of the variables and slacks, followed by the auxiliary columns'.
+    pub(super) fn full_scale(&self, col: &[f64]) -> Vec<f64> {
+        col.iter().chain(&self.aux_scale).copied().collect()
+    }
+
+    /// The auxiliary columns' values at the variables `z` (their defining rows met exactly).
+    pub(super) fn aux_values(&self, z: &[f64]) -> Vec<f64> {
+        self.aux
+            .iter()
+            .map(|d| d.iter().map(|&(j, w)| w * z[j]).sum())
+            .collect()
+    }
 }
 
 pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], penalty: f64) -> Subproblem {
@@ -169,6 +192,39 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
             }
         }
     }
+    // The thrust vector's interpolant at each control point (E20) as three auxiliary columns,
+    // shared by the thrust and the attitude point at the same τ*.
+    let mut aux: Vec<Vec<(usize, f64)>> = Vec::new();
+    let mut aux_at: Vec<(usize, u64, usize)> = Vec::new();
+    for pc in &tr.extra {
+        let (i, tau, basis) = match pc {
+            PointConstraint::Control { i, tau, basis, .. } | PointConstraint::Attitude { i, tau, basis, .. } => {
+                (*i, *tau, basis)
+            }
+            _ => continue,
+        };
+        if aux_at.iter().any(|&(a, t, _)| a == i && t == tau.to_bits()) {
+            continue;
+        }
+        aux_at.push((i, tau.to_bits(), nt + aux.len()));
+        for c in 0..3 {
+            let def: Vec<(usize, f64)> = (0..kk).map(|k| (lay.iz(i, k, 6 + c), basis[k])).collect();
+            e.clear();
+            e.push((nt + aux.len(), 1.0));
+            e.extend(def.iter().map(|&(j, wgt)| (j, -wgt)));
+            rw.row(&e, 0.0);
+            aux.push(def);
+        }
+    }
+    let aux_col = |i: usize, tau: f64| {
+        let g = aux_at
+            .iter()
+            .find(|&&(a, t, _)| a == i && t == tau.to_bits())
+            .map(|&(.., g)| g)
+            .expect("every control point has its auxiliary columns");
+        [0, 1, 2].map(|c| vec![(g + c, 1.0)])
+    };
+    let n_all = nt + aux.len();
     rw.cone(ConeKind::Zero, rw.m() - zero_start);
     // Linear inequalities `A z ≤ b`.
     let nn_start = rw.m();
@@ -280,19 +336,25 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
                 basis: basis.clone(),
                 v: limit.abs(),
             }),
-            PointConstraint::Control { i, basis, limit, .. } => {
+            PointConstraint::Control { i, tau, limit, .. } => {
                 // The thrust at τ* (the convex method's only control point, `comp` 3), within
                 // `limit` (the bound, or tighter).
-                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(*i, k, 6 + c), basis[k])).collect::<Vec<_>>());
-                socs.push(PointCone::Thrust { f, t_max: limit.abs() });
+                socs.push(PointCone::Thrust {
+                    f: aux_col(*i, *tau),
+                    t_max: limit.abs(),
+                });
             }
             PointConstraint::Attitude {
-                i, basis, yaw, margin, ..
+                i,
+                tau,
+                basis,
+                yaw,
+                margin,
             } => {
                 // The attitude at τ* of the F̂ interpolant (eq. 14): the piece its value selects,
                 // or the square turned to the plan's yaw there.
-                let f = [0, 1, 2].map(|c| (0..kk).map(|k| (lay.iz(*i, k, 6 + c), basis[k])).collect::<Vec<_>>());
-                let at = |c: usize| f[c].iter().map(|&(j, b)| b * zb[j]).sum::<f64>();
+                let f = aux_col(*i, *tau);
+                let at = |c: usize| (0..kk).map(|k| basis[k] * zb[lay.iz(*i, k, 6 + c)]).sum::<f64>();
                 let (rows, disc) = match yaw {
                     Some(psi) => (att.square_at(*psi), None),
                     None => att.rows(att.select([at(0), at(1), at(2)])),
@@ -373,7 +435,7 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
         }
     }
     // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
-    let mut q = vec![0.0; nt];
+    let mut q = vec![0.0; n_all];
     q[isig] = 1.0 / sig_ref;
     for r in 0..ns {
         q[n + r] = penalty;
@@ -402,12 +464,15 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
             }
         }
     }
+    let aux_scale = vec![G * sig_ref; aux.len()];
     Subproblem {
-        p: crate::csc::from_triplets(nt, nt, pr, pcol, pv),
+        p: crate::csc::from_triplets(n_all, n_all, pr, pcol, pv),
         q,
-        a: crate::csc::from_triplets(rw.m(), nt, rw.r, rw.c, rw.v),
+        a: crate::csc::from_triplets(rw.m(), n_all, rw.r, rw.c, rw.v),
         b: rw.b,
         cones: rw.cones,
+        aux,
+        aux_scale,
     }
 }
 

@@ -946,7 +946,7 @@ mod tests {
                 _ => Vec::new(),
             };
             let sp = build(tr, &lay, &zb, &seps, 10.0);
-            let col = column_scale(tr, &lay, zb[lay.isig()], lay.n() + seps.len());
+            let col = sp.full_scale(&column_scale(tr, &lay, zb[lay.isig()], lay.n() + seps.len()));
             let reference = solve_scaled(&scaled(&sp, &col), &col, lay.n(), true)
                 .unwrap_or_else(|_| panic!("case {case}: clarabel failed"));
             let prog = Condensed::new(tr, &lay, &zb, &seps, 10.0);
@@ -962,11 +962,20 @@ mod tests {
             );
             // The sparse subproblem (scaled as clarabel sees it) at our solution: objective and rows.
             let ssp = scaled(&sp, &col);
-            let zt: Vec<f64> = z.iter().chain(&slack).zip(&col).map(|(v, c)| v / c).collect();
+            // The auxiliary columns of the sparse form (control points) at their definitions.
+            let (aux_m, aux_r) = (sp.aux_values(&z), sp.aux_values(&reference.z));
+            let zt: Vec<f64> = z
+                .iter()
+                .chain(&slack)
+                .chain(&aux_m)
+                .zip(&col)
+                .map(|(v, c)| v / c)
+                .collect();
             let zr: Vec<f64> = reference
                 .z
                 .iter()
                 .chain(&reference.slack)
+                .chain(&aux_r)
                 .zip(&col)
                 .map(|(v, c)| v / c)
                 .collect();

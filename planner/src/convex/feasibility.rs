@@ -61,8 +61,10 @@ pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
         na: tr.airframes(),
         k: tr.lg.k,
     };
-    let z = from_transcription(tr, x, &lay);
+    let mut z = from_transcription(tr, x, &lay);
     let sp = build(tr, &lay, &z, &[], 0.0);
+    let aux = sp.aux_values(&z);
+    z.extend(aux);
     // Residual r = b − A z per row; zero cone: |r|, non-negative: max(0, −r), cones: distance
     // below the cone's axis in the cone's own units.
     let mut r = sp.b.clone();

@@ -58,5 +58,7 @@ pub(super) fn scaled(sp: &Subproblem, col: &[f64]) -> Subproblem {
         a,
         b,
         cones: sp.cones.clone(),
+        aux: sp.aux.clone(),
+        aux_scale: sp.aux_scale.clone(),
     }
 }

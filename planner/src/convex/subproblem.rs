@@ -28,6 +28,7 @@ pub(super) struct SubOut {
 /// 1e-5 relative (docs/planner.md); the repeat keeps the robustness refinement buys for the rare
 /// subproblem where the unrefined directions stall.
 pub(super) fn solve_sub(sp: &Subproblem, col: &[f64], n: usize) -> Result<SubOut, SubFail> {
+    let col = &sp.full_scale(col);
     let sp = &scaled(sp, col);
     let first = solve_scaled(sp, col, n, false);
     if let Ok(SubOut { clean: true, .. }) = first {
@@ -81,7 +82,7 @@ pub(super) fn solve_scaled(sp: &Subproblem, col: &[f64], n: usize, refine: bool)
     let x: Vec<f64> = sol.x.iter().zip(col).map(|(x, c)| x * c).collect();
     Ok(SubOut {
         z: x[..n].to_vec(),
-        slack: x[n..].to_vec(),
+        slack: x[n..x.len() - sp.aux.len()].to_vec(),
         iterations: sol.iterations,
         clean,
     })
@@ -114,7 +115,7 @@ mod tests {
             .map(|(i, j, k)| SepRow::linearised(&tr, &zb, &lay, i, j, Where::Node(k)).0)
             .collect();
         let sp = build(&tr, &lay, &zb, &seps, 10.0);
-        let col = column_scale(&tr, &lay, zb[lay.isig()], lay.n() + seps.len());
+        let col = sp.full_scale(&column_scale(&tr, &lay, zb[lay.isig()], lay.n() + seps.len()));
         let scaled_sp = scaled(&sp, &col);
         let run = |refine| {
             solve_scaled(&scaled_sp, &col, lay.n(), refine)
