@@ -343,8 +343,9 @@ pub fn plan_controls(
                     force: [0, 1, 2].map(|c| b.iter().zip(&forces).map(|(w, f)| w * f[c]).sum()),
                 })
                 .collect();
-            // The previous round's yaws where they still serve (an airframe the round held and
-            // stretched, `Options::separable`), new ones otherwise.
+            // The previous round's yaws where they still serve (an airframe a partial round held
+            // and stretched, or one whose thrust moved little), new ones otherwise: the yaw QPs
+            // were a quarter of paper10's instructions, and the sweep's plans are the same.
             let kept: Option<Vec<f64>> = previous
                 .map(|p| p[i].iter().map(|u| u[2]).collect::<Vec<f64>>())
                 .filter(|psi| yaw::realises(&set, &forces, tr.theta0_basis(), &samples, psi));
@@ -616,9 +617,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             }
         };
         trajs = trajectories(&tr, &x, &controls)?;
-        if opts.separable {
-            last_controls = Some(controls.clone());
-        }
+        last_controls = Some(controls.clone());
         let rep = dense_check(
             &tr,
             &trajs,
