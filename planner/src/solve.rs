@@ -105,6 +105,8 @@ pub struct Summary {
     pub guess: Guess,
     /// Method used.
     pub method: Method,
+    /// How the trajectory starts (E17, E22).
+    pub start: Start,
     /// Refinement rounds done.
     pub refinements: usize,
     /// Refinement constraints added.
@@ -140,6 +142,7 @@ impl Summary {
         serde_json::json!({
             "status": self.status.name(),
             "method": self.method.name(),
+            "start": self.start.name(),
             "tf_s": num(self.tf_s),
             "iterations": self.iterations,
             "rrt_s": num(self.rrt_s),
@@ -157,7 +160,7 @@ impl Summary {
         let mut s = format!(
             "status                     {}\n\
              t_f                        {:.4} s (nodes-only first round {:.4} s{} in {:.4} s)\n\
-             K / guess / method         {} / {} / {}\n\
+             K / guess / method / start {} / {} / {} / {}\n\
              SQP iterations             {}{}\n\
              refinements                {} rounds ({} on part of the airframes), {} point constraints\n\
              RRT (guess) time           {:.4} s\n\
@@ -179,6 +182,7 @@ impl Summary {
             self.k,
             self.guess.name(),
             self.method.name(),
+            self.start.name(),
             self.iterations,
             match self.repairs {
                 0 => String::new(),
@@ -465,6 +469,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         k: scn.k,
         guess: guess_kind,
         method,
+        start: opts.start,
         refinements: 0,
         refinement_points: 0,
         partial_rounds: 0,

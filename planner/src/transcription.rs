@@ -56,6 +56,16 @@ pub enum Start {
     Paper,
 }
 
+impl Start {
+    /// `"flown"` or `"paper"` (as `planner solve --start` takes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Flown => "flown",
+            Self::Paper => "paper",
+        }
+    }
+}
+
 /// The limits the transcription enforces (the hard bounds of eq. 5, or tighter with a flight margin).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {

@@ -369,10 +369,12 @@ fn cli_solve_writes_plan_and_json_summary() {
         "dense_min_separation_m",
         "dense_max_bound_violation",
         "method",
+        "start",
     ] {
         assert!(keys.contains(&k), "missing {k} in {v}");
     }
     assert_eq!(v["status"], "converged");
+    assert_eq!(v["start"], "flown");
     let p = Plan::read(&plan).unwrap();
     assert_eq!(p.trajectories.len(), 4);
     assert!((p.tf_s - v["tf_s"].as_f64().unwrap()).abs() < 1e-12);
