@@ -348,8 +348,8 @@ pub fn plan_controls(
                 })
                 .collect();
             // The previous round's yaws where they still serve (an airframe a partial round held
-            // and stretched, or one whose thrust moved little), new ones otherwise: the yaw QPs
-            // were a quarter of paper10's instructions, and the sweep's plans are the same.
+            // and stretched, or one whose thrust moved little), new ones otherwise: a yaw QP for
+            // yaws that still serve costs time and changes nothing the dense check sees.
             let kept: Option<Vec<f64>> = previous
                 .map(|p| p[i].iter().map(|u| u[2]).collect::<Vec<f64>>())
                 .filter(|psi| yaw::realises(&set, &forces, tr.theta0_basis(), &samples, psi));
