@@ -24,6 +24,7 @@
 
 pub mod attitude;
 pub mod bench;
+pub mod command;
 pub mod convex;
 pub mod csc;
 pub mod guess;

@@ -14,23 +14,12 @@
 //! failure at run time (a plan or scenario file that cannot be written, `--publish`), 2 bad input
 //! or usage (a malformed or invalid scenario, a bad option; clap's usage errors are 2 too).
 
-use clap::{Parser, Subcommand, ValueEnum};
-use ipc_types::process::Exit;
+use clap::{Parser, Subcommand};
+use ipc_types::process::{Classified, Exit};
 use planner::iteration_log::IterationRecord;
-use planner::{Guess, Method, Options, Scenario, Status};
+use planner::{command, Guess, Method, Options, Start, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// The exit status of a solve that could not run: bad input (the scenario with its overrides, K)
-/// or a failure at run time (a trajectory that is not finite).
-fn solve_error_status(e: &planner::SolveError) -> Exit {
-    match e {
-        planner::SolveError::Scenario(_) | planner::SolveError::Lg(_) | planner::SolveError::PaperStartNeedsNlp => {
-            Exit::BadInput
-        }
-        planner::SolveError::Trajectory { .. } => Exit::Failure,
-    }
-}
 
 #[derive(Parser)]
 #[command(
@@ -40,51 +29,6 @@ fn solve_error_status(e: &planner::SolveError) -> Exit {
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum GuessArg {
-    Rrt,
-    Straight,
-}
-
-impl From<GuessArg> for Guess {
-    fn from(g: GuessArg) -> Self {
-        match g {
-            GuessArg::Rrt => Guess::Rrt,
-            GuessArg::Straight => Guess::Straight,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum MethodArg {
-    Convex,
-    Nlp,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum StartArg {
-    Flown,
-    Paper,
-}
-
-impl From<StartArg> for planner::Start {
-    fn from(s: StartArg) -> Self {
-        match s {
-            StartArg::Flown => planner::Start::Flown,
-            StartArg::Paper => planner::Start::Paper,
-        }
-    }
-}
-
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Self {
-        match m {
-            MethodArg::Convex => Method::Convex,
-            MethodArg::Nlp => Method::Nlp,
-        }
-    }
 }
 
 #[derive(Subcommand)]
@@ -114,14 +58,14 @@ enum Cmd {
         out: Option<PathBuf>,
         /// Initial guess (default: the scenario's solver.guess).
         #[arg(long, value_enum)]
-        guess: Option<GuessArg>,
+        guess: Option<Guess>,
         /// Number of LG points (default: the scenario's k).
         #[arg(long)]
         k: Option<usize>,
         /// Method (default: the scenario's solver.method): `convex`, the SQP on the thrust-vector
         /// reformulation with cone subproblems; `nlp`, the SQP on the Euler-angle NLP.
         #[arg(long, value_enum)]
-        method: Option<MethodArg>,
+        method: Option<Method>,
         /// Plan inside the flight margin (scenario's [flight_margin], else 20° tilt, 8 m/s, control-rate weight 1e-2).
         #[arg(long)]
         flight: bool,
@@ -152,7 +96,7 @@ enum Cmd {
         /// vector); `paper`, E17 on the Euler angles with the start velocity of the position
         /// polynomial free (the plain GPM transcription; method `nlp` only).
         #[arg(long, value_enum, default_value = "flown")]
-        start: StartArg,
+        start: Start,
         /// After a converged solve, publish the plan on iceoryx2 service `heli/<PREFIX>/plan` (history 1)
         /// and stay up serving it to late subscribers until SIGINT/SIGTERM (see ipc_types::services).
         #[arg(long, value_name = "PREFIX")]
@@ -171,7 +115,7 @@ enum Cmd {
         runs: usize,
         /// Method (default: the scenario's solver.method).
         #[arg(long, value_enum)]
-        method: Option<MethodArg>,
+        method: Option<Method>,
         /// End every round at convergence (see `solve --strict-rounds`).
         #[arg(long)]
         strict_rounds: bool,
@@ -203,29 +147,6 @@ enum Cmd {
     },
 }
 
-/// The `sweep` subcommand: runs the cases on `jobs` threads, prints each line as it completes and
-/// the totals, writes the ordered table to `out/sweep.txt`; true if every case passed.
-fn sweep(
-    airframes: &[usize],
-    seeds: &[u64],
-    k: usize,
-    jobs: usize,
-    out: Option<&std::path::Path>,
-) -> Result<bool, String> {
-    use planner::sweep;
-    println!("{}", sweep::HEADER);
-    let cases = sweep::cases(airframes, seeds);
-    let results =
-        sweep::run_all(&cases, k, jobs, |c, s| println!("{}", sweep::line(c, s))).map_err(|e| e.to_string())?;
-    println!("{}", sweep::totals(&results));
-    if let Some(dir) = out {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let path = dir.join("sweep.txt");
-        std::fs::write(&path, sweep::table(&results)).map_err(|e| format!("{}: {e}", path.display()))?;
-    }
-    Ok(results.iter().all(|(_, s)| sweep::passed(s)))
-}
-
 fn log_iteration(r: &IterationRecord) {
     if r.iter == 0 {
         eprintln!("{}", r.header());
@@ -234,68 +155,21 @@ fn log_iteration(r: &IterationRecord) {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match cli.cmd {
+    let stdout = &mut std::io::stdout();
+    let done = match Cli::parse().cmd {
         Cmd::Sweep {
             airframes,
             seeds,
             k,
             jobs,
             out,
-        } => {
-            if let Some(&n) = airframes
-                .iter()
-                .find(|&&n| !(1..=planner::scenario::MAX_AIRFRAMES).contains(&n))
-            {
-                eprintln!(
-                    "error: --airframes {n}: must be in 1..={}",
-                    planner::scenario::MAX_AIRFRAMES
-                );
-                return Exit::BadInput.code();
-            }
-            if let Err(e) = planner::lg::LegendreGauss::new(k) {
-                eprintln!("error: --k {k}: {e}");
-                return Exit::BadInput.code();
-            }
-            match sweep(&airframes, &seeds, k, jobs, out.as_deref()) {
-                Ok(true) => Exit::Ok.code(),
-                Ok(false) => Exit::Failure.code(),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    Exit::Failure.code()
-                }
-            }
-        }
+        } => command::sweep_cases(&airframes, &seeds, k, jobs, out.as_deref()).map(|all| all.then_some(())),
         Cmd::Gen {
             airframes,
             seed,
             k,
             out,
-        } => {
-            if !(1..=planner::scenario::MAX_AIRFRAMES).contains(&airframes) {
-                eprintln!(
-                    "error: --airframes = {airframes}: must be in 1..={}",
-                    planner::scenario::MAX_AIRFRAMES
-                );
-                return Exit::BadInput.code();
-            }
-            let scn = Scenario::generated(airframes, seed, k);
-            if let Err(e) = scn.validate(std::path::Path::new("<generated>")) {
-                eprintln!("error: {e}");
-                return Exit::BadInput.code();
-            }
-            let text = scn.to_toml();
-            match out {
-                Some(p) => {
-                    if let Err(e) = std::fs::write(&p, text) {
-                        eprintln!("error: {}: {e}", p.display());
-                        return Exit::Failure.code();
-                    }
-                }
-                None => print!("{text}"),
-            }
-            Exit::Ok.code()
-        }
+        } => command::gen(airframes, seed, k, out.as_deref(), stdout).map(Some),
         Cmd::Solve {
             scenario,
             out,
@@ -312,65 +186,41 @@ fn main() -> ExitCode {
             start,
             publish,
         } => {
-            let scn = match Scenario::load(&scenario) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return Exit::BadInput.code();
-                }
-            };
             let opts = Options {
-                guess: guess.map(Guess::from),
+                guess,
                 k,
-                flight_margin: if flight {
-                    Some(scn.flight_margin.unwrap_or_default())
-                } else {
-                    None
-                },
-                seed: None,
-                method: method.map(Method::from),
+                method,
                 on_iteration: if verbose { Some(log_iteration) } else { None },
                 strict_rounds,
                 no_repair,
                 separable,
                 threads,
-                start: start.into(),
+                start,
+                ..Options::default()
             };
-            let sol = match planner::solve(&scn, &opts) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {}: {e}", scenario.display());
-                    return solve_error_status(&e).code();
-                }
+            let how = command::SolveOutput {
+                flight,
+                json,
+                out: out.as_deref(),
             };
-            if json {
-                println!("{}", sol.summary.to_json());
-                for c in &sol.summary.conflicts {
-                    eprintln!("conflict: {c}");
+            match command::solve_scenario(&scenario, opts, &how, stdout) {
+                Ok(sol) => match (&publish, &sol.plan) {
+                    (Some(prefix), Some(plan)) => match publish_and_serve(prefix, plan) {
+                        Ok(()) => Ok(Some(())),
+                        Err(e) => {
+                            eprintln!("planner: error: --publish {prefix}: {e}");
+                            return Exit::Failure.code();
+                        }
+                    },
+                    _ => Ok((sol.summary.status == Status::Converged).then_some(())),
+                },
+                // A solve that could not run is named with its scenario file (a file that cannot be
+                // loaded names itself).
+                Err(e @ command::CommandError::Solve(_)) => {
+                    eprintln!("planner: error: {}: {e}", scenario.display());
+                    return e.exit().code();
                 }
-            } else {
-                print!("{}", sol.summary.text());
-            }
-            match (&sol.plan, &out) {
-                (Some(plan), Some(path)) => {
-                    if let Err(e) = plan.write(path) {
-                        eprintln!("error: {e}");
-                        return Exit::Failure.code();
-                    }
-                }
-                (None, Some(path)) => eprintln!("no plan written to {}: status {}", path.display(), sol.summary.status),
-                _ => {}
-            }
-            if let (Some(prefix), Some(plan)) = (&publish, &sol.plan) {
-                if let Err(e) = publish_and_serve(prefix, plan) {
-                    eprintln!("error: --publish {prefix}: {e}");
-                    return Exit::Failure.code();
-                }
-            }
-            if sol.summary.status == Status::Converged {
-                Exit::Ok.code()
-            } else {
-                Exit::Failure.code()
+                Err(e) => Err(e),
             }
         }
         Cmd::Bench {
@@ -382,52 +232,21 @@ fn main() -> ExitCode {
             separable,
             threads,
         } => {
-            let scn = match Scenario::load(&scenario) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return Exit::BadInput.code();
-                }
+            let opts = Options {
+                method,
+                strict_rounds,
+                separable,
+                threads,
+                ..Options::default()
             };
-            println!(
-                "scenario {} ({} airframes), method {}, median of {runs} runs, single thread{}",
-                scn.name,
-                scn.airframes.len(),
-                method.map(Method::from).unwrap_or(scn.solver.method).name(),
-                if strict_rounds {
-                    ", strict rounds"
-                } else {
-                    " (t_f nodes: the first round's first feasible step; --strict-rounds for the optimum)"
-                },
-            );
-            if separable {
-                println!("separable rounds (--separable), {threads} thread(s) for their parts");
-            }
-            println!("{}", planner::bench::HEADER);
-            let res = planner::bench::run(
-                &scn,
-                &k,
-                &[Guess::Rrt, Guess::Straight],
-                &Options {
-                    method: method.map(Method::from),
-                    strict_rounds,
-                    separable,
-                    threads,
-                    ..Options::default()
-                },
-                runs,
-                |r| {
-                    println!("{}", planner::bench::row(r));
-                },
-            );
-            match res {
-                Ok(_) => Exit::Ok.code(),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    solve_error_status(&e).code()
-                }
-            }
+            command::bench_scenario(&scenario, &k, runs, &opts, stdout).map(Some)
         }
+    };
+    match done {
+        Ok(Some(())) => Exit::Ok.code(),
+        // Ran, but without the result asked for (a solve without a plan, a sweep case that failed).
+        Ok(None) => Exit::Failure.code(),
+        Err(e) => ipc_types::process::fail("planner", &e),
     }
 }
 

@@ -9,7 +9,7 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// Which initial guess the SQP starts from (section III.A.2, E21).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Guess {
     /// The RRT paths of section III.A.2-3, time-scaled on a common clock.
     Rrt,
@@ -37,7 +37,7 @@ impl Guess {
 }
 
 /// Which NLP and iteration solve the transcription.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Method {
     /// The SQP on the convex reformulation with thrust-vector controls ([`crate::convex`]): convex cone
     /// subproblems, separation linearised. The default.

@@ -252,6 +252,18 @@ impl std::fmt::Display for SolveError {
 
 impl std::error::Error for SolveError {}
 
+impl ipc_types::process::Classified for SolveError {
+    /// Bad input (the scenario with its overrides, K, the start for the method) or a failure at
+    /// run time (a trajectory that is not finite).
+    fn exit(&self) -> ipc_types::process::Exit {
+        use ipc_types::process::Exit;
+        match self {
+            Self::Scenario(_) | Self::Lg(_) | Self::PaperStartNeedsNlp => Exit::BadInput,
+            Self::Trajectory { .. } => Exit::Failure,
+        }
+    }
+}
+
 /// The limits the transcription enforces for `scn` with an optional flight margin.
 pub fn limits(scn: &Scenario, margin: Option<&FlightMargin>) -> Limits {
     let b = &scn.bounds;

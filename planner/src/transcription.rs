@@ -40,9 +40,9 @@ pub const NV: usize = 10;
 /// the nodes' `σ g e3 + R(Θ_k) e3 T̂_k` (the control interpolant of the thrust vector), so a level
 /// start of what is flown means that interpolant's horizontal components vanish at `τ = −1`.
 /// The Euler-angle interpolant of the paper's reading is level there while the thrust-vector
-/// interpolant, which is what the reference demands, need not be (docs/planner.md: 14-16° and
-/// 1.45 g at t0 on paper10).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// interpolant, which is what the reference demands, need not be (docs/planner.md: up to 18° and
+/// 1.3 g at t0 on paper10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Start {
     /// The reference flown starts at rest and level: `Σ_k L_k(−1) W_k = W_0 = 0` (E22: eq. 17's
     /// row at τ_0 given the LG rows, so the position polynomial is the velocity polynomial's

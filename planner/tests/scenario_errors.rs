@@ -100,6 +100,11 @@ fn bad_values_are_named() {
     assert!(e.contains("bad.toml"), "{e}");
 }
 
+/// The `planner` binary run with `args`.
+fn planner(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_planner")).args(args).output().unwrap()
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("planner-test-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -116,16 +121,13 @@ fn cli_rejects_a_bad_scenario_without_panic_or_plan() {
     )
     .unwrap();
     let plan = d.join("plan.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args([
-            "solve",
-            "--scenario",
-            scn.to_str().unwrap(),
-            "--out",
-            plan.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = planner(&[
+        "solve",
+        "--scenario",
+        scn.to_str().unwrap(),
+        "--out",
+        plan.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     // Bad input exits 2 (the project's table: 1 is a solve without a plan or a run-time failure).
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -134,38 +136,27 @@ fn cli_rejects_a_bad_scenario_without_panic_or_plan() {
         "{err}"
     );
     assert!(!plan.exists());
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args(["solve", "--scenario", d.join("none.toml").to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = planner(&["solve", "--scenario", d.join("none.toml").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     // A bad option: clap's usage error, and an out-of-range value the adapter rejects.
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args(["solve", "--scenario", scn.to_str().unwrap(), "--guess", "ipopt"])
-        .output()
-        .unwrap();
+    let out = planner(&["solve", "--scenario", scn.to_str().unwrap(), "--guess", "ipopt"]);
     assert_eq!(out.status.code(), Some(2));
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args(["gen", "--airframes", "0"])
-        .output()
-        .unwrap();
+    let out = planner(&["gen", "--airframes", "0"]);
     assert_eq!(out.status.code(), Some(2));
     // The paper's start exists for the Euler-angle method only: named, exit 2, no plan.
     let good = d.join("paper10.toml");
     std::fs::write(&good, paper10_text()).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args([
-            "solve",
-            "--scenario",
-            good.to_str().unwrap(),
-            "--start",
-            "paper",
-            "--method",
-            "convex",
-        ])
-        .args(["--out", plan.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = planner(&[
+        "solve",
+        "--scenario",
+        good.to_str().unwrap(),
+        "--start",
+        "paper",
+        "--method",
+        "convex",
+        "--out",
+        plan.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("start `paper`") && err.contains("method `nlp`"), "{err}");
