@@ -101,11 +101,9 @@ impl Autopilot {
     /// Says that the next measurement comes `periods` inner periods after the previous one instead
     /// of one: a plant that integrated missed deadlines in one step, a simulator step that never
     /// arrived. The observer then predicts over the whole interval (the command held, as the plant
-    /// held it), so the gap is not read as a disturbance: read as one period, each missed
-    /// millisecond at 5 m/s² is a 5 mm/s innovation; a gap every 17 steps on a 7 m/s² move kicked
-    /// Δ̂ to 0.47 m/s² and the tracking error to 56 mm (told: 0.016 m/s², 1.4 mm; without gaps
-    /// 0.014 m/s², 0.75 mm; `autopilot/tests/robustness.rs`). The rest of the controller still
-    /// counts one period per step. `0` counts as 1.
+    /// held it), so the gap is not read as a disturbance (read as one period, each missed
+    /// millisecond at 5 m/s² is a 5 mm/s innovation; figures in docs/tracking.md). The rest of the
+    /// controller still counts one period per step. `0` counts as 1.
     pub fn measurement_after(&mut self, periods: u32) {
         self.gap_periods = periods.max(1);
     }

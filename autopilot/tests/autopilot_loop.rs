@@ -169,6 +169,24 @@ fn stop_after(limit: u64, clock: &ManualClock) -> impl Fn() -> bool + '_ {
     move || clock.now_ns() >= limit
 }
 
+/// One airframe's timer-mode loop over `script`, ticking every millisecond until `until_ns`: the
+/// plant (with the commands it got), the loop, how it ended and what it recorded.
+fn run_timer_script(
+    clock: &ManualClock,
+    script: Vec<(u64, usize, AirframeStateSample)>,
+    until_ns: u64,
+) -> (ScriptPlant, AutopilotLoop<Quintic>, AutopilotEnd, Kept) {
+    let mut plant = ScriptPlant::new(clock, 1, script);
+    let mut lp = hover_loop(1, false);
+    let mut pacer = Ticks {
+        clock: clock.clone(),
+        next_ns: MS,
+    };
+    let mut tel = Kept::default();
+    let end = lp.run_timer(&mut plant, clock, &mut pacer, &mut tel, &stop_after(until_ns, clock));
+    (plant, lp, end, tel)
+}
+
 /// States that arrive several per tick (a stall of the autopilot) are all stepped, in order, one
 /// command each; a repeat of a state is skipped; more than PENDING at once keeps the newest.
 #[test]
@@ -188,14 +206,7 @@ fn missed_states_are_caught_up_in_order() {
     for k in 9..last {
         script.push((20 * MS + 500_000, 0, state(0, k, k * MS)));
     }
-    let mut plant = ScriptPlant::new(&clock, 1, script);
-    let mut lp = hover_loop(1, false);
-    let mut pacer = Ticks {
-        clock: clock.clone(),
-        next_ns: MS,
-    };
-    let mut tel = Kept::default();
-    let end = lp.run_timer(&mut plant, &clock, &mut pacer, &mut tel, &stop_after(25 * MS, &clock));
+    let (plant, lp, end, tel) = run_timer_script(&clock, script, 25 * MS);
     assert_eq!(end, AutopilotEnd::Terminated);
     let steps: Vec<u64> = plant.commands.iter().map(|c| c.step_index).collect();
     // 0..8 each once (the repeat skipped), then the newest PENDING of the burst.
@@ -226,14 +237,7 @@ fn a_stale_state_holds_level_until_states_return() {
     for k in 10..40 {
         script.push(((k + 50) * MS + 100_000, 0, state(0, k, (k + 50) * MS)));
     }
-    let mut plant = ScriptPlant::new(&clock, 1, script);
-    let mut lp = hover_loop(1, false);
-    let mut pacer = Ticks {
-        clock: clock.clone(),
-        next_ns: MS,
-    };
-    let mut tel = Kept::default();
-    let end = lp.run_timer(&mut plant, &clock, &mut pacer, &mut tel, &stop_after(95 * MS, &clock));
+    let (plant, lp, end, _) = run_timer_script(&clock, script, 95 * MS);
     assert_eq!(end, AutopilotEnd::Terminated);
     let held: Vec<&ActuatorCommandSample> = plant
         .commands
@@ -410,14 +414,7 @@ fn plant_steps_never_published_are_gaps_for_the_observer() {
         s.seq = seq as u64;
         script.push((k * MS + 100_000, 0, s));
     }
-    let mut plant = ScriptPlant::new(&clock, 1, script);
-    let mut lp = hover_loop(1, false);
-    let mut pacer = Ticks {
-        clock: clock.clone(),
-        next_ns: MS,
-    };
-    let mut tel = Kept::default();
-    let end = lp.run_timer(&mut plant, &clock, &mut pacer, &mut tel, &stop_after(15 * MS, &clock));
+    let (plant, lp, end, _) = run_timer_script(&clock, script, 15 * MS);
     let s = lp.summary(end, ipc_types::mode::RunMode::Realtime, "timer", 0.0);
     assert_eq!((s.plant_step_gaps, s.state_seq_missing), (2, 0));
     assert_eq!(plant.commands.len(), steps.len(), "one command per state");

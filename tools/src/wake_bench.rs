@@ -195,26 +195,37 @@ pub fn run_case(args: &Bench, mode: Mode, placement: Placement) -> Result<String
     ))
 }
 
-fn plant(prefix: &str, rec: &mut Recorder, start_ns: u64, end_ns: u64) -> Result<(), BoxError> {
+/// A loop's node and the bench's services under `prefix`: the state and command topics, then
+/// their events (created by the bench before the loops start).
+type Services = (
+    Node<ipc::Service>,
+    [iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Stamp, ()>; 2],
+    [iceoryx2::service::port_factory::event::PortFactory<ipc::Service>; 2],
+);
+
+fn open_services(prefix: &str) -> Result<Services, BoxError> {
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()?;
-    let state = node
-        .service_builder(&format!("{prefix}/state").as_str().try_into()?)
-        .publish_subscribe::<Stamp>()
-        .open()?;
-    let cmd = node
-        .service_builder(&format!("{prefix}/cmd").as_str().try_into()?)
-        .publish_subscribe::<Stamp>()
-        .open()?;
-    let state_ev = node
-        .service_builder(&format!("{prefix}/state_ev").as_str().try_into()?)
-        .event()
-        .open()?;
-    let cmd_ev = node
-        .service_builder(&format!("{prefix}/cmd_ev").as_str().try_into()?)
-        .event()
-        .open()?;
+    let topic = |name: &str| -> Result<_, BoxError> {
+        Ok(node
+            .service_builder(&format!("{prefix}/{name}").as_str().try_into()?)
+            .publish_subscribe::<Stamp>()
+            .open()?)
+    };
+    let event = |name: &str| -> Result<_, BoxError> {
+        Ok(node
+            .service_builder(&format!("{prefix}/{name}").as_str().try_into()?)
+            .event()
+            .open()?)
+    };
+    let topics = [topic("state")?, topic("cmd")?];
+    let events = [event("state_ev")?, event("cmd_ev")?];
+    Ok((node, topics, events))
+}
+
+fn plant(prefix: &str, rec: &mut Recorder, start_ns: u64, end_ns: u64) -> Result<(), BoxError> {
+    let (_node, [state, cmd], [state_ev, cmd_ev]) = open_services(prefix)?;
     let publisher = state.publisher_builder().create()?;
     let notifier = state_ev.notifier_builder().create()?;
     let subscriber = cmd.subscriber_builder().create()?;
@@ -258,25 +269,7 @@ fn autopilot(
     first_deadline_ns: u64,
     compute_ns: u64,
 ) -> Result<(), BoxError> {
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()?;
-    let state = node
-        .service_builder(&format!("{prefix}/state").as_str().try_into()?)
-        .publish_subscribe::<Stamp>()
-        .open()?;
-    let cmd = node
-        .service_builder(&format!("{prefix}/cmd").as_str().try_into()?)
-        .publish_subscribe::<Stamp>()
-        .open()?;
-    let state_ev = node
-        .service_builder(&format!("{prefix}/state_ev").as_str().try_into()?)
-        .event()
-        .open()?;
-    let cmd_ev = node
-        .service_builder(&format!("{prefix}/cmd_ev").as_str().try_into()?)
-        .event()
-        .open()?;
+    let (_node, [state, cmd], [state_ev, cmd_ev]) = open_services(prefix)?;
     let subscriber = state.subscriber_builder().create()?;
     let publisher = cmd.publisher_builder().create()?;
     let notifier = cmd_ev.notifier_builder().create()?;
