@@ -13,7 +13,7 @@
 //! Between the nodes the yaw interpolant must realise the interpolated thrust vector too (the dense
 //! check recovers the attitude from both, [`crate::refine`]). Where it does not at some of the
 //! given samples, those samples' yaw intervals join the problem as rows
-//! `lo_s ≤ Σ_k L_k(τ_s) ψ_k ≤ hi_s`, a small QP solved by clarabel, until every sample is
+//! `lo_s ≤ Σ_k L_k(τ_s) ψ_k ≤ hi_s`, a small QP solved exactly ([`qp`]), until every sample is
 //! realised or the rows admit no yaws (then the dense check names what is left).
 
 use crate::attitude::AttitudeSet;
@@ -114,40 +114,77 @@ fn dist(y: f64, iv: [f64; 2]) -> f64 {
     (iv[0] - y).max(y - iv[1]).max(0.0)
 }
 
+/// The rows `a ψ ≤ b` of the QP: `ψ_k ∈ ivs[k]` and the sample rows (the equality
+/// `Σ e17[k] ψ_k = 0` is the QP's first row, apart).
+fn qp_rows(ivs: &[[f64; 2]], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> Vec<(Vec<f64>, f64)> {
+    let k = ivs.len();
+    let mut out = Vec::with_capacity(2 * (k + rows.len()));
+    for (j, iv) in ivs.iter().enumerate() {
+        let mut e = vec![0.0; k];
+        e[j] = 1.0;
+        out.push((e.clone(), iv[1]));
+        e[j] = -1.0;
+        out.push((e, -iv[0]));
+    }
+    for (s, iv) in rows {
+        let c = samples[*s].basis.clone();
+        let neg: Vec<f64> = c.iter().map(|v| -v).collect();
+        out.push((c, iv[1]));
+        out.push((neg, -iv[0]));
+    }
+    out
+}
+
 /// `min Σ ψ_k²` with `ψ_k ∈ ivs[k]`, `Σ e17[k] ψ_k = 0` and the sample rows, or `None` if they
-/// admit no yaws (or clarabel fails).
+/// admit no yaws. Solved exactly by the dual active-set method of Goldfarb and Idnani (the
+/// `quadprog` crate): a strictly convex dense QP of K variables, where an interior-point solve
+/// spent 18 M instructions (docs/planner.md); clarabel solves it where that one reports the rows
+/// infeasible, so an answer is never lost to the active-set method's numerics.
 fn qp(ivs: &[[f64; 2]], e17: &[f64], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> Option<Vec<f64>> {
     let k = ivs.len();
+    let ineq = qp_rows(ivs, samples, rows);
+    let mut q = vec![0.0; k * k];
+    for j in 0..k {
+        q[j * k + j] = 2.0;
+    }
+    let mut amat = e17.to_vec();
+    let mut b = vec![0.0];
+    for (a, rhs) in &ineq {
+        amat.extend_from_slice(a);
+        b.push(*rhs);
+    }
+    match quadprog::solve_qp(&mut q, &vec![0.0; k], &amat, &b, 1, false) {
+        Ok(sol) => Some(sol.sol),
+        Err(_) => qp_clarabel(k, e17, &ineq),
+    }
+}
+
+/// [`qp`] by clarabel.
+fn qp_clarabel(k: usize, e17: &[f64], ineq: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
     let p = crate::csc::from_triplets(k, k, (0..k).collect(), (0..k).collect(), vec![2.0; k]);
     let q = vec![0.0; k];
     let (mut ar, mut ac, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut row = 0;
-    let mut push = |coef: &[(usize, f64)], rhs: f64| {
-        for &(c, v) in coef {
+    for (row, (coef, rhs)) in std::iter::once((e17, 0.0))
+        .chain(ineq.iter().map(|(a, r)| (&a[..], *r)))
+        .enumerate()
+    {
+        for (c, &v) in coef.iter().enumerate().filter(|(_, v)| **v != 0.0) {
             ar.push(row);
             ac.push(c);
             av.push(v);
         }
         b.push(rhs);
-        row += 1;
-    };
-    push(&e17.iter().copied().enumerate().collect::<Vec<_>>(), 0.0);
-    for (j, iv) in ivs.iter().enumerate() {
-        push(&[(j, 1.0)], iv[1]);
-        push(&[(j, -1.0)], -iv[0]);
-    }
-    for (s, iv) in rows {
-        let c: Vec<(usize, f64)> = samples[*s].basis.iter().copied().enumerate().collect();
-        let neg: Vec<(usize, f64)> = c.iter().map(|&(j, v)| (j, -v)).collect();
-        push(&c, iv[1]);
-        push(&neg, -iv[0]);
     }
     let m = b.len();
     let a = crate::csc::from_triplets(m, k, ar, ac, av);
     let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(m - 1)];
+    // Tolerances near the active-set method's exactness: the fallback's yaws should not differ.
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .max_threads(1)
+        .tol_gap_abs(1e-10)
+        .tol_gap_rel(1e-10)
+        .tol_feas(1e-10)
         .build()
         .ok()?;
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
@@ -319,5 +356,83 @@ mod tests {
             assign(&set, &forces, &lg.control_basis(-1.0), &[]),
             Err(YawError::NoAttitude { node: 1 })
         );
+    }
+
+    /// The active-set QP against clarabel on 200 random yaw QPs of the shape `assign` builds
+    /// (K = 20: node intervals, E17's equality, 0-12 sample rows on the control basis): feasible
+    /// ones by construction (intervals about a point that meets E17): ours meets every row to
+    /// 1e-12 and E17 to 1e-12, its objective is not above clarabel's, and the two satisfy the
+    /// optimality certificate of a 2-strongly convex objective, `‖ψ_clarabel − ψ‖² ≤ f(ψ_clarabel)
+    /// − f(ψ)`; ones with a sample interval beyond every yaw the node intervals allow are
+    /// infeasible for both.
+    #[test]
+    fn the_active_set_qp_matches_clarabel() {
+        let lg = LegendreGauss::new(20).unwrap();
+        let e17 = lg.control_basis(-1.0);
+        let mut rng = crate::prng::SplitMix64::new(7);
+        let ee: f64 = e17.iter().map(|w| w * w).sum();
+        for case in 0..200 {
+            let mut psi0: Vec<f64> = (0..20).map(|_| rng.uniform(-0.4, 0.4)).collect();
+            let at0: f64 = psi0.iter().zip(&e17).map(|(p, w)| p * w).sum();
+            psi0.iter_mut().zip(&e17).for_each(|(p, w)| *p -= at0 / ee * w);
+            let ivs: Vec<[f64; 2]> = psi0
+                .iter()
+                .map(|p| [p - rng.uniform(0.0, 0.2), p + rng.uniform(0.0, 0.2)])
+                .collect();
+            let n_rows = case % 13;
+            let samples: Vec<Sample> = (0..n_rows)
+                .map(|_| Sample {
+                    basis: lg.control_basis(rng.uniform(lg.tau[0], lg.tau[19])),
+                    force: [0.0, 0.0, -1.0],
+                })
+                .collect();
+            let mut rows: Vec<(usize, [f64; 2])> = samples
+                .iter()
+                .enumerate()
+                .map(|(s, smp)| {
+                    let y: f64 = smp.basis.iter().zip(&psi0).map(|(b, p)| b * p).sum();
+                    (s, [y - rng.uniform(0.0, 0.05), y + rng.uniform(0.0, 0.05)])
+                })
+                .collect();
+            let infeasible = n_rows > 0 && case % 4 == 3;
+            if infeasible {
+                let smp = &samples[0];
+                let reach: f64 = smp
+                    .basis
+                    .iter()
+                    .zip(&ivs)
+                    .map(|(b, iv)| (b * iv[0]).max(b * iv[1]))
+                    .sum();
+                rows[0].1 = [reach + 0.1, reach + 0.2];
+            }
+            let ours = qp(&ivs, &e17, &samples, &rows);
+            let theirs = qp_clarabel(20, &e17, &qp_rows(&ivs, &samples, &rows));
+            if infeasible {
+                assert!(
+                    ours.is_none() && theirs.is_none(),
+                    "case {case}: found yaws for infeasible rows"
+                );
+                continue;
+            }
+            let (ours, theirs) = (ours.expect("feasible"), theirs.expect("feasible"));
+            let obj = |p: &[f64]| p.iter().map(|x| x * x).sum::<f64>();
+            let d2: f64 = ours.iter().zip(&theirs).map(|(a, b)| (a - b) * (a - b)).sum();
+            let (fo, ft) = (obj(&ours), obj(&theirs));
+            // At the optimum of the 2-strongly convex objective, every feasible ψ has
+            // f(ψ) − f(ψ*) ≥ ‖ψ − ψ*‖²: clarabel's point (feasible to its tolerance) certifies ours.
+            assert!(fo <= ft + 1e-12, "case {case}: objective {fo} above clarabel's {ft}");
+            assert!(
+                d2 <= ft - fo + 1e-11,
+                "case {case}: ‖Δψ‖² = {d2:.2e} against f gap {:.2e}",
+                ft - fo
+            );
+            let worst = qp_rows(&ivs, &samples, &rows)
+                .iter()
+                .map(|(a, rhs)| a.iter().zip(&ours).map(|(x, p)| x * p).sum::<f64>() - rhs)
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(worst <= 1e-12, "case {case}: a row is exceeded by {worst:.2e}");
+            let at0: f64 = ours.iter().zip(&e17).map(|(p, w)| p * w).sum();
+            assert!(at0.abs() < 1e-12, "case {case}: extrapolation {at0:.2e}");
+        }
     }
 }
