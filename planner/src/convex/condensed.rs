@@ -51,10 +51,53 @@ struct LocalCone {
     cm: Vec<f64>,
 }
 
+/// A K-vector kept as the span between its first and last nonzero entry: contiguous, so the
+/// products with it over an axis block vectorise (most are dense; a node's own is one entry).
+#[derive(Debug, Clone, Default)]
+struct Span {
+    lo: usize,
+    vals: Vec<f64>,
+}
+
+impl Span {
+    fn new(v: Vec<f64>) -> Self {
+        match v.iter().position(|x| *x != 0.0) {
+            None => Self::default(),
+            Some(lo) => {
+                let hi = v.iter().rposition(|x| *x != 0.0).expect("a nonzero entry") + 1;
+                Self {
+                    lo,
+                    vals: v[lo..hi].to_vec(),
+                }
+            }
+        }
+    }
+
+    /// `v · x[base..base + K]`.
+    #[inline]
+    fn dot(&self, x: &[f64], base: usize) -> f64 {
+        let at = base + self.lo;
+        self.vals
+            .iter()
+            .zip(&x[at..at + self.vals.len()])
+            .map(|(a, b)| a * b)
+            .sum()
+    }
+
+    /// `x[base..base + K] += t v`.
+    #[inline]
+    fn axpy(&self, t: f64, x: &mut [f64], base: usize) {
+        let at = base + self.lo;
+        for (o, a) in x[at..at + self.vals.len()].iter_mut().zip(&self.vals) {
+            *o += t * a;
+        }
+    }
+}
+
 /// Cones on one local quantity `q` (its components `comps`, with the group's one K-vector `v`).
 #[derive(Debug, Clone)]
 struct Group {
-    v: Vec<(usize, f64)>,
+    v: Span,
     comps: Vec<Comp>,
     cones: Vec<LocalCone>,
 }
@@ -83,10 +126,6 @@ pub(super) struct Condensed {
     q: Vec<f64>,
     /// Offset of each group's cones in the cone rows.
     row0: Vec<usize>,
-}
-
-fn sparse(v: Vec<f64>) -> Vec<(usize, f64)> {
-    v.into_iter().enumerate().filter(|(_, x)| *x != 0.0).collect()
 }
 
 impl Condensed {
@@ -257,7 +296,7 @@ impl Condensed {
                 let a = vmax * vmax / (2.0 * cc * 2f64.sqrt());
                 let r = 2f64.sqrt();
                 Group {
-                    v: sparse(v),
+                    v: Span::new(v),
                     comps: vec![Comp::Block(base(c)), Comp::Var(is)],
                     cones: vec![LocalCone {
                         cone: Cone::SecondOrder(3),
@@ -330,7 +369,7 @@ impl Condensed {
                         });
                     }
                     Group {
-                        v: sparse(b.to_vec()),
+                        v: Span::new(b.to_vec()),
                         comps: vec![
                             Comp::Block(base(0)),
                             Comp::Block(base(1)),
@@ -348,7 +387,7 @@ impl Condensed {
                     let (lo, hi) = lim.state(c);
                     // hi − P ≥ 0 and P − lo ≥ 0.
                     me.groups.push(Group {
-                        v: sparse(v),
+                        v: Span::new(v),
                         comps: vec![Comp::Block(base(c)), Comp::Var(is)],
                         cones: vec![LocalCone {
                             cone: Cone::NonNegative(2),
@@ -409,7 +448,7 @@ impl Condensed {
                         let (v, sc, c0) = me.position_map(i, basis, *comp);
                         let sgn = if *upper { 1.0 } else { -1.0 };
                         me.groups.push(Group {
-                            v: sparse(v),
+                            v: Span::new(v),
                             comps: vec![Comp::Block(base(*comp)), Comp::Var(is)],
                             cones: vec![LocalCone {
                                 cone: Cone::NonNegative(1),
@@ -462,7 +501,7 @@ impl Condensed {
         }
         // σ's bounds.
         me.groups.push(Group {
-            v: Vec::new(),
+            v: Span::default(),
             comps: vec![Comp::Var(is)],
             cones: vec![LocalCone {
                 cone: Cone::NonNegative(2),
@@ -510,7 +549,7 @@ impl Condensed {
             second[qd - 1] = 1.0;
             cm.extend(second);
             me.groups.push(Group {
-                v: sparse(v),
+                v: Span::new(v),
                 comps,
                 cones: vec![LocalCone {
                     cone: Cone::NonNegative(2),
@@ -622,7 +661,7 @@ impl Condensed {
     fn local(&self, g: &Group, x: &[f64], q: &mut [f64; QMAX]) {
         for (j, c) in g.comps.iter().enumerate() {
             q[j] = match *c {
-                Comp::Block(b) => g.v.iter().map(|&(i, vi)| vi * x[b + i]).sum(),
+                Comp::Block(b) => g.v.dot(x, b),
                 Comp::Var(e) => x[e],
             };
         }
@@ -632,11 +671,7 @@ impl Condensed {
     fn local_t(&self, g: &Group, t: &[f64; QMAX], x: &mut [f64]) {
         for (j, c) in g.comps.iter().enumerate() {
             match *c {
-                Comp::Block(b) => {
-                    for &(i, vi) in &g.v {
-                        x[b + i] += vi * t[j];
-                    }
-                }
+                Comp::Block(b) => g.v.axpy(t[j], x, b),
                 Comp::Var(e) => x[e] += t[j],
             }
         }
@@ -808,24 +843,18 @@ impl ConeProgram for Condensed {
                     }
                     match (*ca, *cb) {
                         (Comp::Block(ba), Comp::Block(bb)) => {
-                            for &(i, vi) in &g.v {
-                                let r = (ba + i) * n + bb;
-                                let wv = w * vi;
-                                for &(j, vj) in &g.v {
-                                    hm[r + j] += wv * vj;
-                                }
+                            let lo = g.v.lo;
+                            for (i, vi) in g.v.vals.iter().enumerate() {
+                                g.v.axpy(w * vi, hm, (ba + lo + i) * n + bb);
                             }
                         }
                         (Comp::Block(ba), Comp::Var(eb)) => {
-                            for &(i, vi) in &g.v {
-                                hm[(ba + i) * n + eb] += w * vi;
+                            let lo = g.v.lo;
+                            for (i, vi) in g.v.vals.iter().enumerate() {
+                                hm[(ba + lo + i) * n + eb] += w * vi;
                             }
                         }
-                        (Comp::Var(ea), Comp::Block(bb)) => {
-                            for &(j, vj) in &g.v {
-                                hm[ea * n + bb + j] += w * vj;
-                            }
-                        }
+                        (Comp::Var(ea), Comp::Block(bb)) => g.v.axpy(w, hm, ea * n + bb),
                         (Comp::Var(ea), Comp::Var(eb)) => hm[ea * n + eb] += w,
                     }
                 }
