@@ -5,8 +5,8 @@
 
 use crate::bench;
 use crate::lg::{LegendreGauss, LgError};
-use crate::scenario::{Guess, Scenario, ScenarioError, MAX_AIRFRAMES};
-use crate::solve::{solve, Options, Solution, SolveError};
+use crate::scenario::{Guess, Method, Scenario, ScenarioError, MAX_AIRFRAMES};
+use crate::solve::{solve, Options, Rounds, Solution, SolveError};
 use crate::sweep;
 use ipc_types::process::{BadArg, Classified, Exit};
 use std::io::Write;
@@ -148,10 +148,15 @@ pub fn bench_scenario(
     let method = opts.method.unwrap_or(scn.solver.method);
     writeln!(
         w,
-        "scenario {} ({} airframes), method {}, median of {runs} runs, single thread{}",
+        "scenario {} ({} airframes), method {}, median of {runs} runs, {}{}",
         scn.name,
         scn.airframes.len(),
         method.name(),
+        if method == Method::Convex && opts.rounds == Rounds::Separable && opts.threads > 1 {
+            "two or more threads"
+        } else {
+            "single thread"
+        },
         if opts.strict_rounds {
             ", strict rounds"
         } else {
@@ -159,12 +164,15 @@ pub fn bench_scenario(
         },
     )
     .map_err(stdout_failed)?;
-    if opts.separable {
-        writeln!(
-            w,
-            "separable rounds (--separable), {} thread(s) for their parts",
-            opts.threads
-        )
+    if method == Method::Convex {
+        match opts.rounds {
+            Rounds::Separable => writeln!(
+                w,
+                "separable rounds (--rounds separable), {} thread(s) for their parts",
+                opts.threads.max(1)
+            ),
+            Rounds::Coupled => writeln!(w, "coupled rounds (--rounds coupled)"),
+        }
         .map_err(stdout_failed)?;
     }
     writeln!(w, "{}", bench::HEADER).map_err(stdout_failed)?;

@@ -44,6 +44,6 @@ pub mod transcription;
 pub mod yaw;
 
 pub use scenario::{FlightMargin, Guess, Method, Scenario, ScenarioError};
-pub use solve::{solve, Options, Solution, SolveError, Summary};
+pub use solve::{solve, Options, Rounds, Solution, SolveError, Summary};
 pub use status::Status;
 pub use transcription::Start;

@@ -17,7 +17,7 @@
 use clap::{Parser, Subcommand};
 use ipc_types::process::{Classified, Exit};
 use planner::iteration_log::IterationRecord;
-use planner::{command, Guess, Method, Options, Start, Status};
+use planner::{command, Guess, Method, Options, Rounds, Start, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -84,12 +84,13 @@ enum Cmd {
         /// airframes over those (for comparison; slower on crowded scenarios).
         #[arg(long)]
         no_repair: bool,
-        /// Solve the airframes of a round apart where no separation row couples them (each with a
-        /// time scale of its own, merged at the largest), one airframe's subproblem by the planner's
-        /// own interior-point method (experimental: its plans differ from the coupled rounds').
-        #[arg(long)]
-        separable: bool,
-        /// Threads that solve the airframes of a separable round (with --separable; not with --verbose).
+        /// How the convex method solves a round's airframes: `separable`, apart where no separation
+        /// row couples them (each with a time scale of its own, merged at the largest; one
+        /// airframe's subproblem by the planner's own interior-point method); `coupled`, all in one
+        /// subproblem by clarabel (the plans differ at the airframes that do not set t_f).
+        #[arg(long, value_enum, default_value = "separable")]
+        rounds: Rounds,
+        /// Threads that solve the parts of a separable round (not with --verbose).
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// How the trajectory starts: `flown`, at rest and level as flown (E22, E17 on the thrust
@@ -119,9 +120,9 @@ enum Cmd {
         /// End every round at convergence (see `solve --strict-rounds`).
         #[arg(long)]
         strict_rounds: bool,
-        /// Solve airframes apart where they are not coupled (see `solve --separable`).
-        #[arg(long)]
-        separable: bool,
+        /// How the convex method solves a round's airframes (see `solve --rounds`).
+        #[arg(long, value_enum, default_value = "separable")]
+        rounds: Rounds,
         /// Threads for the parts of a separable round (see `solve --threads`).
         #[arg(long, default_value_t = 1)]
         threads: usize,
@@ -181,7 +182,7 @@ fn main() -> ExitCode {
             verbose,
             strict_rounds,
             no_repair,
-            separable,
+            rounds,
             threads,
             start,
             publish,
@@ -193,7 +194,7 @@ fn main() -> ExitCode {
                 on_iteration: if verbose { Some(log_iteration) } else { None },
                 strict_rounds,
                 no_repair,
-                separable,
+                rounds,
                 threads,
                 start,
                 ..Options::default()
@@ -229,13 +230,13 @@ fn main() -> ExitCode {
             runs,
             method,
             strict_rounds,
-            separable,
+            rounds,
             threads,
         } => {
             let opts = Options {
                 method,
                 strict_rounds,
-                separable,
+                rounds,
                 threads,
                 ..Options::default()
             };

@@ -30,6 +30,30 @@ pub const SEPARATION_MARGIN_M: f64 = 1e-3;
 /// first feasible step").
 pub const PROVISIONAL_FLIGHT_ROUNDS: usize = 5;
 
+/// How the convex method solves the airframes of a round.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Rounds {
+    /// Apart where no separation row couples them, each with a time scale of its own (exact by
+    /// the stretching argument of the rounds' holds), merged at the largest; a one-airframe part
+    /// by [`crate::ipm`] and the coupled parts by clarabel ([`crate::convex::ConvexSettings::separable`]).
+    /// The default: on paper10 it takes 0.6 s where coupled rounds take 1.0 s (RRT guess;
+    /// docs/planner.md), and the 120-case sweep converges safe with either.
+    #[default]
+    Separable,
+    /// Every airframe of a round in one subproblem, one time scale, by clarabel.
+    Coupled,
+}
+
+impl Rounds {
+    /// `"separable"` or `"coupled"` (as `planner solve --rounds` takes it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Separable => "separable",
+            Self::Coupled => "coupled",
+        }
+    }
+}
+
 /// Overrides of the scenario's settings for one solve.
 #[derive(Debug, Clone, Default)]
 pub struct Options {
@@ -54,9 +78,8 @@ pub struct Options {
     /// Re-solve the whole subproblem after every step that brings outside pairs below the
     /// separation: no repairs by partial rounds ([`crate::convex::ConvexSettings::repair_max_fraction`]).
     pub no_repair: bool,
-    /// Solve the airframes of a round apart where no separation row couples them, the
-    /// one-airframe subproblems by [`crate::ipm`] ([`crate::convex::ConvexSettings::separable`]).
-    pub separable: bool,
+    /// How the convex method solves the airframes of a round.
+    pub rounds: Rounds,
     /// Threads for the parts of a separable round (0 or 1: one).
     pub threads: usize,
     /// How the trajectory starts (E17, E22); [`Start::Paper`] needs [`Method::Nlp`].
@@ -107,6 +130,8 @@ pub struct Summary {
     pub method: Method,
     /// How the trajectory starts (E17, E22).
     pub start: Start,
+    /// How the convex method solved its rounds (`None` for the NLP).
+    pub rounds: Option<Rounds>,
     /// Refinement rounds done.
     pub refinements: usize,
     /// Refinement constraints added.
@@ -143,6 +168,7 @@ impl Summary {
             "status": self.status.name(),
             "method": self.method.name(),
             "start": self.start.name(),
+            "rounds": self.rounds.map(Rounds::name),
             "tf_s": num(self.tf_s),
             "iterations": self.iterations,
             "rrt_s": num(self.rrt_s),
@@ -181,7 +207,10 @@ impl Summary {
             self.nodes_s,
             self.k,
             self.guess.name(),
-            self.method.name(),
+            match self.rounds {
+                Some(r) => format!("{} ({} rounds)", self.method.name(), r.name()),
+                None => self.method.name().to_string(),
+            },
             self.start.name(),
             self.iterations,
             match self.repairs {
@@ -482,6 +511,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         guess: guess_kind,
         method,
         start: opts.start,
+        rounds: (method == Method::Convex).then_some(opts.rounds),
         refinements: 0,
         refinement_points: 0,
         partial_rounds: 0,
@@ -587,7 +617,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
                     } else {
                         ConvexSettings::default().repair_max_fraction
                     },
-                    separable: opts.separable,
+                    separable: opts.rounds == Rounds::Separable,
                     part_threads: opts.threads.max(1),
                     ..ConvexSettings::default()
                 };

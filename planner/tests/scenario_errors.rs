@@ -141,6 +141,13 @@ fn cli_rejects_a_bad_scenario_without_panic_or_plan() {
     // A bad option: clap's usage error, and an out-of-range value the adapter rejects.
     let out = planner(&["solve", "--scenario", scn.to_str().unwrap(), "--guess", "ipopt"]);
     assert_eq!(out.status.code(), Some(2));
+    let out = planner(&["solve", "--scenario", scn.to_str().unwrap(), "--rounds", "together"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("together") && err.contains("separable") && err.contains("coupled"),
+        "{err}"
+    );
     let out = planner(&["gen", "--airframes", "0"]);
     assert_eq!(out.status.code(), Some(2));
     // The paper's start exists for the Euler-angle method only: named, exit 2, no plan.

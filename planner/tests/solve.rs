@@ -370,11 +370,32 @@ fn cli_solve_writes_plan_and_json_summary() {
         "dense_max_bound_violation",
         "method",
         "start",
+        "rounds",
     ] {
         assert!(keys.contains(&k), "missing {k} in {v}");
     }
     assert_eq!(v["status"], "converged");
     assert_eq!(v["start"], "flown");
+    assert_eq!(v["rounds"], "separable");
+    // The coupled rounds solve the same problem: converged and safe too, to the same t_f within
+    // what the airframes that do not set it may move (the plans differ there).
+    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
+        .args([
+            "solve",
+            "--scenario",
+            scenario_path("cross4.toml").to_str().unwrap(),
+            "--rounds",
+            "coupled",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let c: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(c["rounds"], "coupled");
+    assert_eq!(c["status"], "converged");
+    let (ts, tc) = (v["tf_s"].as_f64().unwrap(), c["tf_s"].as_f64().unwrap());
+    assert!((ts - tc).abs() <= 5e-3 * tc, "separable {ts} s, coupled {tc} s");
     let p = Plan::read(&plan).unwrap();
     assert_eq!(p.trajectories.len(), 4);
     assert!((p.tf_s - v["tf_s"].as_f64().unwrap()).abs() < 1e-12);
