@@ -55,7 +55,8 @@ pub struct ConvexSettings {
     /// each part with a time scale of its own, merged at the largest ([`super::rounds`]); and
     /// solve a subproblem of at most `ipm_max_airframes` airframes by [`crate::ipm`] in the
     /// condensed variables ([`super::condensed`]), clarabel where that does not end solved.
-    /// Off by default: its plans differ from the coupled rounds' (docs/planner.md).
+    /// Off in these settings' default, the coupled iteration the convex tests check; `planner
+    /// solve` turns it on unless told `--rounds coupled` ([`crate::Rounds`]).
     pub separable: bool,
     /// See `separable` (0: clarabel for every subproblem).
     pub ipm_max_airframes: usize,
