@@ -13,8 +13,9 @@
 //! Between the nodes the yaw interpolant must realise the interpolated thrust vector too (the dense
 //! check recovers the attitude from both, [`crate::refine`]). Where it does not at some of the
 //! given samples, those samples' yaw intervals join the problem as rows
-//! `lo_s ≤ Σ_k L_k(τ_s) ψ_k ≤ hi_s`, a small QP solved exactly (`qp`, an active-set method), until every sample is
-//! realised or the rows admit no yaws (then the dense check names what is left).
+//! `lo_s ≤ Σ_k L_k(τ_s) ψ_k ≤ hi_s`, a small QP solved exactly (`qp`, an active-set method),
+//! until every sample is realised or the rows admit no yaws (then the dense check names what is
+//! left).
 
 use crate::attitude::AttitudeSet;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
