@@ -153,9 +153,9 @@ pub fn bench_scenario(
         scn.airframes.len(),
         method.name(),
         if method == Method::Convex && opts.rounds == Rounds::Separable && opts.threads > 1 {
-            "two or more threads"
+            format!("{} threads", opts.threads)
         } else {
-            "single thread"
+            "single thread".to_string()
         },
         if opts.strict_rounds {
             ", strict rounds"
