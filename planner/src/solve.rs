@@ -407,11 +407,11 @@ pub fn plan_controls(
         .collect()
 }
 
-/// Thrust and attitude points (E20) at the midpoints between consecutive LG points, for every
-/// airframe of `tr`.
-pub fn midpoint_controls(tr: &Transcription) -> Vec<PointConstraint> {
+/// Thrust and attitude points (E20) at the midpoints between consecutive LG points, for the
+/// airframes `airframes` of `tr`, in their order.
+pub fn midpoint_controls(tr: &Transcription, airframes: &[usize]) -> Vec<PointConstraint> {
     let mut pts = Vec::new();
-    for i in 0..tr.airframes() {
+    for &i in airframes {
         for w in tr.lg.tau.windows(2) {
             let tau = 0.5 * (w[0] + w[1]);
             let basis = tr.lg.control_basis(tau);
@@ -664,7 +664,6 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             }
         };
         trajs = trajectories(&tr, &x, &controls)?;
-        last_controls = Some(controls.clone());
         let rep = dense_check(
             &tr,
             &trajs,
@@ -674,6 +673,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             scn.solver.dense_samples,
             method == Method::Convex,
         );
+        last_controls = Some(controls);
         summary.dense_s += t_dense.elapsed().as_secs_f64();
         summary.dense_min_separation_m = rep.min_separation_m;
         summary.dense_max_bound_violation = rep.max_bound_violation;
@@ -707,17 +707,16 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             // bang-bang control's interpolant overshoots most, for each airframe whose controls the
             // first round left out of bounds: without them the overshoot of a thrust that rides
             // zero slides from point to point (a vertical climb, `tests/convex.rs`).
-            let over: Vec<usize> = pts
+            let mut over: Vec<usize> = pts
                 .iter()
                 .filter_map(|p| match p {
                     PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => Some(*i),
                     _ => None,
                 })
                 .collect();
-            pts.extend(midpoint_controls(&tr).into_iter().filter(|p| match p {
-                PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => over.contains(i),
-                _ => false,
-            }));
+            over.sort_unstable();
+            over.dedup();
+            pts.extend(midpoint_controls(&tr, &over));
         }
         let mut touched: Vec<usize> = pts.iter().flat_map(convex::point_airframes).flatten().collect();
         touched.sort_unstable();

@@ -16,6 +16,11 @@ fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name)
 }
 
+/// The `planner` binary run with `args`, to its end.
+fn planner(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_planner")).args(args).output().unwrap()
+}
+
 /// The acceleration of the controls `[φ, θ, ψ, T]` by eq. 4, `V̇ = g e3 + T R(φ, θ, ψ) e3` (NED,
 /// Z-Y-X Euler angles; `common`'s `attitude` is its inverse).
 fn acceleration(u: [f64; 4]) -> [f64; 3] {
@@ -268,17 +273,14 @@ fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
     let d = std::env::temp_dir().join(format!("planner-test-{}-infeasible", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let plan = d.join("plan.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args([
-            "solve",
-            "--scenario",
-            scenario_path("infeasible_tf20.toml").to_str().unwrap(),
-            "--out",
-            plan.to_str().unwrap(),
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let out = planner(&[
+        "solve",
+        "--scenario",
+        scenario_path("infeasible_tf20.toml").to_str().unwrap(),
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
     // Solved without a plan: exit 1 (2 is bad input or usage).
     assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -344,17 +346,14 @@ fn cli_solve_writes_plan_and_json_summary() {
     let d = std::env::temp_dir().join(format!("planner-test-{}-cli", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     let plan = d.join("plan.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args([
-            "solve",
-            "--scenario",
-            scenario_path("cross4.toml").to_str().unwrap(),
-            "--out",
-            plan.to_str().unwrap(),
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let out = planner(&[
+        "solve",
+        "--scenario",
+        scenario_path("cross4.toml").to_str().unwrap(),
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
@@ -379,17 +378,14 @@ fn cli_solve_writes_plan_and_json_summary() {
     assert_eq!(v["rounds"], "separable");
     // The coupled rounds solve the same problem: converged and safe too, to the same t_f within
     // what the airframes that do not set it may move (the plans differ there).
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args([
-            "solve",
-            "--scenario",
-            scenario_path("cross4.toml").to_str().unwrap(),
-            "--rounds",
-            "coupled",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let out = planner(&[
+        "solve",
+        "--scenario",
+        scenario_path("cross4.toml").to_str().unwrap(),
+        "--rounds",
+        "coupled",
+        "--json",
+    ]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let c: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(c["rounds"], "coupled");
@@ -401,10 +397,7 @@ fn cli_solve_writes_plan_and_json_summary() {
     assert!((p.tf_s - v["tf_s"].as_f64().unwrap()).abs() < 1e-12);
     // gen writes a scenario that solve reads.
     let g = d.join("gen.toml");
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args(["gen", "--airframes", "3", "--seed", "5", "--out", g.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = planner(&["gen", "--airframes", "3", "--seed", "5", "--out", g.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(Scenario::load(&g).unwrap().airframes.len(), 3);
 }
@@ -415,20 +408,17 @@ fn cli_solve_writes_plan_and_json_summary() {
 #[test]
 fn cli_sweep_runs_the_cases_and_reports_them() {
     let d = std::env::temp_dir().join(format!("planner-test-{}-sweep", std::process::id()));
-    let out = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args([
-            "sweep",
-            "--airframes",
-            "2",
-            "--seeds",
-            "1",
-            "--jobs",
-            "2",
-            "--out",
-            d.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = planner(&[
+        "sweep",
+        "--airframes",
+        "2",
+        "--seeds",
+        "1",
+        "--jobs",
+        "2",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{text}");
     let cases: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
@@ -446,9 +436,6 @@ fn cli_sweep_runs_the_cases_and_reports_them() {
     assert!(text.contains("# 4 cases, 4 converged"), "{text}");
     let table = std::fs::read_to_string(d.join("sweep.txt")).unwrap();
     assert_eq!(table.lines().count(), 6, "{table}");
-    let bad = Command::new(env!("CARGO_BIN_EXE_planner"))
-        .args(["sweep", "--airframes", "0"])
-        .output()
-        .unwrap();
+    let bad = planner(&["sweep", "--airframes", "0"]);
     assert_eq!(bad.status.code(), Some(2));
 }
