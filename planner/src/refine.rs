@@ -275,7 +275,11 @@ struct Recovered {
 
 impl Recovered {
     fn at(tr: &Transcription, forces: &[[f64; 3]], yaws: &[f64], tau: f64) -> Self {
-        let b = tr.lg.control_basis(tau);
+        Self::with_basis(&tr.lg.control_basis(tau), forces, yaws)
+    }
+
+    /// At the point whose control basis is `b`.
+    fn with_basis(b: &[f64], forces: &[[f64; 3]], yaws: &[f64]) -> Self {
         let mut f = [0.0; 3];
         let mut psi = 0.0;
         for (k, w) in b.iter().enumerate() {
@@ -342,13 +346,15 @@ fn control_check(
             limits.thrust_max
         )
     };
+    // The grid's control bases, the same for every airframe.
+    let bases: Vec<Vec<f64>> = taus.iter().map(|&tau| tr.lg.control_basis(tau)).collect();
     for (i, nodes) in controls.iter().enumerate() {
         let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
         let yaws: Vec<f64> = nodes.iter().map(|u| u[2]).collect();
         // Per interval and kind (0 thrust, 1 attitude): worst excess and its τ.
         let mut worst = vec![(f64::NEG_INFINITY, 0.0); 2 * nint];
-        for (s, &tau) in taus.iter().enumerate() {
-            let r = Recovered::at(tr, &forces, &yaws, tau);
+        for (s, (&tau, b)) in taus.iter().zip(&bases).enumerate() {
+            let r = Recovered::with_basis(b, &forces, &yaws);
             let ((thrust, _), att) = r.excess(limits);
             let inside = tau >= first && tau <= last;
             for (kind, ex) in [(0, thrust), (1, att)] {

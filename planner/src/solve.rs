@@ -645,13 +645,6 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         }
         summary.status = status;
         summary.conflicts = conflicts;
-        summary.max_node_violation = match method {
-            Method::Nlp => {
-                tr.select_working_set(&x);
-                tr.max_node_violation(&x, sep_plan)
-            }
-            Method::Convex => convex::max_node_violation(&tr, &x, sep_plan),
-        };
         let t_dense = Instant::now();
         let controls = match plan_controls(&tr, &x, method, scn.solver.dense_samples, last_controls.as_deref()) {
             Ok(c) => c,
@@ -731,6 +724,14 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         summary.refinement_points += added;
     }
     summary.refinements = refinements;
+    // Of the iterate the loop ended at (every exit leaves `tr` as that round solved it).
+    summary.max_node_violation = match method {
+        Method::Nlp => {
+            tr.select_working_set(&x);
+            tr.max_node_violation(&x, sep_plan)
+        }
+        Method::Convex => convex::max_node_violation(&tr, &x, sep_plan),
+    };
     if let Some(rep) = &report {
         summary.dense_max_control_excess = rep.max_control_excess;
         summary.dense_max_control_excess_ends = rep.max_control_excess_ends;

@@ -91,15 +91,94 @@ impl Subproblem {
     }
 
     /// The auxiliary columns' values at the variables `z` (their defining rows met exactly).
+    #[cfg(test)]
     pub(super) fn aux_values(&self, z: &[f64]) -> Vec<f64> {
-        self.aux
-            .iter()
-            .map(|d| d.iter().map(|&(j, w)| w * z[j]).sum())
-            .collect()
+        aux_values(&self.aux, z)
     }
 }
 
+/// The values of the auxiliary columns `aux` at the variables `z`.
+fn aux_values(aux: &[Vec<(usize, f64)>], z: &[f64]) -> Vec<f64> {
+    aux.iter().map(|d| d.iter().map(|&(j, w)| w * z[j]).sum()).collect()
+}
+
+/// The constraint rows of [`build`] in triplet form, and the auxiliary columns they use: what a
+/// residual needs ([`residual`]), without the sorting into columns that clarabel needs.
+struct Constraints {
+    rows: Rows,
+    aux: Vec<Vec<(usize, f64)>>,
+}
+
+/// The residual `b − A z` of the subproblem's rows at `z` (variables and slacks; the auxiliary
+/// columns at their defining values), with the rows' cones: the node constraints of the convex
+/// program at a point, as [`super::feasibility`] checks them.
+pub(super) fn residual(
+    tr: &Transcription,
+    lay: &Layout,
+    z: &[f64],
+    seps: &[SepRow<'_>],
+) -> (Vec<f64>, Vec<SupportedConeT<f64>>) {
+    let Constraints { rows, aux } = constraints(tr, lay, z, seps);
+    let zf: Vec<f64> = z.iter().copied().chain(aux_values(&aux, z)).collect();
+    let mut r = rows.b;
+    for ((&row, &col), &v) in rows.r.iter().zip(&rows.c).zip(&rows.v) {
+        r[row] -= v * zf.get(col).copied().unwrap_or(0.0);
+    }
+    (r, rows.cones)
+}
+
 pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], penalty: f64) -> Subproblem {
+    let n = lay.n();
+    let ns = seps.len();
+    let isig = lay.isig();
+    let sig_ref = zb[isig].max(1e-6);
+    let (na, kk) = (lay.na, lay.k);
+    let Constraints { rows: rw, aux } = constraints(tr, lay, zb, seps);
+    let n_all = n + ns + aux.len();
+    // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
+    let mut q = vec![0.0; n_all];
+    q[isig] = 1.0 / sig_ref;
+    for r in 0..ns {
+        q[n + r] = penalty;
+    }
+    let (mut pr, mut pcol, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    // Proximal term δ Σ ((z − z̄)/scale)²: makes the subproblem strictly convex, so its solution is
+    // unique and the interior-point method converges fast, without changing the fixed points.
+    let delta = PROXIMAL;
+    for (j, scj) in column_scale(tr, lay, sig_ref, n).iter().enumerate() {
+        let h = 2.0 * delta / (scj * scj);
+        pr.push(j);
+        pcol.push(j);
+        pv.push(h);
+        q[j] -= h * zb[j];
+    }
+    if tr.rate_weight > 0.0 {
+        let wgt = 2.0 * tr.rate_weight / (sig_ref * G).powi(2);
+        for i in 0..na {
+            for k in 0..kk - 1 {
+                for c in 6..9 {
+                    let (a, b) = (lay.iz(i, k, c), lay.iz(i, k + 1, c));
+                    pr.extend([a, b, a]);
+                    pcol.extend([a, b, b]);
+                    pv.extend([wgt, wgt, -wgt]);
+                }
+            }
+        }
+    }
+    let aux_scale = vec![G * sig_ref; aux.len()];
+    Subproblem {
+        p: crate::csc::from_triplets(n_all, n_all, pr, pcol, pv),
+        q,
+        a: crate::csc::from_triplets(rw.m(), n_all, rw.r, rw.c, rw.v),
+        b: rw.b,
+        cones: rw.cones,
+        aux,
+        aux_scale,
+    }
+}
+
+/// The rows of the subproblem at `zb` (module doc, and [`build`]'s doc for the columns).
+fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]) -> Constraints {
     let lim = &tr.limits;
     let (na, kk) = (lay.na, lay.k);
     let n = lay.n();
@@ -224,7 +303,6 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
             .expect("every control point has its auxiliary columns");
         [0, 1, 2].map(|c| vec![(g + c, 1.0)])
     };
-    let n_all = nt + aux.len();
     rw.cone(ConeKind::Zero, rw.m() - zero_start);
     // Linear inequalities `A z ≤ b`.
     let nn_start = rw.m();
@@ -434,46 +512,7 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
             PointCone::Attitude { f, rho } => attitude_cone(&mut rw, &f, rho),
         }
     }
-    // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
-    let mut q = vec![0.0; n_all];
-    q[isig] = 1.0 / sig_ref;
-    for r in 0..ns {
-        q[n + r] = penalty;
-    }
-    let (mut pr, mut pcol, mut pv) = (Vec::new(), Vec::new(), Vec::new());
-    // Proximal term δ Σ ((z − z̄)/scale)²: makes the subproblem strictly convex, so its solution is
-    // unique and the interior-point method converges fast, without changing the fixed points.
-    let delta = PROXIMAL;
-    for (j, scj) in column_scale(tr, lay, sig_ref, n).iter().enumerate() {
-        let h = 2.0 * delta / (scj * scj);
-        pr.push(j);
-        pcol.push(j);
-        pv.push(h);
-        q[j] -= h * zb[j];
-    }
-    if tr.rate_weight > 0.0 {
-        let wgt = 2.0 * tr.rate_weight / (sig_ref * G).powi(2);
-        for i in 0..na {
-            for k in 0..kk - 1 {
-                for c in 6..9 {
-                    let (a, b) = (lay.iz(i, k, c), lay.iz(i, k + 1, c));
-                    pr.extend([a, b, a]);
-                    pcol.extend([a, b, b]);
-                    pv.extend([wgt, wgt, -wgt]);
-                }
-            }
-        }
-    }
-    let aux_scale = vec![G * sig_ref; aux.len()];
-    Subproblem {
-        p: crate::csc::from_triplets(n_all, n_all, pr, pcol, pv),
-        q,
-        a: crate::csc::from_triplets(rw.m(), n_all, rw.r, rw.c, rw.v),
-        b: rw.b,
-        cones: rw.cones,
-        aux,
-        aux_scale,
-    }
+    Constraints { rows: rw, aux }
 }
 
 /// A second-order cone on the interpolants (or at a node), assembled after the linear rows.

@@ -1,7 +1,7 @@
 //! Feasibility of an iterate against the whole convex program, and the report of why a program
 //! admits no trajectory.
 
-use super::assembly::build;
+use super::assembly::{build, residual};
 use super::layout::{column_scale, distance, from_transcription, Layout, Where};
 use super::subproblem::solve_sub;
 use crate::transcription::{PointConstraint, Transcription};
@@ -61,23 +61,14 @@ pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
         na: tr.airframes(),
         k: tr.lg.k,
     };
-    let mut z = from_transcription(tr, x, &lay);
-    let sp = build(tr, &lay, &z, &[], 0.0);
-    let aux = sp.aux_values(&z);
-    z.extend(aux);
+    let z = from_transcription(tr, x, &lay);
     // Residual r = b − A z per row; zero cone: |r|, non-negative: max(0, −r), cones: distance
     // below the cone's axis in the cone's own units.
-    let mut r = sp.b.clone();
-    let a = &sp.a;
-    for col in 0..a.n {
-        for idx in a.colptr[col]..a.colptr[col + 1] {
-            r[a.rowval[idx]] -= a.nzval[idx] * z.get(col).copied().unwrap_or(0.0);
-        }
-    }
+    let (r, cones) = residual(tr, &lay, &z, &[]);
     let sig = z[lay.isig()].max(1e-12);
     let mut v = 0.0_f64;
     let mut row = 0;
-    for cone in &sp.cones {
+    for cone in &cones {
         match cone {
             SupportedConeT::ZeroConeT(m) => {
                 v = r[row..row + m].iter().fold(v, |a, x| a.max(x.abs()));
