@@ -129,8 +129,10 @@ struct Newton<'a, P: ConeProgram> {
 
 impl<P: ConeProgram> Newton<'_, P> {
     /// The Newton direction for `d_s` at the scaling `w` with point `lambda` and residuals,
-    /// refined once on the whole Newton system: the elimination of `Δz` applies `W⁻¹` twice,
-    /// which loses accuracy where `W` is ill-conditioned near the optimum.
+    /// with `refine` refined once on the whole Newton system: the elimination of `Δz` applies
+    /// `W⁻¹` twice, which loses accuracy where `W` is ill-conditioned near the optimum. The
+    /// predictor's direction only sets the step to the boundary and the centring, and goes
+    /// unrefined; the corrector's, the step taken, is refined.
     #[allow(clippy::too_many_arguments)]
     fn direction(
         &self,
@@ -140,10 +142,14 @@ impl<P: ConeProgram> Newton<'_, P> {
         ds: &[f64],
         r: (&[f64], &[f64], &[f64]),
         out: (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+        refine: bool,
     ) {
         let (rx, ry, rz) = r;
         let (dx, dy, dz, dsl) = out;
         self.reduced(kkt, w, lambda, ds, (rx, ry, rz), (dx, dy, dz, dsl));
+        if !refine {
+            return;
+        }
         let (n, me, m) = (rx.len(), ry.len(), rz.len());
         // Residuals of P Δx + AᵀΔy + GᵀΔz = −r_x, AΔx = −r_y, GΔx + Δs = −r_z,
         // λ∘(WΔz + W⁻¹Δs) = d_s, as the right-hand sides of a correction.
@@ -451,6 +457,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             &ds,
             (&rx, &ry, &rz),
             (&mut dxa, &mut dya, &mut dza, &mut dsa),
+            false,
         );
         let alpha_a = newton.step(&out.s, &dsa, &out.z, &dza).min(1.0);
         let mu_a = (0..m)
@@ -476,6 +483,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             &ds,
             (&rx, &ry, &rz),
             (&mut dx, &mut dy, &mut dz, &mut dsl),
+            true,
         );
         let alpha = (st.step_fraction * newton.step(&out.s, &dsl, &out.z, &dz)).min(1.0);
         if !(alpha > 1e-10) {
