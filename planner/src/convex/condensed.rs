@@ -20,7 +20,9 @@
 //! state basis, on one axis), the positions of two airframes for a separation row (on six). The
 //! normal matrix of [`crate::ipm::kkt`] is then `P + Σ_g Bᵀ M_g B` with `M_g = Σ_cones Cᵀ W⁻² C`
 //! of each group's cones `u = c + C q`: a `v vᵀ` block per pair of components, 9 of them for a
-//! point between the nodes whatever its number of rows.
+//! point between the nodes whatever its number of rows. The blocks that fall on the same pair of
+//! axis blocks are summed as one matrix product `(diag(w) V)ᵀ V` of the groups' stacked `v`
+//! ([`Gram`]), `w` the entries of the `M_g`.
 
 use super::assembly::PROXIMAL;
 use super::layout::{column_scale, Layout, Where};
@@ -29,7 +31,7 @@ use crate::attitude::AttitudeSet;
 use crate::ipm::{Cone, ConeBlocks, ConeProgram};
 use crate::model::G;
 use crate::transcription::{norm, PointConstraint, Transcription};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DMatrixView};
 
 /// Most components a local quantity has (a separation row between two airframes and its slack).
 const QMAX: usize = 7;
@@ -126,6 +128,24 @@ pub(super) struct Condensed {
     q: Vec<f64>,
     /// Offset of each group's cones in the cone rows.
     row0: Vec<usize>,
+    /// The groups' `v vᵀ` terms of the normal matrix, gathered by the pair of axis blocks they
+    /// fall on.
+    grams: Vec<Gram>,
+}
+
+/// The terms `Σ_g w_g v_g v_gᵀ` of the normal matrix on one pair of axis blocks `(ba, bb)`,
+/// `ba ≤ bb`, as one product `(diag(w) V)ᵀ V` of the stacked `v_g` (rows of `V`): a matrix
+/// product vectorises where one rank-one update per group and pair of components does not.
+/// The sum is symmetric, so it also gives the block `(bb, ba)`.
+#[derive(Debug, Clone)]
+struct Gram {
+    ba: usize,
+    bb: usize,
+    /// `Vᵀ`, one column per group (the group's `v` over the whole axis block).
+    vt: DMatrix<f64>,
+    /// `(group, a, b)`: row `r`'s weight sums `M_g[a, b]` over `terms[term_at[r]..term_at[r + 1]]`.
+    terms: Vec<(usize, usize, usize)>,
+    term_at: Vec<usize>,
 }
 
 impl Condensed {
@@ -215,6 +235,7 @@ impl Condensed {
             p: vec![0.0; n * n],
             q: vec![0.0; n],
             row0: Vec::new(),
+            grams: Vec::new(),
         };
         let is = me.is();
         let node_basis = |kk: usize| {
@@ -654,6 +675,7 @@ impl Condensed {
                 at += lc.cone.dim();
             }
         }
+        me.grams = grams(&me.groups, k);
         me
     }
 
@@ -793,10 +815,12 @@ impl ConeProgram for Condensed {
         hm.copy_from_slice(&self.p);
         let mut ci = 0;
         let mut ct = Vec::new();
-        for g in &self.groups {
+        const QQ: usize = QMAX * QMAX;
+        let mut ms = vec![0.0; self.groups.len() * QQ];
+        for (gi, g) in self.groups.iter().enumerate() {
             let qd = g.comps.len();
             // M = Σ (V C)ᵀ (V C) over the group's cones.
-            let mut m = [0.0; QMAX * QMAX];
+            let m = &mut ms[gi * QQ..(gi + 1) * QQ];
             for lc in &g.cones {
                 let dim = lc.cone.dim();
                 let vb = v.block(ci, lc.cone);
@@ -834,7 +858,7 @@ impl ConeProgram for Condensed {
                     }
                 }
             }
-            // H += Bᵀ M B.
+            // H += Bᵀ M B: the terms on two axis blocks through the Gram products below.
             for (a, ca) in g.comps.iter().enumerate() {
                 for (b, cb) in g.comps.iter().enumerate() {
                     let w = m[a * qd + b];
@@ -842,12 +866,7 @@ impl ConeProgram for Condensed {
                         continue;
                     }
                     match (*ca, *cb) {
-                        (Comp::Block(ba), Comp::Block(bb)) => {
-                            let lo = g.v.lo;
-                            for (i, vi) in g.v.vals.iter().enumerate() {
-                                g.v.axpy(w * vi, hm, (ba + lo + i) * n + bb);
-                            }
-                        }
+                        (Comp::Block(_), Comp::Block(_)) => {}
                         (Comp::Block(ba), Comp::Var(eb)) => {
                             let lo = g.v.lo;
                             for (i, vi) in g.v.vals.iter().enumerate() {
@@ -860,7 +879,82 @@ impl ConeProgram for Condensed {
                 }
             }
         }
+        let k = self.k;
+        let mut blk = DMatrix::zeros(k, k);
+        for gr in &self.grams {
+            let r = gr.vt.ncols();
+            // diag(w) V, as its transpose: column `row` of `Vᵀ` times the row's weight.
+            let mut vtw = gr.vt.clone();
+            for (row, mut col) in vtw.column_iter_mut().enumerate() {
+                let w: f64 = gr.terms[gr.term_at[row]..gr.term_at[row + 1]]
+                    .iter()
+                    .map(|&(g, a, b)| ms[g * QQ + a * self.groups[g].comps.len() + b])
+                    .sum();
+                col *= w;
+            }
+            // V itself, as a view of `Vᵀ` with the strides swapped.
+            let v = DMatrixView::from_slice_with_strides(gr.vt.as_slice(), r, k, k, 1);
+            blk.gemm(1.0, &vtw, &v, 0.0);
+            for i in 0..k {
+                for j in 0..k {
+                    hm[(gr.ba + i) * n + gr.bb + j] += blk[(i, j)];
+                }
+            }
+            if gr.ba != gr.bb {
+                for i in 0..k {
+                    for j in 0..k {
+                        hm[(gr.bb + i) * n + gr.ba + j] += blk[(i, j)];
+                    }
+                }
+            }
+        }
     }
+}
+
+/// The Gram products of `groups` (K-vectors of length `k`): one per pair of axis blocks that a
+/// group's two components fall on, the lower block first.
+fn grams(groups: &[Group], k: usize) -> Vec<Gram> {
+    // Per pair of blocks: the rows' K-vectors, one after the other, and each row's terms.
+    type Rows = (Vec<f64>, Vec<Vec<(usize, usize, usize)>>);
+    let mut by: std::collections::BTreeMap<(usize, usize), Rows> = std::collections::BTreeMap::new();
+    for (gi, g) in groups.iter().enumerate() {
+        for (a, ca) in g.comps.iter().enumerate() {
+            for (b, cb) in g.comps.iter().enumerate() {
+                let (Comp::Block(ba), Comp::Block(bb)) = (*ca, *cb) else {
+                    continue;
+                };
+                if ba > bb {
+                    continue;
+                }
+                let (vs, terms) = by.entry((ba, bb)).or_default();
+                // The group's row in this product: the last one if the group opened it.
+                if terms.last().is_none_or(|t: &Vec<(usize, usize, usize)>| t[0].0 != gi) {
+                    let at = vs.len();
+                    vs.resize(at + k, 0.0);
+                    vs[at + g.v.lo..at + g.v.lo + g.v.vals.len()].copy_from_slice(&g.v.vals);
+                    terms.push(Vec::new());
+                }
+                terms.last_mut().expect("a row").push((gi, a, b));
+            }
+        }
+    }
+    by.into_iter()
+        .map(|((ba, bb), (vs, rows))| {
+            let mut term_at = vec![0];
+            let mut terms = Vec::new();
+            for t in rows {
+                terms.extend(t);
+                term_at.push(terms.len());
+            }
+            Gram {
+                ba,
+                bb,
+                vt: DMatrix::from_column_slice(k, vs.len() / k, &vs),
+                terms,
+                term_at,
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
