@@ -120,11 +120,67 @@ fn ranges(cones: &[Cone]) -> Vec<std::ops::Range<usize>> {
         .collect()
 }
 
-/// The work buffers of one solve.
+/// The program of one solve, with its cones' row ranges.
 struct Newton<'a, P: ConeProgram> {
     prog: &'a P,
     cones: &'a [Cone],
     rng: Vec<std::ops::Range<usize>>,
+}
+
+/// Work buffers of [`Newton::reduced`], allocated once per solve (`n` variables, `m` cone rows).
+struct Reduced {
+    t: Vec<f64>,
+    u: Vec<f64>,
+    tmp: Vec<f64>,
+    rhs: Vec<f64>,
+    neg_ry: Vec<f64>,
+}
+
+/// Work buffers of [`Newton::direction`]'s refinement.
+struct Refinement {
+    e1: Vec<f64>,
+    e2: Vec<f64>,
+    e3: Vec<f64>,
+    e4: Vec<f64>,
+    a: Vec<f64>,
+    b: Vec<f64>,
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    cz: Vec<f64>,
+    cs: Vec<f64>,
+}
+
+/// All work buffers of the directions.
+struct Scratch {
+    red: Reduced,
+    refi: Refinement,
+}
+
+impl Scratch {
+    fn new(n: usize, me: usize, m: usize) -> Self {
+        let v = |len: usize| vec![0.0; len];
+        Self {
+            red: Reduced {
+                t: v(m),
+                u: v(m),
+                tmp: v(m),
+                rhs: v(n),
+                neg_ry: v(me),
+            },
+            refi: Refinement {
+                e1: v(n),
+                e2: v(me),
+                e3: v(m),
+                e4: v(m),
+                a: v(m),
+                b: v(m),
+                cx: v(n),
+                cy: v(me),
+                cz: v(m),
+                cs: v(m),
+            },
+        }
+    }
 }
 
 impl<P: ConeProgram> Newton<'_, P> {
@@ -136,6 +192,7 @@ impl<P: ConeProgram> Newton<'_, P> {
     #[allow(clippy::too_many_arguments)]
     fn direction(
         &self,
+        sc: &mut Scratch,
         kkt: &Kkt,
         w: &[Scaling],
         lambda: &[f64],
@@ -146,31 +203,42 @@ impl<P: ConeProgram> Newton<'_, P> {
     ) {
         let (rx, ry, rz) = r;
         let (dx, dy, dz, dsl) = out;
-        self.reduced(kkt, w, lambda, ds, (rx, ry, rz), (dx, dy, dz, dsl));
+        self.reduced(&mut sc.red, kkt, w, lambda, ds, (rx, ry, rz), (dx, dy, dz, dsl));
         if !refine {
             return;
         }
+        let Refinement {
+            e1,
+            e2,
+            e3,
+            e4,
+            a,
+            b,
+            cx,
+            cy,
+            cz,
+            cs,
+        } = &mut sc.refi;
         let (n, me, m) = (rx.len(), ry.len(), rz.len());
         // Residuals of P Δx + AᵀΔy + GᵀΔz = −r_x, AΔx = −r_y, GΔx + Δs = −r_z,
         // λ∘(WΔz + W⁻¹Δs) = d_s, as the right-hand sides of a correction.
-        let mut e1 = vec![0.0; n];
-        self.prog.p_mul(dx, &mut e1);
-        self.prog.at_mul(dy, &mut e1);
-        self.prog.gt_mul(dz, &mut e1);
+        e1.iter_mut().for_each(|v| *v = 0.0);
+        self.prog.p_mul(dx, e1);
+        self.prog.at_mul(dy, e1);
+        self.prog.gt_mul(dz, e1);
         for j in 0..n {
             e1[j] += rx[j];
         }
-        let mut e2 = vec![0.0; me];
-        self.prog.a_mul(dx, &mut e2);
+        e2.iter_mut().for_each(|v| *v = 0.0);
+        self.prog.a_mul(dx, e2);
         for j in 0..me {
             e2[j] += ry[j];
         }
-        let mut e3 = vec![0.0; m];
-        self.prog.g_mul(dx, &mut e3);
+        e3.iter_mut().for_each(|v| *v = 0.0);
+        self.prog.g_mul(dx, e3);
         for j in 0..m {
             e3[j] += dsl[j] + rz[j];
         }
-        let (mut e4, mut a, mut b) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
         for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
             w[ci].apply(&dz[r.clone()], &mut a[r.clone()]);
             w[ci].apply_inverse(&dsl[r.clone()], &mut b[r.clone()]);
@@ -182,15 +250,7 @@ impl<P: ConeProgram> Newton<'_, P> {
                 e4[j] = ds[j] - e4[j];
             }
         }
-        let (mut cx, mut cy, mut cz, mut cs) = (vec![0.0; n], vec![0.0; me], vec![0.0; m], vec![0.0; m]);
-        self.reduced(
-            kkt,
-            w,
-            lambda,
-            &e4,
-            (&e1, &e2, &e3),
-            (&mut cx, &mut cy, &mut cz, &mut cs),
-        );
+        self.reduced(&mut sc.red, kkt, w, lambda, e4, (e1, e2, e3), (cx, cy, cz, cs));
         for j in 0..n {
             dx[j] += cx[j];
         }
@@ -207,6 +267,7 @@ impl<P: ConeProgram> Newton<'_, P> {
     #[allow(clippy::too_many_arguments)]
     fn reduced(
         &self,
+        red: &mut Reduced,
         kkt: &Kkt,
         w: &[Scaling],
         lambda: &[f64],
@@ -216,10 +277,8 @@ impl<P: ConeProgram> Newton<'_, P> {
     ) {
         let (rx, ry, rz) = r;
         let (dx, dy, dz, dsl) = out;
-        let (n, m) = (self.prog.n(), rz.len());
-        let mut t = vec![0.0; m];
-        let mut u = vec![0.0; m];
-        let mut tmp = vec![0.0; m];
+        let n = self.prog.n();
+        let Reduced { t, u, tmp, rhs, neg_ry } = red;
         for (c, r) in self.cones.iter().zip(&self.rng) {
             cones::divide(*c, &lambda[r.clone()], &ds[r.clone()], &mut t[r.clone()]);
         }
@@ -230,18 +289,20 @@ impl<P: ConeProgram> Newton<'_, P> {
             }
             w[ci].apply_inverse(&tmp[r.clone()], &mut u[r.clone()]);
         }
-        let mut rhs = vec![0.0; n];
         for j in 0..n {
             rhs[j] = -rx[j];
         }
-        let neg_u: Vec<f64> = u.iter().map(|x| -x).collect();
-        self.prog.gt_mul(&neg_u, &mut rhs);
-        let neg_ry: Vec<f64> = ry.iter().map(|x| -x).collect();
-        kkt.solve(self.prog, &rhs, &neg_ry, dx, dy);
+        u.iter_mut().for_each(|x| *x = -*x);
+        self.prog.gt_mul(u, rhs);
+        for (v, r) in neg_ry.iter_mut().zip(ry) {
+            *v = -r;
+        }
+        kkt.solve(self.prog, rhs, neg_ry, dx, dy);
         // Δz = W⁻¹ (W⁻¹ (G Δx + r_z) + t), and Δs = −r_z − G Δx (equal to W (t − W Δz), but
         // keeps the primal residual consistent where W is ill-conditioned near the optimum).
-        let mut gdx = vec![0.0; m];
-        self.prog.g_mul(dx, &mut gdx);
+        let gdx = u;
+        gdx.iter_mut().for_each(|v| *v = 0.0);
+        self.prog.g_mul(dx, gdx);
         for (ci, r) in self.rng.iter().enumerate() {
             for j in r.clone() {
                 gdx[j] += rz[j];
@@ -367,6 +428,9 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
     let (mut dx, mut dy, mut dz, mut dsl) = (vec![0.0; n], vec![0.0; me], vec![0.0; m], vec![0.0; m]);
     let (mut dxa, mut dya, mut dza, mut dsa) = (vec![0.0; n], vec![0.0; me], vec![0.0; m], vec![0.0; m]);
     let (mut lambda, mut ds, mut tmp, mut tmp2) = (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let mut scratch = Scratch::new(n, me, m);
+    let mut corr = vec![0.0; cones.iter().map(|c| c.dim()).max().unwrap_or(0)];
+    let mut px = vec![0.0; n];
     let scale_p = 1f64.max(norm(prog.b()).hypot(norm(prog.h())));
     let scale_d = 1f64.max(norm(prog.q()));
     // The best iterate so far (smallest of its worst relative residual and gap), returned if the
@@ -387,7 +451,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
     for it in 0..st.max_iterations {
         out.iterations = it;
         // Residuals and the objective.
-        let mut px = vec![0.0; n];
+        px.iter_mut().for_each(|v| *v = 0.0);
         prog.p_mul(&out.x, &mut px);
         let xpx = dot(&out.x, &px);
         for j in 0..n {
@@ -451,6 +515,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         }
         ds.iter_mut().for_each(|v| *v = -*v);
         newton.direction(
+            &mut scratch,
             &kkt,
             &w,
             &lambda,
@@ -469,14 +534,15 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         for (ci, (c, r)) in cones.iter().zip(&newton.rng).enumerate() {
             w[ci].apply_inverse(&dsa[r.clone()], &mut tmp[r.clone()]);
             w[ci].apply(&dza[r.clone()], &mut tmp2[r.clone()]);
-            let mut corr = vec![0.0; c.dim()];
-            cones::product(*c, &tmp[r.clone()], &tmp2[r.clone()], &mut corr);
+            let corr = &mut corr[..c.dim()];
+            cones::product(*c, &tmp[r.clone()], &tmp2[r.clone()], corr);
             for (k, j) in r.clone().enumerate() {
                 ds[j] -= corr[k];
             }
             cones::add_identity(*c, centring * mu, &mut ds[r.clone()]);
         }
         newton.direction(
+            &mut scratch,
             &kkt,
             &w,
             &lambda,
