@@ -64,13 +64,14 @@ impl std::error::Error for YawError {}
 pub fn assign(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample]) -> Result<Vec<f64>, YawError> {
     let ivs = node_intervals(set, forces)?;
     let mut psi = least_squares(set, &ivs, e17)?;
+    // Each sample's yaw intervals, the same on every pass below.
+    let cands: Vec<Vec<[f64; 2]>> = samples.iter().map(|smp| set.yaws(smp.force)).collect();
     // Rows for the samples the interpolant misses, added until it misses none (or no yaws exist).
     let mut rows: Vec<(usize, [f64; 2])> = Vec::new();
     for _ in 0..20 {
         let mut added = false;
-        for (s, smp) in samples.iter().enumerate() {
+        for (s, (smp, cand)) in samples.iter().zip(&cands).enumerate() {
             let y: f64 = smp.basis.iter().zip(&psi).map(|(b, p)| b * p).sum();
-            let cand = set.yaws(smp.force);
             if cand.is_empty() || cand.iter().any(|iv| iv[0] - 1e-9 <= y && y <= iv[1] + 1e-9) {
                 continue;
             }
