@@ -980,20 +980,8 @@ mod tests {
         tr
     }
 
-    /// One airframe's subproblem, condensed and solved by our method, against the sparse
-    /// subproblem solved by clarabel: σ to 1e-8 relative, the sparse subproblem's objective at
-    /// both solutions to 1e-8, and our solution, mapped back to the sparse layout, within every
-    /// constraint of the sparse subproblem to 1e-6 (in the units of its scaled rows); at the
-    /// straight-line guess, with refinement points of every kind and a keep-out, for a flight
-    /// plan's rate term and level end, and for two airframes crossing (separation rows between
-    /// them). Positions and velocities are not compared one by one: where
-    /// no constraint binds only the weak proximal term (1e-5) fixes them, so a gap of 1e-8 leaves
-    /// them free to about 3 % of their scale, in either solver.
-    #[test]
-    fn the_condensed_subproblem_matches_clarabel_on_the_sparse_one() {
-        let mut cases = Vec::new();
-        cases.push(one([0.0, 0.0, 0.0], [120.0, 40.0, -10.0], 0.0));
-        cases.push(one([0.0, 0.0, -5.0], [-60.0, 90.0, -30.0], 1e-2));
+    /// One airframe with refinement points of every kind.
+    fn refined_one() -> Transcription {
         let mut tr = one([0.0, 0.0, 0.0], [120.0, 40.0, -10.0], 0.0);
         let tau = 0.5 * (tr.lg.tau[3] + tr.lg.tau[4]);
         tr.add_points(vec![
@@ -1036,17 +1024,120 @@ mod tests {
                 margin: 0.0,
             },
         ]);
-        cases.push(tr);
-        // Two airframes crossing: separation rows between them.
-        let two = Transcription::new(
+        tr
+    }
+
+    /// Two airframes crossing: separation rows between them.
+    fn crossing_two() -> Transcription {
+        Transcription::new(
             LegendreGauss::new(11).unwrap(),
             vec![[-40.0, 0.0, -10.0], [40.0, 2.0, -10.0]],
             vec![[40.0, 0.0, -10.0], [-40.0, 2.0, -10.0]],
             crate::convex::tests::limits(),
             5.0,
             0.0,
-        );
-        cases.push(two);
+        )
+    }
+
+    /// The normal matrix from the groups' Gram products against `P + Σ_c (V_c G_c)ᵀ (V_c G_c)`
+    /// formed column by column from `p_mul` and `g_mul` (`V_c` the cone's block: a diagonal for an
+    /// orthant, a dense square for a second-order cone), with random blocks: one airframe with
+    /// refinement points of every kind, and two airframes with node separation rows (the Gram
+    /// products across two airframes' blocks), to 1e-12 of the largest entry.
+    #[test]
+    fn the_normal_matrix_matches_the_rows_it_sums() {
+        let mut rng = crate::prng::SplitMix64::new(7);
+        for (case, tr) in [refined_one(), crossing_two()].iter().enumerate() {
+            let lay = Layout {
+                na: tr.airframes(),
+                k: tr.lg.k,
+            };
+            let x0 = crate::guess::straight(tr, 10.0, 8.0);
+            let zb = from_transcription(tr, &x0, &lay);
+            let seps: Vec<SepRow<'_>> = (0..lay.na)
+                .flat_map(|i| (i + 1..lay.na).map(move |j| (i, j)))
+                .flat_map(|(i, j)| (0..lay.k).map(move |k| (i, j, k)))
+                .map(|(i, j, k)| SepRow::linearised(tr, &zb, &lay, i, j, Where::Node(k)).0)
+                .collect();
+            let prog = Condensed::new(tr, &lay, &zb, &seps, 10.0);
+            let (n, cones) = (prog.n(), prog.cones());
+            let mut blocks = ConeBlocks::for_cones(cones);
+            for (ci, c) in cones.iter().enumerate() {
+                blocks
+                    .block_mut(ci, *c)
+                    .iter_mut()
+                    .for_each(|v| *v = rng.uniform(0.1, 3.0));
+            }
+            let mut hm = vec![0.0; n * n];
+            prog.normal_matrix(&blocks, &mut hm);
+            // G and P column by column.
+            let m: usize = cones.iter().map(|c| c.dim()).sum();
+            let mut g = vec![0.0; m * n];
+            let mut p = vec![0.0; n * n];
+            for j in 0..n {
+                let mut e = vec![0.0; n];
+                e[j] = 1.0;
+                let (mut gc, mut pc) = (vec![0.0; m], vec![0.0; n]);
+                prog.g_mul(&e, &mut gc);
+                prog.p_mul(&e, &mut pc);
+                for r in 0..m {
+                    g[r * n + j] = gc[r];
+                }
+                for r in 0..n {
+                    p[r * n + j] = pc[r];
+                }
+            }
+            let mut reference = p;
+            let mut row0 = 0;
+            for (ci, c) in cones.iter().enumerate() {
+                let (d, b) = (c.dim(), blocks.block(ci, *c));
+                // V_c G_c, d × n.
+                let mut vg = vec![0.0; d * n];
+                for a in 0..d {
+                    for j in 0..n {
+                        vg[a * n + j] = match c {
+                            Cone::NonNegative(_) => b[a] * g[(row0 + a) * n + j],
+                            Cone::SecondOrder(_) => (0..d).map(|e| b[a * d + e] * g[(row0 + e) * n + j]).sum(),
+                        };
+                    }
+                }
+                for a in 0..d {
+                    for i in 0..n {
+                        for j in 0..n {
+                            reference[i * n + j] += vg[a * n + i] * vg[a * n + j];
+                        }
+                    }
+                }
+                row0 += d;
+            }
+            let scale = reference.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let worst = hm
+                .iter()
+                .zip(&reference)
+                .fold(0.0_f64, |a, (x, y)| a.max((x - y).abs()));
+            assert!(
+                worst <= 1e-12 * scale,
+                "case {case}: normal matrix off by {worst:.3e} (largest entry {scale:.3e})"
+            );
+        }
+    }
+
+    /// One airframe's subproblem, condensed and solved by our method, against the sparse
+    /// subproblem solved by clarabel: σ to 1e-8 relative, the sparse subproblem's objective at
+    /// both solutions to 1e-8, and our solution, mapped back to the sparse layout, within every
+    /// constraint of the sparse subproblem to 1e-6 (in the units of its scaled rows); at the
+    /// straight-line guess, with refinement points of every kind and a keep-out, for a flight
+    /// plan's rate term and level end, and for two airframes crossing (separation rows between
+    /// them). Positions and velocities are not compared one by one: where
+    /// no constraint binds only the weak proximal term (1e-5) fixes them, so a gap of 1e-8 leaves
+    /// them free to about 3 % of their scale, in either solver.
+    #[test]
+    fn the_condensed_subproblem_matches_clarabel_on_the_sparse_one() {
+        let mut cases = Vec::new();
+        cases.push(one([0.0, 0.0, 0.0], [120.0, 40.0, -10.0], 0.0));
+        cases.push(one([0.0, 0.0, -5.0], [-60.0, 90.0, -30.0], 1e-2));
+        cases.push(refined_one());
+        cases.push(crossing_two());
         for (case, tr) in cases.iter().enumerate() {
             let lay = Layout {
                 na: tr.airframes(),
