@@ -221,15 +221,22 @@ stop_all() {
   for pid in "${PIDS[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
 }
 
+# Shell builtins only, no command substitution: this runs once a second while the flight does, and bash
+# 5.2 can lose a trapped SIGINT that arrives while it waits for a command substitution's child (the
+# trap does not run, the script goes on): a loop of `x="$(/bin/true)"` interrupted by a SIGINT to its
+# process group exited 0 in 5 of 120 runs, the same loop on builtins in none of 140. The awk calls
+# that were here let a Ctrl-C end the flight without the summary marked interrupted or exit 130.
 sample_rss() {
-  local i pid hwm rss
+  local i pid key val _
   for i in "${!PIDS[@]}"; do
     pid="${PIDS[$i]}"
     [ -r "/proc/$pid/status" ] || continue
-    hwm="$(awk '/^VmHWM:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)"
-    rss="$(awk '/^VmRSS:/ {print $2}' "/proc/$pid/status" 2>/dev/null || true)"
-    if [ -n "$hwm" ]; then PEAK[$pid]="$hwm"; fi
-    if [ -n "$rss" ]; then LAST[$pid]="$rss"; fi
+    while read -r key val _; do
+      case "$key" in
+        VmHWM:) PEAK[$pid]="$val" ;;
+        VmRSS:) LAST[$pid]="$val" ;;
+      esac
+    done 2>/dev/null <"/proc/$pid/status" || true
   done
   return 0
 }
