@@ -167,16 +167,27 @@ pub fn autopilot_summary(dir: &Path, i: usize) -> AutopilotSummary {
 pub fn spawn_run_sh(args: &[&std::ffi::OsStr], stderr_log: &Path) -> Child {
     use std::os::unix::process::CommandExt;
     let log = std::fs::File::create(stderr_log).expect("run.sh log");
-    Command::new(root().join("tools/run.sh"))
-        .args(args)
+    let mut cmd = Command::new(root().join("tools/run.sh"));
+    cmd.args(args)
         .arg("--bin-dir")
         .arg(bin_dir())
         .stdin(Stdio::null())
         .stdout(Stdio::from(log.try_clone().expect("log")))
         .stderr(Stdio::from(log))
-        .process_group(0)
-        .spawn()
-        .expect("start tools/run.sh")
+        .process_group(0);
+    // run.sh as a terminal starts it: SIGINT and SIGTERM at their default. A harness started as a
+    // background job of a non-interactive shell (`.ci/run &`) inherits SIGINT ignored, and a shell
+    // that starts with a signal ignored cannot trap it (POSIX), so run.sh would not see the Ctrl-C
+    // the interrupt tests send.
+    // SAFETY: between fork and exec only signal(2), which is async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            libc::signal(libc::SIGTERM, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    cmd.spawn().expect("start tools/run.sh")
 }
 
 /// Waits until `cond` holds, at most `limit` (a guard against a hung test, not a timing check).
