@@ -21,6 +21,23 @@ fn planner(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_planner")).args(args).output().unwrap()
 }
 
+/// `planner solve --scenario SCENARIO --out PLAN --json` with the plan file in a fresh temporary
+/// folder named after `tag`: the run's output and where its plan goes.
+fn solve_json(scenario: &str, tag: &str) -> (std::process::Output, PathBuf) {
+    let d = std::env::temp_dir().join(format!("planner-test-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let plan = d.join("plan.json");
+    let out = planner(&[
+        "solve",
+        "--scenario",
+        scenario_path(scenario).to_str().unwrap(),
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    (out, plan)
+}
+
 /// The acceleration of the controls `[φ, θ, ψ, T]` by eq. 4, `V̇ = g e3 + T R(φ, θ, ψ) e3` (NED,
 /// Z-Y-X Euler angles; `common`'s `attitude` is its inverse).
 fn acceleration(u: [f64; 4]) -> [f64; 3] {
@@ -270,17 +287,7 @@ fn presolve_infeasible_names_the_conflict_and_writes_nothing() {
     let c = sol.summary.conflicts.join("; ");
     assert!(c.contains("airframe") && c.contains("tf_max_s = 20"), "{c}");
 
-    let d = std::env::temp_dir().join(format!("planner-test-{}-infeasible", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    let plan = d.join("plan.json");
-    let out = planner(&[
-        "solve",
-        "--scenario",
-        scenario_path("infeasible_tf20.toml").to_str().unwrap(),
-        "--out",
-        plan.to_str().unwrap(),
-        "--json",
-    ]);
+    let (out, plan) = solve_json("infeasible_tf20.toml", "infeasible");
     // Solved without a plan: exit 1 (2 is bad input or usage).
     assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -343,17 +350,7 @@ fn both_methods_detect_infeasibility_the_presolve_misses() {
 
 #[test]
 fn cli_solve_writes_plan_and_json_summary() {
-    let d = std::env::temp_dir().join(format!("planner-test-{}-cli", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    let plan = d.join("plan.json");
-    let out = planner(&[
-        "solve",
-        "--scenario",
-        scenario_path("cross4.toml").to_str().unwrap(),
-        "--out",
-        plan.to_str().unwrap(),
-        "--json",
-    ]);
+    let (out, plan) = solve_json("cross4.toml", "cli");
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
@@ -396,7 +393,7 @@ fn cli_solve_writes_plan_and_json_summary() {
     assert_eq!(p.trajectories.len(), 4);
     assert!((p.tf_s - v["tf_s"].as_f64().unwrap()).abs() < 1e-12);
     // gen writes a scenario that solve reads.
-    let g = d.join("gen.toml");
+    let g = plan.with_file_name("gen.toml");
     let out = planner(&["gen", "--airframes", "3", "--seed", "5", "--out", g.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
     assert_eq!(Scenario::load(&g).unwrap().airframes.len(), 3);
