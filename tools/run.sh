@@ -246,7 +246,7 @@ started() { PIDS+=("$1"); NAMES+=("$2"); CORESOF+=("$3"); printf '%s\t%s\n' "$2"
 
 start() { # name core cmd...
   local name="$1" core="$2"; shift 2
-  "$@" >"$OUT/$name.log" 2>&1 &
+  "$@" >"$OUT/$name.log" 2>&1 {SAVED_IN}<&- {SAVED_OUT}>&- {SAVED_ERR}>&- &
   started "$!" "$name" "$core"
 }
 
@@ -300,9 +300,16 @@ finish_run() {
   "$BIN/flight-summary" "${SUMMARY_ARGS[@]}" || echo "run.sh: flight-summary failed" >&2
 }
 
+# The script's own stdin, stdout and stderr, for the signal handler: bash runs a trap wherever the
+# signal finds the script, inside a compound command's redirections too (sample_rss's loop reads a file
+# with stderr to /dev/null), and the handler's messages and the summary must reach the user (a loop
+# like sample_rss's, sent SIGTERM, lost the handler's stderr in 20 of 20 runs). The processes started in
+# the background do not inherit them.
+exec {SAVED_IN}<&0 {SAVED_OUT}>&1 {SAVED_ERR}>&2
 on_signal() {
   [ "$STOPPING" = 1 ] && return
   STOPPING=1
+  exec <&"$SAVED_IN" >&"$SAVED_OUT" 2>&"$SAVED_ERR"
   INTERRUPTED=1
   echo "" >&2
   echo "run.sh: interrupted; stopping the ${#PIDS[@]} processes started by this run, then the summary" >&2
@@ -368,7 +375,7 @@ RT_ARGS=()
 # shows the progress line on this script's standard error (fd 3).
 if [ -x "$BIN/status-monitor" ]; then
   "$BIN/status-monitor" --prefix "$PREFIX" --airframes "$N" --out "$OUT" --progress /dev/fd/3 --tf-s "${TF:-0}" \
-    3>&2 >"$OUT/monitor.log" 2>&1 &
+    3>&2 >"$OUT/monitor.log" 2>&1 {SAVED_IN}<&- {SAVED_OUT}>&- {SAVED_ERR}>&- &
   started "$!" monitor "$CORE_A"
 fi
 SIM_PID=""
