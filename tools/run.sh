@@ -53,6 +53,11 @@
 # planner found no plan, a file could not be written); 2 bad usage or input (an option, the scenario,
 # the plan file), nothing started; 130 interrupted by SIGINT/SIGTERM (after the summary is written).
 set -euo pipefail
+# A standard descriptor the script was started without (closed) is /dev/null: a write to a closed
+# one fails, which would end the script under set -e, and so would saving it for the signal handler.
+[ -e "/proc/$$/fd/0" ] || exec </dev/null
+[ -e "/proc/$$/fd/1" ] || exec >/dev/null
+[ -e "/proc/$$/fd/2" ] || exec 2>/dev/null
 
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 SCENARIO="$ROOT/planner/scenarios/paper10.toml"
@@ -304,7 +309,7 @@ finish_run() {
 # signal finds the script, inside a compound command's redirections too (sample_rss's loop reads a file
 # with stderr to /dev/null), and the handler's messages and the summary must reach the user (a loop
 # like sample_rss's, sent SIGTERM, lost the handler's stderr in 20 of 20 runs). The processes started in
-# the background do not inherit them.
+# the background do not inherit them (a closed one is /dev/null by now, above).
 exec {SAVED_IN}<&0 {SAVED_OUT}>&1 {SAVED_ERR}>&2
 on_signal() {
   [ "$STOPPING" = 1 ] && return
