@@ -5,9 +5,10 @@
 //! [`AttitudeSet::yaws`] of a node realises its `F` with `|φ|, |θ|` within the bound. The plan
 //! carries one yaw per LG node, and its readers interpolate them (eq. 14); at `t0` that
 //! interpolant must vanish (eq. 8, E17, extrapolated to `τ = −1`). Of the yaws that do, the plan
-//! takes the smallest in the least-squares sense: `min Σ ψ_k²` over `ψ_k` in each node's interval
-//! nearest zero, with `Σ_k L_k(−1) ψ_k = 0`. Its solution is `ψ_k = clamp(−λ L_k(−1), I_k)` for the
-//! one multiplier λ at which the extrapolation vanishes, found by bisection (the extrapolation is
+//! takes those nearest given yaws `a` (zero, or the previous refinement round's) in the
+//! least-squares sense: `min Σ (ψ_k − a_k)²` over `ψ_k` in each node's interval nearest `a_k`,
+//! with `Σ_k L_k(−1) ψ_k = 0`. Its solution is `ψ_k = clamp(a_k − λ L_k(−1), I_k)` for the one
+//! multiplier λ at which the extrapolation vanishes, found by bisection (the extrapolation is
 //! monotone in λ).
 //!
 //! Between the nodes the yaw interpolant must realise the interpolated thrust vector too (the dense
@@ -62,8 +63,21 @@ impl std::error::Error for YawError {}
 /// `Σ_k e17[k] ψ_k = 0` (`e17`: the control basis at `τ = −1`), whose interpolant realises the
 /// thrust vector at every one of `samples` it can, with the least `Σ ψ_k²`.
 pub fn assign(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample]) -> Result<Vec<f64>, YawError> {
-    let ivs = node_intervals(set, forces)?;
-    let mut psi = least_squares(set, &ivs, e17)?;
+    assign_near(set, forces, e17, samples, &vec![0.0; forces.len()])
+}
+
+/// [`assign`] nearest the yaws `anchor` (`min Σ (ψ_k − a_k)²`, module doc): the planner's rounds
+/// pass the previous round's yaws, so that a trajectory whose thrust moved a little keeps yaws
+/// near those its attitude points were asked at.
+pub fn assign_near(
+    set: &AttitudeSet,
+    forces: &[[f64; 3]],
+    e17: &[f64],
+    samples: &[Sample],
+    anchor: &[f64],
+) -> Result<Vec<f64>, YawError> {
+    let ivs = node_intervals(set, forces, anchor)?;
+    let mut psi = least_squares(set, &ivs, e17, anchor)?;
     // Each sample's yaw intervals, the same on every pass below.
     let cands: Vec<Vec<[f64; 2]>> = samples.iter().map(|smp| set.yaws(smp.force)).collect();
     // Rows for the samples the interpolant misses, added until it misses none (or no yaws exist).
@@ -88,7 +102,7 @@ pub fn assign(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sa
         if !added {
             break;
         }
-        match qp(&ivs, e17, samples, &rows) {
+        match qp(&ivs, e17, samples, &rows, anchor) {
             Some(p) => psi = p,
             None => break,
         }
@@ -137,12 +151,18 @@ fn qp_rows(ivs: &[[f64; 2]], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> 
     out
 }
 
-/// `min Σ ψ_k²` with `ψ_k ∈ ivs[k]`, `Σ e17[k] ψ_k = 0` and the sample rows, or `None` if they
+/// `min Σ (ψ_k − a_k)²` with `ψ_k ∈ ivs[k]`, `Σ e17[k] ψ_k = 0` and the sample rows, or `None` if they
 /// admit no yaws. Solved exactly by the dual active-set method of Goldfarb and Idnani (the
 /// `quadprog` crate): a strictly convex dense QP of K variables, where an interior-point solve
 /// spent 18 M instructions (docs/planner.md); clarabel solves it where that one reports the rows
 /// infeasible, so an answer is never lost to the active-set method's numerics.
-fn qp(ivs: &[[f64; 2]], e17: &[f64], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> Option<Vec<f64>> {
+fn qp(
+    ivs: &[[f64; 2]],
+    e17: &[f64],
+    samples: &[Sample],
+    rows: &[(usize, [f64; 2])],
+    anchor: &[f64],
+) -> Option<Vec<f64>> {
     let k = ivs.len();
     let ineq = qp_rows(ivs, samples, rows);
     let mut q = vec![0.0; k * k];
@@ -155,16 +175,17 @@ fn qp(ivs: &[[f64; 2]], e17: &[f64], samples: &[Sample], rows: &[(usize, [f64; 2
         amat.extend_from_slice(a);
         b.push(*rhs);
     }
-    match quadprog::solve_qp(&mut q, &vec![0.0; k], &amat, &b, 1, false) {
+    let c: Vec<f64> = anchor.iter().map(|a| -2.0 * a).collect();
+    match quadprog::solve_qp(&mut q, &c, &amat, &b, 1, false) {
         Ok(sol) => Some(sol.sol),
-        Err(_) => qp_clarabel(k, e17, &ineq),
+        Err(_) => qp_clarabel(k, e17, &ineq, anchor),
     }
 }
 
 /// [`qp`] by clarabel.
-fn qp_clarabel(k: usize, e17: &[f64], ineq: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
+fn qp_clarabel(k: usize, e17: &[f64], ineq: &[(Vec<f64>, f64)], anchor: &[f64]) -> Option<Vec<f64>> {
     let p = crate::csc::from_triplets(k, k, (0..k).collect(), (0..k).collect(), vec![2.0; k]);
-    let q = vec![0.0; k];
+    let q: Vec<f64> = anchor.iter().map(|a| -2.0 * a).collect();
     let (mut ar, mut ac, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (row, (coef, rhs)) in std::iter::once((e17, 0.0))
         .chain(ineq.iter().map(|(a, r)| (&a[..], *r)))
@@ -205,8 +226,8 @@ fn qp_clarabel(k: usize, e17: &[f64], ineq: &[(Vec<f64>, f64)]) -> Option<Vec<f6
 /// within 1e-7 rad of the tilt bound.
 const SOLVER_SLACK: f64 = 1e-7;
 
-/// Each node's yaw interval nearest zero.
-fn node_intervals(set: &AttitudeSet, forces: &[[f64; 3]]) -> Result<Vec<[f64; 2]>, YawError> {
+/// Each node's yaw interval nearest `anchor[k]`.
+fn node_intervals(set: &AttitudeSet, forces: &[[f64; 3]], anchor: &[f64]) -> Result<Vec<[f64; 2]>, YawError> {
     let mut ivs = Vec::with_capacity(forces.len());
     for (node, f) in forces.iter().enumerate() {
         let mut yaws = set.yaws(*f);
@@ -215,19 +236,20 @@ fn node_intervals(set: &AttitudeSet, forces: &[[f64; 3]]) -> Result<Vec<[f64; 2]
         }
         let iv = yaws
             .into_iter()
-            .min_by(|a, b| dist(0.0, *a).total_cmp(&dist(0.0, *b)))
+            .min_by(|a, b| dist(anchor[node], *a).total_cmp(&dist(anchor[node], *b)))
             .ok_or(YawError::NoAttitude { node })?;
         ivs.push(iv);
     }
     Ok(ivs)
 }
 
-/// `min Σ ψ_k²` with `ψ_k ∈ ivs[k]` and `Σ e17[k] ψ_k = 0` (module doc).
-fn least_squares(set: &AttitudeSet, ivs: &[[f64; 2]], e17: &[f64]) -> Result<Vec<f64>, YawError> {
+/// `min Σ (ψ_k − a_k)²` with `ψ_k ∈ ivs[k]` and `Σ e17[k] ψ_k = 0` (module doc).
+fn least_squares(set: &AttitudeSet, ivs: &[[f64; 2]], e17: &[f64], anchor: &[f64]) -> Result<Vec<f64>, YawError> {
     let at = |lambda: f64| -> Vec<f64> {
         ivs.iter()
             .zip(e17)
-            .map(|(iv, w)| (-lambda * w).clamp(iv[0], iv[1]))
+            .zip(anchor)
+            .map(|((iv, w), a)| (a - lambda * w).clamp(iv[0], iv[1]))
             .collect()
     };
     let extrapolated = |psi: &[f64]| psi.iter().zip(e17).map(|(p, w)| p * w).sum::<f64>();
@@ -316,6 +338,49 @@ mod tests {
         }
     }
 
+    /// Yaws nearest an anchor: an anchor that realises every node and vanishes at t0 comes back as
+    /// it is; one that does not gives the yaws of least `Σ (ψ − a)²` (checked against perturbations
+    /// that keep the extrapolation), which differ from those nearest zero.
+    #[test]
+    fn yaws_nearest_an_anchor() {
+        let a = 25f64.to_radians();
+        let set = AttitudeSet::new(a, a);
+        let lg = LegendreGauss::new(12).unwrap();
+        let e17 = lg.control_basis(-1.0);
+        // Cruise with a small tilt: every node's interval is wide.
+        let forces: Vec<[f64; 3]> = (0..12)
+            .map(|k| thrust_vector([0.05, 0.02 * k as f64 / 12.0, 0.0, -9.81]))
+            .collect();
+        // An anchor that realises: zero at t0 through a yaw ramp orthogonal to e17.
+        let ramp: Vec<f64> = lg.tau.iter().map(|t| 0.2 * (t + 1.0)).collect();
+        let at0: f64 = ramp.iter().zip(&e17).map(|(p, w)| p * w).sum();
+        let e2: f64 = e17.iter().map(|w| w * w).sum();
+        let good: Vec<f64> = ramp.iter().zip(&e17).map(|(p, w)| p - at0 * w / e2).collect();
+        assert!(
+            realises(&set, &forces, &e17, &[], &good),
+            "the test needs an anchor that realises"
+        );
+        let psi = assign_near(&set, &forces, &e17, &[], &good).unwrap();
+        for (p, g) in psi.iter().zip(&good) {
+            assert!((p - g).abs() < 1e-12, "{p} against {g}");
+        }
+        // An anchor that does not vanish at t0: least squares about it, not about zero.
+        let bad: Vec<f64> = vec![0.3; 12];
+        let psi = assign_near(&set, &forces, &e17, &[], &bad).unwrap();
+        assert!(realises(&set, &forces, &e17, &[], &psi));
+        let cost = |p: &[f64]| p.iter().zip(&bad).map(|(x, b)| (x - b) * (x - b)).sum::<f64>();
+        for (i, j) in [(2, 7), (0, 11), (4, 5)] {
+            for h in [1e-3, -1e-3] {
+                let mut q = psi.clone();
+                q[i] += h * e17[j];
+                q[j] -= h * e17[i];
+                assert!(cost(&q) >= cost(&psi) - 1e-15, "({i}, {j}, {h})");
+            }
+        }
+        let zero = assign(&set, &forces, &e17, &[]).unwrap();
+        assert!(psi.iter().zip(&zero).any(|(p, z)| (p - z).abs() > 1e-3));
+    }
+
     /// The corner of the set at the end of an arc (φ = −θ = −ψ = 25°, the largest tilt), pushed
     /// out by the cone solver's 1e-8 (N = 40 seed 2 ended at such a node): a yaw that realises it
     /// within 1e-7 rad of the bound; 1e-5 out is still named.
@@ -363,7 +428,8 @@ mod tests {
     /// The active-set QP against clarabel on 200 random yaw QPs of the shape `assign` builds
     /// (K = 20: node intervals, E17's equality, 0-12 sample rows on the control basis): feasible
     /// ones by construction (intervals about a point that meets E17): ours meets every row to
-    /// 1e-12 and E17 to 1e-12, its objective is not above clarabel's, and the two satisfy the
+    /// 1e-12 and E17 to 1e-12, its objective (about zero, or about a random anchor) is not above
+    /// clarabel's, and the two satisfy the
     /// optimality certificate of a 2-strongly convex objective, `‖ψ_clarabel − ψ‖² ≤ f(ψ_clarabel)
     /// − f(ψ)`; ones with a sample interval beyond every yaw the node intervals allow are
     /// infeasible for both.
@@ -407,8 +473,12 @@ mod tests {
                     .sum();
                 rows[0].1 = [reach + 0.1, reach + 0.2];
             }
-            let ours = qp(&ivs, &e17, &samples, &rows);
-            let theirs = qp_clarabel(20, &e17, &qp_rows(&ivs, &samples, &rows));
+            // Every other case nearest a random anchor instead of zero.
+            let anchor: Vec<f64> = (0..20)
+                .map(|_| if case % 2 == 1 { rng.uniform(-0.4, 0.4) } else { 0.0 })
+                .collect();
+            let ours = qp(&ivs, &e17, &samples, &rows, &anchor);
+            let theirs = qp_clarabel(20, &e17, &qp_rows(&ivs, &samples, &rows), &anchor);
             if infeasible {
                 assert!(
                     ours.is_none() && theirs.is_none(),
@@ -417,14 +487,16 @@ mod tests {
                 continue;
             }
             let (ours, theirs) = (ours.expect("feasible"), theirs.expect("feasible"));
-            let obj = |p: &[f64]| p.iter().map(|x| x * x).sum::<f64>();
+            let obj = |p: &[f64]| p.iter().zip(&anchor).map(|(x, a)| (x - a) * (x - a)).sum::<f64>();
             let d2: f64 = ours.iter().zip(&theirs).map(|(a, b)| (a - b) * (a - b)).sum();
             let (fo, ft) = (obj(&ours), obj(&theirs));
             // At the optimum of the 2-strongly convex objective, every feasible ψ has
             // f(ψ) − f(ψ*) ≥ ‖ψ − ψ*‖²: clarabel's point (feasible to its tolerance) certifies ours.
-            assert!(fo <= ft + 1e-12, "case {case}: objective {fo} above clarabel's {ft}");
+            // Clarabel's point meets the rows to its 1e-10, which moves f by up to about 1e-10 ‖∇f‖.
+            let tol = 1e-11 * (1.0 + ft);
+            assert!(fo <= ft + tol, "case {case}: objective {fo} above clarabel's {ft}");
             assert!(
-                d2 <= ft - fo + 1e-11,
+                d2 <= ft - fo + 10.0 * tol,
                 "case {case}: ‖Δψ‖² = {d2:.2e} against f gap {:.2e}",
                 ft - fo
             );
