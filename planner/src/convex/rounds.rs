@@ -136,6 +136,7 @@ pub fn solve(
         s,
         log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
         false,
+        false,
     ) {
         Ok(r) => return r,
         Err(spent) => spent,
@@ -196,7 +197,7 @@ pub fn solve_round(
     s: &ConvexSettings,
     log: Option<&mut dyn FnMut(&IterationRecord)>,
 ) -> ConvexResult {
-    round(tr, x0, touched, s, log, true)
+    round(tr, x0, touched, s, log, true, true)
 }
 
 /// The iteration, with repairs when `repair`: a step that asks for one gets a round over its
@@ -225,6 +226,7 @@ fn drive(
             },
             log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             false,
+            false,
         );
         it.repaired(r);
     }
@@ -241,6 +243,7 @@ fn round(
     s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     repair: bool,
+    in_turn_coupled: bool,
 ) -> ConvexResult {
     if !s.separable {
         return round_together(tr, x0, touched, s, log, repair);
@@ -254,6 +257,7 @@ fn round(
         s,
         log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
         true,
+        in_turn_coupled,
     ) {
         Ok(r) => return r,
         Err(spent) => spent,
@@ -340,6 +344,8 @@ struct Part {
     ids: Vec<usize>,
     sub: Transcription,
     r: ConvexResult,
+    /// Some held airframe was near enough to enter the program as keep-outs.
+    held_near: bool,
 }
 
 fn solve_part(
@@ -378,18 +384,22 @@ fn solve_part(
         copy_airframe(x0, tr, i, &mut y0, &sub, a);
     }
     y0[sub.isig()] = x0[tr.isig()];
+    let held_near;
     let r = {
         let mut fwd = |rec: &IterationRecord| {
             if let Some(f) = log.as_mut() {
                 f(rec)
             }
         };
-        solve_with(&sub, &y0, s, &keepouts(tr, x0, &map, s.band_m), Some(&mut fwd))
+        let ko = keepouts(tr, x0, &map, s.band_m);
+        held_near = !ko.is_empty();
+        solve_with(&sub, &y0, s, &ko, Some(&mut fwd))
     };
     Part {
         ids: ids.to_vec(),
         sub,
         r,
+        held_near,
     }
 }
 
@@ -501,8 +511,10 @@ fn components(tr: &Transcription, x0: &[f64], ids: &[usize], band_m: f64) -> Vec
 
 /// A round over the airframes `ids` solved apart by [`components`], merged ([`merge`]), or `None`
 /// if they form one component, or a part does not converge, or the merge fails its check (the
-/// caller then solves them together); with the parts' counts spent either way. The parts run on
-/// [`ConvexSettings::part_threads`] threads when there is no log to write.
+/// caller then solves them together); with the parts' counts spent either way. With
+/// `in_turn_coupled` (a refinement round), where separation rows couple some of them, they are
+/// first solved one airframe at a time ([`in_turn`]), and apart by components only where that
+/// raised `t_f`.
 fn decomposed(
     tr: &Transcription,
     x0: &[f64],
@@ -510,11 +522,168 @@ fn decomposed(
     s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     floor: bool,
+    in_turn_coupled: bool,
 ) -> Result<ConvexResult, Option<ConvexResult>> {
     let comps = components(tr, x0, ids, s.band_m);
-    if comps.len() < 2 {
-        return Err(None);
+    let mut spent = None;
+    if in_turn_coupled && comps.iter().any(|c| c.len() > 1) {
+        match in_turn(
+            tr,
+            x0,
+            &comps,
+            s,
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            floor,
+        ) {
+            Turn::Done(r) => return Ok(r),
+            Turn::Failed(r) => return Err(Some(r)),
+            Turn::Raised(r) => spent = Some(r),
+        }
     }
+    if comps.len() < 2 {
+        return Err(spent);
+    }
+    let used = spent.as_ref().map_or(0, |r| r.iterations);
+    let left = s.max_iterations.saturating_sub(used);
+    if let (0, Some(mut r)) = (left, spent.clone()) {
+        r.status = Status::IterationLimit;
+        return Err(Some(r));
+    }
+    let budget = ConvexSettings {
+        max_iterations: left,
+        ..*s
+    };
+    let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts));
+    let add = |mut r: ConvexResult| {
+        if let Some(sp) = &spent {
+            r.iterations += sp.iterations;
+            r.qp_s += sp.qp_s;
+            r.eval_s += sp.eval_s;
+        }
+        r
+    };
+    out.map(add).map_err(|r| Some(add(r)))
+}
+
+/// How a round [`in_turn`] ended, each with the counts spent: done; a step needed a larger `t_f`
+/// than the round had reached while a held airframe was near (it may have been in the way: the
+/// round is solved by components instead); a step did not converge or its merge failed the check.
+enum Turn {
+    Done(ConvexResult),
+    Raised(ConvexResult),
+    Failed(ConvexResult),
+}
+
+/// Relative rise of `σ` in a step of a coupled component that [`in_turn`] takes for a raise of
+/// `t_f` (a part ends at its floor to about 1e-10).
+const RAISE_TOL: f64 = 1e-7;
+
+/// A round whose touched airframes separation rows couple, solved as one Gauss-Seidel sweep: the
+/// airframes no row couples first, apart and merged as in [`decomposed`]; then each airframe of a
+/// coupled component alone, in turn, keeping `s_min` from the others where the round has put them
+/// so far, each merged before the next starts. Each step only adds constraints to what the held
+/// airframes already meet, so the argument of the module doc holds at every step, and the merge
+/// checks it (until its turn, an airframe of a coupled component does not meet the round's new
+/// points on it, so the merges before the last are checked without them). What it gives up: an
+/// airframe does not move one held beside it aside, so a step that needs a larger `t_f` than the
+/// round had reached with a held airframe near ends the sweep ([`Turn::Raised`]). On paper10 the
+/// coupled pair (airframes 7 and 8) then costs two one-airframe programs of our interior-point
+/// method per round instead of one of two airframes in clarabel (docs/planner.md, stop 25).
+fn in_turn(
+    tr: &Transcription,
+    x0: &[f64],
+    comps: &[Vec<usize>],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Turn {
+    let apart: Vec<Vec<usize>> = comps.iter().filter(|c| c.len() == 1).cloned().collect();
+    let steps = std::iter::once(apart)
+        .filter(|a| !a.is_empty())
+        .chain(comps.iter().filter(|c| c.len() > 1).flatten().map(|&i| vec![vec![i]]));
+    let mut pending: Vec<usize> = comps.iter().filter(|c| c.len() > 1).flatten().copied().collect();
+    let mut x = x0.to_vec();
+    let mut spent: Option<ConvexResult> = None;
+    for step in steps {
+        let left = s
+            .max_iterations
+            .saturating_sub(spent.as_ref().map_or(0, |r| r.iterations));
+        if let (0, Some(mut sum)) = (left, spent.take()) {
+            sum.status = Status::IterationLimit;
+            return Turn::Failed(sum);
+        }
+        pending.retain(|i| !step.iter().flatten().any(|j| j == i));
+        let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
+        let budget = ConvexSettings {
+            max_iterations: left,
+            ..*s
+        };
+        let sigma_before = x[tr.isig()];
+        let mut raised = false;
+        let merged = solve_parts(
+            tr,
+            &x,
+            &step,
+            &budget,
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+            floor,
+        )
+        .and_then(|parts| {
+            raised = parts
+                .iter()
+                .any(|p| p.r.x[p.sub.isig()] > sigma_before * (1.0 + RAISE_TOL) && p.held_near);
+            merge(check.as_ref().unwrap_or(tr), &x, &parts)
+        });
+        let (r, ok) = match merged {
+            Ok(r) => (r, true),
+            Err(r) => (r, false),
+        };
+        let sum = match spent.take() {
+            None => r,
+            Some(mut sum) => {
+                sum.iterations += r.iterations;
+                sum.qp_s += r.qp_s;
+                sum.eval_s += r.eval_s;
+                sum.provisional |= r.provisional;
+                sum.x = r.x;
+                sum.status = r.status;
+                sum.conflicts = r.conflicts;
+                sum
+            }
+        };
+        if !ok {
+            return Turn::Failed(sum);
+        }
+        if raised {
+            return Turn::Raised(sum);
+        }
+        x.clone_from(&sum.x);
+        spent = Some(sum);
+    }
+    let mut r = spent.expect("a coupled component has airframes");
+    r.airframes_solved = comps.iter().map(Vec::len).sum();
+    Turn::Done(r)
+}
+
+/// `tr` without the refinement points on the airframes `ids`.
+fn without_points_on(tr: &Transcription, ids: &[usize]) -> Transcription {
+    let mut out = tr.clone();
+    out.extra
+        .retain(|pc| !point_airframes(pc).iter().flatten().any(|i| ids.contains(i)));
+    out
+}
+
+/// The parts `comps` of a round solved from `x0`, on [`ConvexSettings::part_threads`] threads
+/// when there is no log to write; `Err` with `IterationLimit` when they need more iterations than
+/// `s` leaves.
+fn solve_parts(
+    tr: &Transcription,
+    x0: &[f64],
+    comps: &[Vec<usize>],
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Result<Vec<Part>, ConvexResult> {
     let threads = s.part_threads.clamp(1, comps.len());
     if threads > 1 && log.is_none() {
         // The parts are independent: each on the next free thread, with the whole budget (a
@@ -547,13 +716,13 @@ fn decomposed(
             let mut sum = parts[0].r.clone();
             sum.iterations = s.max_iterations;
             sum.status = Status::IterationLimit;
-            return Err(Some(sum));
+            return Err(sum);
         }
-        return merge(tr, x0, &parts).map_err(Some);
+        return Ok(parts);
     }
     let mut parts = Vec::with_capacity(comps.len());
     let mut left = s.max_iterations;
-    for c in &comps {
+    for c in comps {
         let budget = ConvexSettings {
             max_iterations: left,
             ..*s
@@ -576,9 +745,9 @@ fn decomposed(
         let mut sum = parts[0].r.clone();
         sum.iterations = s.max_iterations;
         sum.status = Status::IterationLimit;
-        return Err(Some(sum));
+        return Err(sum);
     }
-    merge(tr, x0, &parts).map_err(Some)
+    Ok(parts)
 }
 
 #[cfg(test)]
@@ -680,6 +849,53 @@ mod tests {
         );
         let v = max_node_violation(&tr, &part.x, tr.sep);
         assert!(v < 1e-6, "partial round: node violation {v}");
+    }
+
+    /// A refinement round over two airframes that separation rows couple (0 and 1 cross at the
+    /// origin), each held back 0.5 m by a new point at the crossing: solved in turn, one airframe
+    /// at a time, to the t_f it started from (airframe 3 sets it), with every node constraint of
+    /// the whole program and both points met; the round that solves the two together (clarabel)
+    /// ends at no smaller t_f, so the pair lost nothing by being solved apart.
+    #[test]
+    fn a_coupled_pair_is_solved_in_turn() {
+        let (mut tr, x) = solved();
+        let s = ConvexSettings {
+            separable: true,
+            ..ConvexSettings::default()
+        };
+        let comps = components(&tr, &x, &[0, 1], s.band_m);
+        assert_eq!(comps, vec![vec![0, 1]], "the test needs 0 and 1 coupled");
+        let tau = 0.5 * (tr.lg.tau[4] + tr.lg.tau[5]);
+        let basis = tr.lg.state_basis(tau);
+        let (p0, p1) = (tr.pos_at(&x, 0, &basis)[0], tr.pos_at(&x, 1, &basis)[0]);
+        let point = |i: usize, upper: bool, limit: f64| PointConstraint::State {
+            i,
+            comp: 0,
+            tau,
+            basis: basis.clone(),
+            upper,
+            limit,
+        };
+        tr.add_points(vec![point(0, true, p0 - 0.5), point(1, false, p1 + 0.5)]);
+        assert!(max_node_violation(&tr, &x, tr.sep) > 0.4, "the points must bind at x");
+        let turn = match in_turn(&tr, &x, &comps, &s, None, true) {
+            Turn::Done(r) => r,
+            Turn::Raised(_) => panic!("raised t_f"),
+            Turn::Failed(r) => panic!("failed: {:?}", r.status),
+        };
+        let together = round(&tr, &x, &[0, 1], &s, None, true, false);
+        for (name, r) in [("in turn", &turn), ("together", &together)] {
+            assert_eq!(r.status, Status::Converged, "{name}");
+            assert_eq!(r.airframes_solved, 2, "{name}");
+            let v = max_node_violation(&tr, &r.x, tr.sep);
+            assert!(v < 1e-6, "{name}: node violation {v}");
+        }
+        let (t0, tt, tj) = (tr.tf(&x), tr.tf(&turn.x), tr.tf(&together.x));
+        assert!(tt >= t0 && tt <= t0 * (1.0 + 1e-7), "in turn: t_f {t0} -> {tt}");
+        assert!(tj >= tt * (1.0 - 1e-7), "together {tj} below in turn {tt}");
+        // The public round takes the same path.
+        let public = solve_round(&tr, &x, &[0, 1], &s, None);
+        assert_eq!(public.x, turn.x);
     }
 
     /// A flight plan's round (control-rate weight, level arrival) solves the touched airframe alone
