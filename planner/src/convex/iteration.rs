@@ -107,6 +107,15 @@ pub struct ConvexResult {
     pub repairs: usize,
 }
 
+impl ConvexResult {
+    /// Adds the subproblems and times `other` spent (a part, or an earlier attempt of the round).
+    pub(super) fn add_counts(&mut self, other: &ConvexResult) {
+        self.iterations += other.iterations;
+        self.qp_s += other.qp_s;
+        self.eval_s += other.eval_s;
+    }
+}
+
 /// A step to repair by a partial round: its iterate and the airframes of its violated pairs.
 #[derive(Debug, Clone)]
 pub(super) struct Repair {

@@ -168,9 +168,7 @@ fn with_spent(
         max_iterations: left,
         ..*s
     });
-    r.iterations += spent.iterations;
-    r.qp_s += spent.qp_s;
-    r.eval_s += spent.eval_s;
+    r.add_counts(&spent);
     r
 }
 
@@ -311,9 +309,7 @@ fn round_together(
         log,
         repair,
     );
-    full.iterations += part.iterations;
-    full.qp_s += part.qp_s;
-    full.eval_s += part.eval_s;
+    full.add_counts(&part);
     full
 }
 
@@ -424,9 +420,7 @@ fn merge(tr: &Transcription, x0: &[f64], parts: &[Part]) -> Result<ConvexResult,
         .fold(f64::NEG_INFINITY, f64::max);
     let mut sum = parts[0].r.clone();
     for p in &parts[1..] {
-        sum.iterations += p.r.iterations;
-        sum.qp_s += p.r.qp_s;
-        sum.eval_s += p.r.eval_s;
+        sum.add_counts(&p.r);
         sum.provisional |= p.r.provisional;
         if p.r.status != Status::Converged && sum.status == Status::Converged {
             sum.status = p.r.status;
@@ -556,9 +550,7 @@ fn decomposed(
     let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts));
     let add = |mut r: ConvexResult| {
         if let Some(sp) = &spent {
-            r.iterations += sp.iterations;
-            r.qp_s += sp.qp_s;
-            r.eval_s += sp.eval_s;
+            r.add_counts(sp);
         }
         r
     };
@@ -608,9 +600,11 @@ fn in_turn(
         let left = s
             .max_iterations
             .saturating_sub(spent.as_ref().map_or(0, |r| r.iterations));
-        if let (0, Some(mut sum)) = (left, spent.take()) {
-            sum.status = Status::IterationLimit;
-            return Turn::Failed(sum);
+        if left == 0 {
+            if let Some(mut sum) = spent.take() {
+                sum.status = Status::IterationLimit;
+                return Turn::Failed(sum);
+            }
         }
         pending.retain(|i| !step.iter().flatten().any(|j| j == i));
         let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
@@ -634,23 +628,15 @@ fn in_turn(
                 .any(|p| p.r.x[p.sub.isig()] > sigma_before * (1.0 + RAISE_TOL) && p.held_near);
             merge(check.as_ref().unwrap_or(tr), &x, &parts)
         });
-        let (r, ok) = match merged {
+        // This step's outcome, with the counts of the steps before it.
+        let (mut sum, ok) = match merged {
             Ok(r) => (r, true),
             Err(r) => (r, false),
         };
-        let sum = match spent.take() {
-            None => r,
-            Some(mut sum) => {
-                sum.iterations += r.iterations;
-                sum.qp_s += r.qp_s;
-                sum.eval_s += r.eval_s;
-                sum.provisional |= r.provisional;
-                sum.x = r.x;
-                sum.status = r.status;
-                sum.conflicts = r.conflicts;
-                sum
-            }
-        };
+        if let Some(before) = spent.take() {
+            sum.add_counts(&before);
+            sum.provisional |= before.provisional;
+        }
         if !ok {
             return Turn::Failed(sum);
         }
@@ -878,11 +864,16 @@ mod tests {
         };
         tr.add_points(vec![point(0, true, p0 - 0.5), point(1, false, p1 + 0.5)]);
         assert!(max_node_violation(&tr, &x, tr.sep) > 0.4, "the points must bind at x");
-        let turn = match in_turn(&tr, &x, &comps, &s, None, true) {
+        // Every subproblem it solved is counted (the steps' counts add up).
+        let mut logged = 0;
+        let mut count = |_: &IterationRecord| logged += 1;
+        let turn = match in_turn(&tr, &x, &comps, &s, Some(&mut count), true) {
             Turn::Done(r) => r,
             Turn::Raised(_) => panic!("raised t_f"),
             Turn::Failed(r) => panic!("failed: {:?}", r.status),
         };
+        assert_eq!(turn.iterations, logged);
+        assert!(logged >= 2, "one subproblem at least per airframe: {logged}");
         let together = round(&tr, &x, &[0, 1], &s, None, true, false);
         for (name, r) in [("in turn", &turn), ("together", &together)] {
             assert_eq!(r.status, Status::Converged, "{name}");
