@@ -31,7 +31,7 @@ use crate::attitude::AttitudeSet;
 use crate::ipm::{Cone, ConeBlocks, ConeProgram};
 use crate::model::G;
 use crate::transcription::{norm, PointConstraint, Transcription};
-use nalgebra::{DMatrix, DMatrixView};
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 
 /// Most components a local quantity has (a separation row between two airframes and its slack).
 const QMAX: usize = 7;
@@ -810,23 +810,35 @@ impl ConeProgram for Condensed {
             self.local_t(g, &t, out);
         }
     }
-    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64]) {
+    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], work: &mut Vec<f64>) {
         let n = self.n;
+        let k = self.k;
         hm.copy_from_slice(&self.p);
-        let mut ci = 0;
-        let mut ct = Vec::new();
         const QQ: usize = QMAX * QMAX;
-        let mut ms = vec![0.0; self.groups.len() * QQ];
+        // `work`: the groups' M (QQ entries each), one cone's V C, the scaled Vᵀ of the largest
+        // Gram product, and a K × K block.
+        let ct_len = self
+            .groups
+            .iter()
+            .flat_map(|g| g.cones.iter().map(|lc| lc.cone.dim() * g.comps.len()))
+            .max()
+            .unwrap_or(0);
+        let vtw_len = self.grams.iter().map(|gr| gr.vt.len()).max().unwrap_or(0);
+        work.resize(self.groups.len() * QQ + ct_len + vtw_len + k * k, 0.0);
+        let (ms, rest) = work.split_at_mut(self.groups.len() * QQ);
+        let (ct, rest) = rest.split_at_mut(ct_len);
+        let (vtw_buf, blk_buf) = rest.split_at_mut(vtw_len);
+        let mut ci = 0;
         for (gi, g) in self.groups.iter().enumerate() {
             let qd = g.comps.len();
             // M = Σ (V C)ᵀ (V C) over the group's cones.
-            let m = &mut ms[gi * QQ..(gi + 1) * QQ];
+            let m = &mut ms[gi * QQ..gi * QQ + qd * qd];
+            m.iter_mut().for_each(|x| *x = 0.0);
             for lc in &g.cones {
                 let dim = lc.cone.dim();
                 let vb = v.block(ci, lc.cone);
                 ci += 1;
-                ct.clear();
-                ct.resize(dim * qd, 0.0);
+                let ct = &mut ct[..dim * qd];
                 match lc.cone {
                     Cone::NonNegative(_) => {
                         for a in 0..dim {
@@ -836,6 +848,7 @@ impl ConeProgram for Condensed {
                         }
                     }
                     Cone::SecondOrder(_) => {
+                        ct.iter_mut().for_each(|x| *x = 0.0);
                         for a in 0..dim {
                             for b in 0..dim {
                                 let w = vb[a * dim + b];
@@ -879,19 +892,21 @@ impl ConeProgram for Condensed {
                 }
             }
         }
-        let k = self.k;
-        let mut blk = DMatrix::zeros(k, k);
+        let mut blk = DMatrixViewMut::from_slice(blk_buf, k, k);
         for gr in &self.grams {
             let r = gr.vt.ncols();
             // diag(w) V, as its transpose: column `row` of `Vᵀ` times the row's weight.
-            let mut vtw = gr.vt.clone();
-            for (row, mut col) in vtw.column_iter_mut().enumerate() {
+            let vtw_s = &mut vtw_buf[..k * r];
+            for (row, col) in gr.vt.as_slice().chunks_exact(k).enumerate() {
                 let w: f64 = gr.terms[gr.term_at[row]..gr.term_at[row + 1]]
                     .iter()
                     .map(|&(g, a, b)| ms[g * QQ + a * self.groups[g].comps.len() + b])
                     .sum();
-                col *= w;
+                for (o, x) in vtw_s[row * k..(row + 1) * k].iter_mut().zip(col) {
+                    *o = x * w;
+                }
             }
+            let vtw = DMatrixView::from_slice(vtw_s, k, r);
             // V itself, as a view of `Vᵀ` with the strides swapped.
             let v = DMatrixView::from_slice_with_strides(gr.vt.as_slice(), r, k, k, 1);
             blk.gemm(1.0, &vtw, &v, 0.0);
@@ -1069,7 +1084,7 @@ mod tests {
                     .for_each(|v| *v = rng.uniform(0.1, 3.0));
             }
             let mut hm = vec![0.0; n * n];
-            prog.normal_matrix(&blocks, &mut hm);
+            prog.normal_matrix(&blocks, &mut hm, &mut Vec::new());
             // G and P column by column.
             let m: usize = cones.iter().map(|c| c.dim()).sum();
             let mut g = vec![0.0; m * n];

@@ -23,6 +23,14 @@ pub enum KktError {
     Equalities,
 }
 
+/// Buffers of [`Kkt::factor`] kept between the factorisations of one solve: the normal matrix
+/// and the scratch space of [`ConeProgram::normal_matrix`].
+#[derive(Debug, Default)]
+pub struct KktBuffers {
+    hm: Vec<f64>,
+    work: Vec<f64>,
+}
+
 /// A factored Newton system.
 pub struct Kkt {
     n: usize,
@@ -38,17 +46,20 @@ pub struct Kkt {
 impl Kkt {
     /// Factors the system of `prog` with the cone blocks `d` (`W⁻²` per cone); `reg` is the
     /// relative regularisation of `H`'s diagonal.
-    pub fn factor<P: ConeProgram>(prog: &P, d: &ConeBlocks, reg: f64, hm: &mut Vec<f64>) -> Result<Self, KktError> {
+    /// The normal matrix moves from `buf` into the result; [`Kkt::recycle`] gives it back.
+    pub fn factor<P: ConeProgram>(prog: &P, d: &ConeBlocks, reg: f64, buf: &mut KktBuffers) -> Result<Self, KktError> {
         let (n, m) = (prog.n(), prog.m_eq());
+        let mut hm = std::mem::take(&mut buf.hm);
         hm.resize(n * n, 0.0);
-        prog.normal_matrix(d, hm);
+        prog.normal_matrix(d, &mut hm, &mut buf.work);
+        let hm = hm;
         let dmax = (0..n).map(|j| hm[j * n + j].abs()).fold(0.0, f64::max).max(1e-300);
         // The smallest regularisation that factors: near the optimum `H`'s diagonal spans many
         // orders of magnitude, and a regularisation relative to its largest entry would swamp the
         // directions only `P` (the proximal term) holds.
         let mut h = None;
         for r in [reg, 1e3 * reg, 1e6 * reg] {
-            let mut hr = DMatrix::from_row_slice(n, n, hm);
+            let mut hr = DMatrix::from_row_slice(n, n, &hm);
             for j in 0..n {
                 hr[(j, j)] += r * dmax;
             }
@@ -88,11 +99,16 @@ impl Kkt {
         Ok(Self {
             n,
             m,
-            hm: hm.clone(),
+            hm,
             h,
             hinv_at,
             s,
         })
+    }
+
+    /// Gives the normal matrix's storage back to `buf` for the next factorisation.
+    pub fn recycle(self, buf: &mut KktBuffers) {
+        buf.hm = self.hm;
     }
 
     /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined twice.

@@ -78,8 +78,10 @@ pub trait ConeProgram {
     /// `hm = P + Σ_c (V_c G_c)ᵀ (V_c G_c)` (dense `n × n`, row-major, both triangles), `G_c` the
     /// rows of cone `c` and `V_c` its block in `v` (`W_c⁻¹`: the diagonal of an orthant, dense and
     /// symmetric for a second-order cone). Forming `V G` before the product keeps more of the
-    /// accuracy an ill-conditioned `W` leaves than forming `W⁻²`.
-    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64]);
+    /// accuracy an ill-conditioned `W` leaves than forming `W⁻²`. `work` is scratch space the
+    /// implementation may use as it likes; the method keeps it between calls, so that forming
+    /// the matrix allocates nothing once it has grown.
+    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], work: &mut Vec<f64>);
 }
 
 /// A cone program with sparse rows: the general implementation (tests, and programs without
@@ -152,7 +154,7 @@ impl ConeProgram for SparseProgram {
             }
         }
     }
-    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64]) {
+    fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], _work: &mut Vec<f64>) {
         let n = self.n;
         hm.iter_mut().for_each(|x| *x = 0.0);
         for &(r, c, v) in &self.p {

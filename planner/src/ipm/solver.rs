@@ -14,7 +14,7 @@
 //! `σ = (μ_a / μ)³` of the predictor's step. Both use one factorisation.
 
 use super::cones::{self, Cone, Scaling};
-use super::kkt::Kkt;
+use super::kkt::{Kkt, KktBuffers};
 use super::program::{ConeBlocks, ConeProgram};
 
 /// Settings of the method.
@@ -353,7 +353,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         objective: f64::NAN,
     };
     let mut blocks = ConeBlocks::for_cones(cones);
-    let mut hm = Vec::new();
+    let mut kbuf = KktBuffers::default();
     // Start (as ECOS does): with W = I, the primal point nearest `h` in the rows,
     // `[H Aᵀ; A 0] [x; y] = [Gᵀh; b]`, `s = h − G x`, and the dual point of least norm,
     // `[H Aᵀ; A 0] [w; y] = [−q; 0]`, `z = G w`; both shifted into the cones' interior.
@@ -368,27 +368,31 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             }
         }
     }
-    let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut hm) else {
-        return out;
-    };
-    let mut rhs = vec![0.0; n];
-    prog.gt_mul(prog.h(), &mut rhs);
-    let (x, y) = (&mut out.x, &mut out.y);
-    kkt.solve(prog, &rhs, prog.b(), x, y);
     let mut gx = vec![0.0; m];
-    prog.g_mul(&out.x, &mut gx);
-    for j in 0..m {
-        out.s[j] = prog.h()[j] - gx[j];
-    }
-    let neg_q: Vec<f64> = prog.q().iter().map(|q| -q).collect();
-    let (mut wd, mut yd) = (vec![0.0; n], vec![0.0; me]);
-    kkt.solve(prog, &neg_q, &vec![0.0; me], &mut wd, &mut yd);
-    prog.g_mul(&wd, &mut out.z);
-    for (c, r) in cones.iter().zip(&newton.rng) {
-        for v in [&mut out.s, &mut out.z] {
-            let a = cones::distance_to_boundary(*c, &v[r.clone()]);
-            if a >= -1e-8 {
-                cones::add_identity(*c, 1.0 + a, &mut v[r.clone()]);
+    // (A start `x0` replaces the point, so it goes without this one: one factorisation less.)
+    if x0.is_none() {
+        let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
+            return out;
+        };
+        let mut rhs = vec![0.0; n];
+        prog.gt_mul(prog.h(), &mut rhs);
+        let (x, y) = (&mut out.x, &mut out.y);
+        kkt.solve(prog, &rhs, prog.b(), x, y);
+        prog.g_mul(&out.x, &mut gx);
+        for j in 0..m {
+            out.s[j] = prog.h()[j] - gx[j];
+        }
+        let neg_q: Vec<f64> = prog.q().iter().map(|q| -q).collect();
+        let (mut wd, mut yd) = (vec![0.0; n], vec![0.0; me]);
+        kkt.solve(prog, &neg_q, &vec![0.0; me], &mut wd, &mut yd);
+        prog.g_mul(&wd, &mut out.z);
+        kkt.recycle(&mut kbuf);
+        for (c, r) in cones.iter().zip(&newton.rng) {
+            for v in [&mut out.s, &mut out.z] {
+                let a = cones::distance_to_boundary(*c, &v[r.clone()]);
+                if a >= -1e-8 {
+                    cones::add_identity(*c, 1.0 + a, &mut v[r.clone()]);
+                }
             }
         }
     }
@@ -506,7 +510,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             w[ci].apply(&out.z[r.clone()], &mut lambda[r.clone()]);
             w[ci].inverse(blocks.block_mut(ci, *c));
         }
-        let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut hm) else {
+        let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
             return fallback(best, out, IpmStatus::NumericalError);
         };
         // Predictor.
@@ -551,6 +555,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             (&mut dx, &mut dy, &mut dz, &mut dsl),
             true,
         );
+        kkt.recycle(&mut kbuf);
         let alpha = (st.step_fraction * newton.step(&out.s, &dsl, &out.z, &dz)).min(1.0);
         if !(alpha > 1e-10) {
             return fallback(best, out, IpmStatus::InsufficientProgress);
