@@ -7,12 +7,22 @@
 //! as much as it needs)
 //! and one of the Schur complement `S = A H⁻¹ Aᵀ`: `Δy = S⁻¹ (A H⁻¹ r_x − r_y)`,
 //! `Δx = H⁻¹ (r_x − Aᵀ Δy)`. Both are dense (nalgebra's Cholesky): the programs this solves have
-//! tens of variables and a handful of equalities. Two steps of iterative refinement against the
-//! unregularised `H` recover the accuracy that an ill-conditioned `H` (near the optimum, `W⁻²`
-//! spans many orders of magnitude) and the regularisation lose.
+//! tens of variables and a handful of equalities. Up to two steps of iterative refinement against
+//! the unregularised `H` recover the accuracy that an ill-conditioned `H` (near the optimum, `W⁻²`
+//! spans many orders of magnitude) and the regularisation lose, where they lost it.
 
 use super::program::{ConeBlocks, ConeProgram};
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+/// The residual, relative to the right-hand side (largest entries), below which a solve is not
+/// refined: three in four solves on paper10 are already there, and refining those changed neither
+/// the iterations nor the sweep's t_f (docs/planner.md).
+pub const REFINE_TOL: f64 = 1e-10;
+
+/// The largest magnitude in `v`.
+pub fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a, x| a.max(x.abs()))
+}
 
 /// Why the Newton system could not be factored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,12 +121,14 @@ impl Kkt {
         buf.hm = self.hm;
     }
 
-    /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined twice.
+    /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined (at most twice) while the residual
+    /// exceeds [`REFINE_TOL`] relative to the right-hand side.
     pub fn solve<P: ConeProgram>(&self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
         self.solve_once(prog, rx, ry, dx, dy);
         let (n, m) = (self.n, self.m);
         let (mut ex, mut ey) = (vec![0.0; n], vec![0.0; m]);
         let (mut cx, mut cy) = (vec![0.0; n], vec![0.0; m]);
+        let scale = max_abs(rx).max(max_abs(ry));
         for _ in 0..2 {
             // Residual of [H Aᵀ; A 0] [dx; dy] = [r_x; r_y].
             for r in 0..n {
@@ -128,6 +140,9 @@ impl Kkt {
             prog.a_mul(dx, &mut ey);
             for (e, r) in ey.iter_mut().zip(ry) {
                 *e = r - *e;
+            }
+            if max_abs(&ex).max(max_abs(&ey)) <= REFINE_TOL * scale {
+                break;
             }
             self.solve_once(prog, &ex, &ey, &mut cx, &mut cy);
             for j in 0..n {

@@ -14,7 +14,7 @@
 //! `σ = (μ_a / μ)³` of the predictor's step. Both use one factorisation.
 
 use super::cones::{self, Cone, Scaling};
-use super::kkt::{Kkt, KktBuffers};
+use super::kkt::{max_abs, Kkt, KktBuffers, REFINE_TOL};
 use super::program::{ConeBlocks, ConeProgram};
 
 /// Settings of the method.
@@ -185,7 +185,8 @@ impl Scratch {
 
 impl<P: ConeProgram> Newton<'_, P> {
     /// The Newton direction for `d_s` at the scaling `w` with point `lambda` and residuals,
-    /// with `refine` refined once on the whole Newton system: the elimination of `Δz` applies
+    /// with `refine` refined once on the whole Newton system where its residual exceeds
+    /// [`REFINE_TOL`] relative to the right-hand side: the elimination of `Δz` applies
     /// `W⁻¹` twice, which loses accuracy where `W` is ill-conditioned near the optimum. The
     /// predictor's direction only sets the step to the boundary and the centring, and goes
     /// unrefined; the corrector's, the step taken, is refined.
@@ -249,6 +250,13 @@ impl<P: ConeProgram> Newton<'_, P> {
             for j in r.clone() {
                 e4[j] = ds[j] - e4[j];
             }
+        }
+        let scale = [rx, ry, rz, ds].iter().fold(0.0_f64, |a, v| a.max(max_abs(v)));
+        let err = [&e1[..], &e2[..], &e3[..], &e4[..]]
+            .iter()
+            .fold(0.0_f64, |a, v| a.max(max_abs(v)));
+        if err <= REFINE_TOL * scale {
+            return;
         }
         self.reduced(&mut sc.red, kkt, w, lambda, e4, (e1, e2, e3), (cx, cy, cz, cs));
         for j in 0..n {
