@@ -30,13 +30,13 @@ impl Cone {
     }
 }
 
-/// The Nesterov-Todd scaling of one cone at `(s, z)`.
-#[derive(Debug, Clone)]
-pub enum Scaling {
+/// The Nesterov-Todd scaling of one cone at `(s, z)`, a view of [`Scalings`].
+#[derive(Debug, Clone, Copy)]
+pub enum Scaling<'a> {
     /// `W = diag(w)`, `w = √(s / z)`.
-    NonNegative { w: Vec<f64> },
+    NonNegative { w: &'a [f64] },
     /// `W = β (2 v vᵀ − J)` with `J = diag(1, −I)` and `vᵀ J v = 1`; `W⁻¹ = (2 (Jv)(Jv)ᵀ − J) / β`.
-    SecondOrder { beta: f64, v: Vec<f64> },
+    SecondOrder { beta: f64, v: &'a [f64] },
 }
 
 /// `u0² − ‖u1‖²`.
@@ -44,37 +44,74 @@ fn det(u: &[f64]) -> f64 {
     u[0] * u[0] - u[1..].iter().map(|x| x * x).sum::<f64>()
 }
 
-impl Scaling {
-    /// The scaling of `(s, z)`, both in the interior of `cone`.
-    pub fn new(cone: Cone, s: &[f64], z: &[f64]) -> Self {
-        match cone {
-            Cone::NonNegative(_) => Scaling::NonNegative {
-                w: s.iter().zip(z).map(|(s, z)| (s / z).sqrt()).collect(),
-            },
-            Cone::SecondOrder(n) => {
-                let (ds, dz) = (det(s).max(f64::MIN_POSITIVE), det(z).max(f64::MIN_POSITIVE));
-                let (rs, rz) = (ds.sqrt(), dz.sqrt());
-                // Normalised s̄ = s / √det s, z̄ = z / √det z; γ² = (1 + s̄ᵀz̄) / 2; the scaling
-                // point w̄ = (s̄ + J z̄) / 2γ (whose reflection 2w̄w̄ᵀ − J maps z̄ to s̄, W̄²), and
-                // its square root v = (w̄ + e) / √(2 (w̄0 + 1)) (Vandenberghe 2010, §4.3).
-                let dot: f64 = s.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() / (rs * rz);
-                let gamma = ((1.0 + dot) / 2.0).max(f64::MIN_POSITIVE).sqrt();
-                let mut v = vec![0.0; n];
-                v[0] = (s[0] / rs + z[0] / rz) / (2.0 * gamma);
-                for j in 1..n {
-                    v[j] = (s[j] / rs - z[j] / rz) / (2.0 * gamma);
-                }
-                let root = (2.0 * (v[0] + 1.0)).sqrt();
-                v[0] += 1.0;
-                v.iter_mut().for_each(|x| *x /= root);
-                Scaling::SecondOrder {
-                    beta: (ds / dz).sqrt().sqrt(),
-                    v,
-                }
-            }
+/// The scalings of every cone of a program, in one allocation for the whole solve: per cone row
+/// its `w` (orthant) or `v` (second-order cone), and per cone its `β`.
+#[derive(Debug, Clone)]
+pub struct Scalings {
+    beta: Vec<f64>,
+    data: Vec<f64>,
+}
+
+impl Scalings {
+    /// Storage for `cones` (all zero until [`Scalings::update`]).
+    pub fn for_cones(cones: &[Cone]) -> Self {
+        Self {
+            beta: vec![0.0; cones.len()],
+            data: vec![0.0; cones.iter().map(|c| c.dim()).sum()],
         }
     }
 
+    /// The scalings at `(s, z)`, both in the interior of every cone; `rows[c]` is cone `c`'s range.
+    pub fn update(&mut self, cones: &[Cone], rows: &[std::ops::Range<usize>], s: &[f64], z: &[f64]) {
+        for (c, (cone, r)) in cones.iter().zip(rows).enumerate() {
+            self.beta[c] = scaling_of(*cone, &s[r.clone()], &z[r.clone()], &mut self.data[r.clone()]);
+        }
+    }
+
+    /// Cone `c` (`cone`, rows `r`).
+    #[inline]
+    pub fn get(&self, c: usize, cone: Cone, r: std::ops::Range<usize>) -> Scaling<'_> {
+        match cone {
+            Cone::NonNegative(_) => Scaling::NonNegative { w: &self.data[r] },
+            Cone::SecondOrder(_) => Scaling::SecondOrder {
+                beta: self.beta[c],
+                v: &self.data[r],
+            },
+        }
+    }
+}
+
+/// The scaling of `(s, z)` in `cone`'s interior: `w` or `v` into `out`, and `β` (0 for an orthant).
+pub fn scaling_of(cone: Cone, s: &[f64], z: &[f64], out: &mut [f64]) -> f64 {
+    match cone {
+        Cone::NonNegative(_) => {
+            for ((o, s), z) in out.iter_mut().zip(s).zip(z) {
+                *o = (s / z).sqrt();
+            }
+            0.0
+        }
+        Cone::SecondOrder(n) => {
+            let (ds, dz) = (det(s).max(f64::MIN_POSITIVE), det(z).max(f64::MIN_POSITIVE));
+            let (rs, rz) = (ds.sqrt(), dz.sqrt());
+            // Normalised s̄ = s / √det s, z̄ = z / √det z; γ² = (1 + s̄ᵀz̄) / 2; the scaling
+            // point w̄ = (s̄ + J z̄) / 2γ (whose reflection 2w̄w̄ᵀ − J maps z̄ to s̄, W̄²), and
+            // its square root v = (w̄ + e) / √(2 (w̄0 + 1)) (Vandenberghe 2010, §4.3).
+            let dot: f64 = s.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() / (rs * rz);
+            let gamma = ((1.0 + dot) / 2.0).max(f64::MIN_POSITIVE).sqrt();
+            let v = &mut out[..n];
+            v[0] = (s[0] / rs + z[0] / rz) / (2.0 * gamma);
+            for j in 1..n {
+                v[j] = (s[j] / rs - z[j] / rz) / (2.0 * gamma);
+            }
+            let root = (2.0 * (v[0] + 1.0)).sqrt();
+            v[0] += 1.0;
+            v.iter_mut().for_each(|x| *x /= root);
+            (ds / dz).sqrt().sqrt()
+        }
+    }
+}
+
+impl Scaling<'_> {
     /// `out = W u`.
     pub fn apply(&self, u: &[f64], out: &mut [f64]) {
         match self {
@@ -246,7 +283,9 @@ mod tests {
         for n in [2, 3, 4, 7] {
             for _ in 0..200 {
                 let (s, z) = (interior(&mut rng, n), interior(&mut rng, n));
-                let w = Scaling::new(Cone::SecondOrder(n), &s, &z);
+                let mut v = vec![0.0; n];
+                let beta = scaling_of(Cone::SecondOrder(n), &s, &z, &mut v);
+                let w = Scaling::SecondOrder { beta, v: &v };
                 let (mut wz, mut wis, mut back) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
                 w.apply(&z, &mut wz);
                 w.apply_inverse(&s, &mut wis);

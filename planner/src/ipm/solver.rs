@@ -13,7 +13,7 @@
 //! `d_s = −λ ∘ λ`; the corrector `d_s = −λ ∘ λ − (W⁻¹ Δs_a) ∘ (W Δz_a) + σ μ e` with the centring
 //! `σ = (μ_a / μ)³` of the predictor's step. Both use one factorisation.
 
-use super::cones::{self, Cone, Scaling};
+use super::cones::{self, Cone, Scalings};
 use super::kkt::{max_abs, Kkt, KktBuffers, REFINE_TOL};
 use super::program::{ConeBlocks, ConeProgram};
 
@@ -195,7 +195,7 @@ impl<P: ConeProgram> Newton<'_, P> {
         &self,
         sc: &mut Scratch,
         kkt: &Kkt,
-        w: &[Scaling],
+        w: &Scalings,
         lambda: &[f64],
         ds: &[f64],
         r: (&[f64], &[f64], &[f64]),
@@ -241,8 +241,9 @@ impl<P: ConeProgram> Newton<'_, P> {
             e3[j] += dsl[j] + rz[j];
         }
         for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
-            w[ci].apply(&dz[r.clone()], &mut a[r.clone()]);
-            w[ci].apply_inverse(&dsl[r.clone()], &mut b[r.clone()]);
+            let wc = w.get(ci, *c, r.clone());
+            wc.apply(&dz[r.clone()], &mut a[r.clone()]);
+            wc.apply_inverse(&dsl[r.clone()], &mut b[r.clone()]);
             for j in r.clone() {
                 a[j] += b[j];
             }
@@ -277,7 +278,7 @@ impl<P: ConeProgram> Newton<'_, P> {
         &self,
         red: &mut Reduced,
         kkt: &Kkt,
-        w: &[Scaling],
+        w: &Scalings,
         lambda: &[f64],
         ds: &[f64],
         r: (&[f64], &[f64], &[f64]),
@@ -290,12 +291,13 @@ impl<P: ConeProgram> Newton<'_, P> {
         for (c, r) in self.cones.iter().zip(&self.rng) {
             cones::divide(*c, &lambda[r.clone()], &ds[r.clone()], &mut t[r.clone()]);
         }
-        for (ci, r) in self.rng.iter().enumerate() {
-            w[ci].apply_inverse(&rz[r.clone()], &mut tmp[r.clone()]);
+        for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
+            let wc = w.get(ci, *c, r.clone());
+            wc.apply_inverse(&rz[r.clone()], &mut tmp[r.clone()]);
             for j in r.clone() {
                 tmp[j] += t[j];
             }
-            w[ci].apply_inverse(&tmp[r.clone()], &mut u[r.clone()]);
+            wc.apply_inverse(&tmp[r.clone()], &mut u[r.clone()]);
         }
         for j in 0..n {
             rhs[j] = -rx[j];
@@ -311,16 +313,17 @@ impl<P: ConeProgram> Newton<'_, P> {
         let gdx = u;
         gdx.iter_mut().for_each(|v| *v = 0.0);
         self.prog.g_mul(dx, gdx);
-        for (ci, r) in self.rng.iter().enumerate() {
+        for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
             for j in r.clone() {
                 gdx[j] += rz[j];
                 dsl[j] = -gdx[j];
             }
-            w[ci].apply_inverse(&gdx[r.clone()], &mut tmp[r.clone()]);
+            let wc = w.get(ci, *c, r.clone());
+            wc.apply_inverse(&gdx[r.clone()], &mut tmp[r.clone()]);
             for j in r.clone() {
                 tmp[j] += t[j];
             }
-            w[ci].apply_inverse(&tmp[r.clone()], &mut dz[r.clone()]);
+            wc.apply_inverse(&tmp[r.clone()], &mut dz[r.clone()]);
         }
     }
 
@@ -441,6 +444,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
     let (mut dxa, mut dya, mut dza, mut dsa) = (vec![0.0; n], vec![0.0; me], vec![0.0; m], vec![0.0; m]);
     let (mut lambda, mut ds, mut tmp, mut tmp2) = (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let mut scratch = Scratch::new(n, me, m);
+    let mut scalings = Scalings::for_cones(cones);
     let mut corr = vec![0.0; cones.iter().map(|c| c.dim()).max().unwrap_or(0)];
     let mut px = vec![0.0; n];
     let scale_p = 1f64.max(norm(prog.b()).hypot(norm(prog.h())));
@@ -509,14 +513,12 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             return fallback(best, out, IpmStatus::InsufficientProgress);
         }
         // Scaling and the factorisation.
-        let w: Vec<Scaling> = cones
-            .iter()
-            .zip(&newton.rng)
-            .map(|(c, r)| Scaling::new(*c, &out.s[r.clone()], &out.z[r.clone()]))
-            .collect();
+        scalings.update(cones, &newton.rng, &out.s, &out.z);
+        let w = &scalings;
         for (ci, (c, r)) in cones.iter().zip(&newton.rng).enumerate() {
-            w[ci].apply(&out.z[r.clone()], &mut lambda[r.clone()]);
-            w[ci].inverse(blocks.block_mut(ci, *c));
+            let wc = w.get(ci, *c, r.clone());
+            wc.apply(&out.z[r.clone()], &mut lambda[r.clone()]);
+            wc.inverse(blocks.block_mut(ci, *c));
         }
         let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
             return fallback(best, out, IpmStatus::NumericalError);
@@ -529,7 +531,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         newton.direction(
             &mut scratch,
             &kkt,
-            &w,
+            w,
             &lambda,
             &ds,
             (&rx, &ry, &rz),
@@ -544,8 +546,9 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         let centring = (mu_a / mu).clamp(0.0, 1.0).powi(3);
         // Corrector: d_s = −λ∘λ − (W⁻¹Δs_a)∘(WΔz_a) + σ μ e.
         for (ci, (c, r)) in cones.iter().zip(&newton.rng).enumerate() {
-            w[ci].apply_inverse(&dsa[r.clone()], &mut tmp[r.clone()]);
-            w[ci].apply(&dza[r.clone()], &mut tmp2[r.clone()]);
+            let wc = w.get(ci, *c, r.clone());
+            wc.apply_inverse(&dsa[r.clone()], &mut tmp[r.clone()]);
+            wc.apply(&dza[r.clone()], &mut tmp2[r.clone()]);
             let corr = &mut corr[..c.dim()];
             cones::product(*c, &tmp[r.clone()], &tmp2[r.clone()], corr);
             for (k, j) in r.clone().enumerate() {
@@ -556,7 +559,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         newton.direction(
             &mut scratch,
             &kkt,
-            &w,
+            w,
             &lambda,
             &ds,
             (&rx, &ry, &rz),
