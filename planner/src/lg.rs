@@ -52,9 +52,12 @@ pub fn lagrange_basis(nodes: &[f64], bw: &[f64], tau: f64) -> Vec<f64> {
         l[i] = 1.0;
         return l;
     }
-    let c: Vec<f64> = nodes.iter().zip(bw).map(|(&x, &w)| w / (tau - x)).collect();
+    // The barycentric terms, then normalised in place (one allocation: the dense check evaluates
+    // this some 14 000 times per check).
+    let mut c: Vec<f64> = nodes.iter().zip(bw).map(|(&x, &w)| w / (tau - x)).collect();
     let s: f64 = c.iter().sum();
-    c.iter().map(|v| v / s).collect()
+    c.iter_mut().for_each(|v| *v /= s);
+    c
 }
 
 /// The Legendre-Gauss collocation data for K points.
