@@ -400,13 +400,14 @@ pub fn plan_controls(
                 // ask for the thrust at the yaw the interpolant has there, and yaws that moved
                 // from round to round made each round's points ask at another yaw, shrinking the
                 // set round after round (docs/planner.md, stop 25).
-                None => {
-                    let anchor: Vec<f64> = match previous {
-                        Some(p) => p[i].iter().map(|u| u[2]).collect(),
-                        None => vec![0.0; k],
-                    };
-                    yaw::assign_near(&set, &forces, tr.theta0_basis(), &samples, &anchor).map_err(|e| (i, e))?
+                None => match previous {
+                    Some(p) => {
+                        let anchor: Vec<f64> = p[i].iter().map(|u| u[2]).collect();
+                        yaw::assign_near(&set, &forces, tr.theta0_basis(), &samples, &anchor)
+                    }
+                    None => yaw::assign(&set, &forces, tr.theta0_basis(), &samples),
                 }
+                .map_err(|e| (i, e))?,
             };
             Ok(forces
                 .iter()

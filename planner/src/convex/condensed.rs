@@ -131,6 +131,10 @@ pub(super) struct Condensed {
     /// The groups' `v vᵀ` terms of the normal matrix, gathered by the pair of axis blocks they
     /// fall on.
     grams: Vec<Gram>,
+    /// The largest `V C` of one cone (`dim × dim(q)`) and the largest Gram product's `Vᵀ`: the
+    /// normal matrix's scratch beside the groups' `M` and a `K × K` block.
+    ct_len: usize,
+    vtw_len: usize,
 }
 
 /// The terms `Σ_g w_g v_g v_gᵀ` of the normal matrix on one pair of axis blocks `(ba, bb)`,
@@ -236,6 +240,8 @@ impl Condensed {
             q: vec![0.0; n],
             row0: Vec::new(),
             grams: Vec::new(),
+            ct_len: 0,
+            vtw_len: 0,
         };
         let is = me.is();
         let node_basis = |kk: usize| {
@@ -676,6 +682,13 @@ impl Condensed {
             }
         }
         me.grams = grams(&me.groups, k);
+        me.ct_len = me
+            .groups
+            .iter()
+            .flat_map(|g| g.cones.iter().map(|lc| lc.cone.dim() * g.comps.len()))
+            .max()
+            .unwrap_or(0);
+        me.vtw_len = me.grams.iter().map(|gr| gr.vt.len()).max().unwrap_or(0);
         me
     }
 
@@ -817,13 +830,7 @@ impl ConeProgram for Condensed {
         const QQ: usize = QMAX * QMAX;
         // `work`: the groups' M (QQ entries each), one cone's V C, the scaled Vᵀ of the largest
         // Gram product, and a K × K block.
-        let ct_len = self
-            .groups
-            .iter()
-            .flat_map(|g| g.cones.iter().map(|lc| lc.cone.dim() * g.comps.len()))
-            .max()
-            .unwrap_or(0);
-        let vtw_len = self.grams.iter().map(|gr| gr.vt.len()).max().unwrap_or(0);
+        let (ct_len, vtw_len) = (self.ct_len, self.vtw_len);
         work.resize(self.groups.len() * QQ + ct_len + vtw_len + k * k, 0.0);
         let (ms, rest) = work.split_at_mut(self.groups.len() * QQ);
         let (ct, rest) = rest.split_at_mut(ct_len);

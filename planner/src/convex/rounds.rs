@@ -155,21 +155,26 @@ fn with_spent(
     let Some(spent) = spent else {
         return run(s);
     };
-    let left = s.max_iterations.saturating_sub(spent.iterations);
-    if left == 0 {
+    let Some(budget) = budget_after(s, &spent) else {
         return ConvexResult {
             x: x0.to_vec(),
             status: Status::IterationLimit,
             conflicts: Vec::new(),
             ..spent
         };
-    }
-    let mut r = run(&ConvexSettings {
-        max_iterations: left,
-        ..*s
-    });
+    };
+    let mut r = run(&budget);
     r.add_counts(&spent);
     r
+}
+
+/// `s` with the iterations `spent` has left, `None` when none are.
+fn budget_after(s: &ConvexSettings, spent: &ConvexResult) -> Option<ConvexSettings> {
+    let left = s.max_iterations.saturating_sub(spent.iterations);
+    (left > 0).then_some(ConvexSettings {
+        max_iterations: left,
+        ..*s
+    })
 }
 
 /// [`solve`] with separation rows to fixed points besides those between the airframes, without
@@ -537,15 +542,16 @@ fn decomposed(
     if comps.len() < 2 {
         return Err(spent);
     }
-    let used = spent.as_ref().map_or(0, |r| r.iterations);
-    let left = s.max_iterations.saturating_sub(used);
-    if let (0, Some(mut r)) = (left, spent.clone()) {
-        r.status = Status::IterationLimit;
-        return Err(Some(r));
-    }
-    let budget = ConvexSettings {
-        max_iterations: left,
-        ..*s
+    let budget = match &spent {
+        None => *s,
+        Some(sp) => match budget_after(s, sp) {
+            Some(b) => b,
+            None => {
+                let mut r = sp.clone();
+                r.status = Status::IterationLimit;
+                return Err(Some(r));
+            }
+        },
     };
     let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts));
     let add = |mut r: ConvexResult| {
@@ -597,21 +603,22 @@ fn in_turn(
     let mut x = x0.to_vec();
     let mut spent: Option<ConvexResult> = None;
     for step in steps {
-        let left = s
-            .max_iterations
-            .saturating_sub(spent.as_ref().map_or(0, |r| r.iterations));
-        if left == 0 {
-            if let Some(mut sum) = spent.take() {
-                sum.status = Status::IterationLimit;
-                return Turn::Failed(sum);
-            }
-        }
+        let budget = match spent.take() {
+            None => *s,
+            Some(sp) => match budget_after(s, &sp) {
+                Some(b) => {
+                    spent = Some(sp);
+                    b
+                }
+                None => {
+                    let mut sum = sp;
+                    sum.status = Status::IterationLimit;
+                    return Turn::Failed(sum);
+                }
+            },
+        };
         pending.retain(|i| !step.iter().flatten().any(|j| j == i));
         let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
-        let budget = ConvexSettings {
-            max_iterations: left,
-            ..*s
-        };
         let sigma_before = x[tr.isig()];
         let mut raised = false;
         let merged = solve_parts(

@@ -62,7 +62,6 @@ impl Kkt {
         let mut hm = std::mem::take(&mut buf.hm);
         hm.resize(n * n, 0.0);
         prog.normal_matrix(d, &mut hm, &mut buf.work);
-        let hm = hm;
         let dmax = (0..n).map(|j| hm[j * n + j].abs()).fold(0.0, f64::max).max(1e-300);
         // The smallest regularisation that factors: near the optimum `H`'s diagonal spans many
         // orders of magnitude, and a regularisation relative to its largest entry would swamp the
