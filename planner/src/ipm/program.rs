@@ -82,6 +82,10 @@ pub trait ConeProgram {
     /// implementation may use as it likes; the method keeps it between calls, so that forming
     /// the matrix allocates nothing once it has grown.
     fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], work: &mut Vec<f64>);
+    /// A warm start's point where the program knows better than the method's generic one
+    /// ([`super::solve_from`]: `s = h − G x` pushed into the cones, `z = μ s⁻¹`): it may move `x`,
+    /// `s` and `z`, keeping `s` and `z` inside the cones. The default leaves them.
+    fn warm_start(&self, _mu: f64, _x: &mut [f64], _s: &mut [f64], _z: &mut [f64]) {}
 }
 
 /// A cone program with sparse rows: the general implementation (tests, and programs without

@@ -438,6 +438,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
                 }
             }
         }
+        prog.warm_start(MARGIN, &mut out.x, &mut out.s, &mut out.z);
     }
     let (mut rx, mut ry, mut rz) = (vec![0.0; n], vec![0.0; me], vec![0.0; m]);
     let (mut dx, mut dy, mut dz, mut dsl) = (vec![0.0; n], vec![0.0; me], vec![0.0; m], vec![0.0; m]);
