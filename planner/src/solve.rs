@@ -384,7 +384,7 @@ pub fn plan_controls(
                 .iter()
                 .chain(points)
                 .map(|b| yaw::Sample {
-                    basis: b.clone(),
+                    basis: b,
                     force: [0, 1, 2].map(|c| b.iter().zip(&forces).map(|(w, f)| w * f[c]).sum()),
                 })
                 .collect();

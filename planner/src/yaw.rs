@@ -23,10 +23,10 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverSt
 
 /// A point between the nodes the yaw interpolant must realise: the control basis there (eq. 14)
 /// and the interpolated thrust vector.
-#[derive(Debug, Clone)]
-pub struct Sample {
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
     /// Control basis over the K LG points.
-    pub basis: Vec<f64>,
+    pub basis: &'a [f64],
     /// Thrust vector of the control interpolant (any positive scale).
     pub force: [f64; 3],
 }
@@ -62,7 +62,12 @@ impl std::error::Error for YawError {}
 /// Yaws `ψ_k` for the thrust vectors `forces` (any positive scale) at the K LG nodes, with
 /// `Σ_k e17[k] ψ_k = 0` (`e17`: the control basis at `τ = −1`), whose interpolant realises the
 /// thrust vector at every one of `samples` it can, with the least `Σ ψ_k²`.
-pub fn assign(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample]) -> Result<Vec<f64>, YawError> {
+pub fn assign(
+    set: &AttitudeSet,
+    forces: &[[f64; 3]],
+    e17: &[f64],
+    samples: &[Sample<'_>],
+) -> Result<Vec<f64>, YawError> {
     assign_near(set, forces, e17, samples, &vec![0.0; forces.len()])
 }
 
@@ -73,7 +78,7 @@ pub fn assign_near(
     set: &AttitudeSet,
     forces: &[[f64; 3]],
     e17: &[f64],
-    samples: &[Sample],
+    samples: &[Sample<'_>],
     anchor: &[f64],
 ) -> Result<Vec<f64>, YawError> {
     let ivs = node_intervals(set, forces, anchor)?;
@@ -114,7 +119,7 @@ pub fn assign_near(
 /// thrust, the extrapolation to t0 vanishes, and the interpolant realises the thrust at every
 /// sample it can (as [`assign`] leaves it). A plan flown slower keeps its yaws (its thrust
 /// directions move towards hover, where the yaw intervals only widen).
-pub fn realises(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample], psi: &[f64]) -> bool {
+pub fn realises(set: &AttitudeSet, forces: &[[f64; 3]], e17: &[f64], samples: &[Sample<'_>], psi: &[f64]) -> bool {
     let inside = |f: [f64; 3], y: f64| set.yaws(f).iter().any(|iv| iv[0] - 1e-9 <= y && y <= iv[1] + 1e-9);
     let at0: f64 = psi.iter().zip(e17).map(|(p, w)| p * w).sum();
     at0.abs() <= 1e-9
@@ -132,7 +137,7 @@ fn dist(y: f64, iv: [f64; 2]) -> f64 {
 
 /// The rows `a ψ ≤ b` of the QP: `ψ_k ∈ ivs[k]` and the sample rows (the equality
 /// `Σ e17[k] ψ_k = 0` is the QP's first row, apart).
-fn qp_rows(ivs: &[[f64; 2]], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> Vec<(Vec<f64>, f64)> {
+fn qp_rows(ivs: &[[f64; 2]], samples: &[Sample<'_>], rows: &[(usize, [f64; 2])]) -> Vec<(Vec<f64>, f64)> {
     let k = ivs.len();
     let mut out = Vec::with_capacity(2 * (k + rows.len()));
     for (j, iv) in ivs.iter().enumerate() {
@@ -143,7 +148,7 @@ fn qp_rows(ivs: &[[f64; 2]], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> 
         out.push((e, -iv[0]));
     }
     for (s, iv) in rows {
-        let c = samples[*s].basis.clone();
+        let c = samples[*s].basis.to_vec();
         let neg: Vec<f64> = c.iter().map(|v| -v).collect();
         out.push((c, iv[1]));
         out.push((neg, -iv[0]));
@@ -159,7 +164,7 @@ fn qp_rows(ivs: &[[f64; 2]], samples: &[Sample], rows: &[(usize, [f64; 2])]) -> 
 fn qp(
     ivs: &[[f64; 2]],
     e17: &[f64],
-    samples: &[Sample],
+    samples: &[Sample<'_>],
     rows: &[(usize, [f64; 2])],
     anchor: &[f64],
 ) -> Option<Vec<f64>> {
@@ -448,9 +453,13 @@ mod tests {
                 .map(|p| [p - rng.uniform(0.0, 0.2), p + rng.uniform(0.0, 0.2)])
                 .collect();
             let n_rows = case % 13;
-            let samples: Vec<Sample> = (0..n_rows)
-                .map(|_| Sample {
-                    basis: lg.control_basis(rng.uniform(lg.tau[0], lg.tau[19])),
+            let bases: Vec<Vec<f64>> = (0..n_rows)
+                .map(|_| lg.control_basis(rng.uniform(lg.tau[0], lg.tau[19])))
+                .collect();
+            let samples: Vec<Sample> = bases
+                .iter()
+                .map(|b| Sample {
+                    basis: b,
                     force: [0.0, 0.0, -1.0],
                 })
                 .collect();
