@@ -156,6 +156,23 @@ pub enum PointConstraint {
     },
 }
 
+impl PointConstraint {
+    /// The point with its airframe indices mapped by `map`, or `None` if one is not mapped.
+    pub fn remapped(&self, map: &[Option<usize>]) -> Option<PointConstraint> {
+        let mut out = self.clone();
+        match &mut out {
+            PointConstraint::Separation { i, j, .. } => {
+                *i = map[*i]?;
+                *j = map[*j]?;
+            }
+            PointConstraint::State { i, .. }
+            | PointConstraint::Control { i, .. }
+            | PointConstraint::Attitude { i, .. } => *i = map[*i]?,
+        }
+        Some(out)
+    }
+}
+
 /// Why the NLP never evaluates an attitude point: [`Nlp::select_working_set`] leaves them out.
 const NOT_IN_WORKING_SET: &str = "attitude points are the convex method's; the NLP's working set leaves them out";
 
@@ -369,6 +386,38 @@ impl Transcription {
         }
         x[self.isig()] = sig;
         x
+    }
+
+    /// The airframes `ids` alone, in that order, under `limits` and the same settings, with the
+    /// refinement points on them (those between one of them and another airframe left out), and
+    /// the variables `x` of this transcription in its layout.
+    pub fn subset(&self, ids: &[usize], limits: Limits, x: &[f64]) -> (Transcription, Vec<f64>) {
+        let mut map = vec![None; self.airframes()];
+        for (a, &i) in ids.iter().enumerate() {
+            map[i] = Some(a);
+        }
+        let mut sub = Transcription::new(
+            self.lg.clone(),
+            ids.iter().map(|&i| self.starts[i]).collect(),
+            ids.iter().map(|&i| self.goals[i]).collect(),
+            limits,
+            self.sep,
+            self.rate_weight,
+        );
+        sub.level_at_end = self.level_at_end;
+        sub.band = self.band;
+        sub.start = self.start;
+        sub.extra = self.extra.iter().filter_map(|pc| pc.remapped(&map)).collect();
+        let mut y = vec![0.0; sub.isig() + 1];
+        for (a, &i) in ids.iter().enumerate() {
+            for k in 0..self.lg.k {
+                for c in 0..NV {
+                    y[sub.ix(a, k, c)] = x[self.ix(i, k, c)];
+                }
+            }
+        }
+        y[sub.isig()] = x[self.isig()];
+        (sub, y)
     }
 
     /// Position of airframe `i` at LG point `k` (m).

@@ -103,3 +103,35 @@ pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
     }
     v.max(0.0)
 }
+
+/// [`max_node_violation`] over the airframes `ids` of `tr` only: their own node constraints
+/// (refinement points on them included) and the separation of every pair with one of them, at
+/// the nodes and at the refinement separation points; the whole check when `ids` holds every
+/// airframe. For an iterate that differs from a checked one only in the airframes `ids`.
+pub fn max_node_violation_of(tr: &Transcription, x: &[f64], sep_hard: f64, ids: &[usize]) -> f64 {
+    let na = tr.airframes();
+    if ids.len() >= na {
+        return max_node_violation(tr, x, sep_hard);
+    }
+    let (sub, y) = tr.subset(ids, tr.limits, x);
+    let mut v = max_node_violation(&sub, &y, sep_hard);
+    let lay = Layout { na, k: tr.lg.k };
+    let z = from_transcription(tr, x, &lay);
+    let mut inside = vec![false; na];
+    ids.iter().for_each(|&i| inside[i] = true);
+    for &i in ids {
+        for j in (0..na).filter(|&j| !inside[j]) {
+            for k in 0..lay.k {
+                v = v.max(sep_hard - distance(tr, &z, &lay, i, j, &Where::Node(k)).1);
+            }
+        }
+    }
+    for pc in &tr.extra {
+        if let PointConstraint::Separation { i, j, basis, .. } = pc {
+            if inside[*i] != inside[*j] {
+                v = v.max(sep_hard - distance(tr, &z, &lay, *i, *j, &Where::Basis(basis)).1);
+            }
+        }
+    }
+    v.max(0.0)
+}

@@ -26,7 +26,7 @@
 //! the control rates, and a whole round may trade `σ` down against them; a partial round keeps `σ`
 //! at or above its current value, as the held airframes need.
 
-use super::feasibility::max_node_violation;
+use super::feasibility::{max_node_violation, max_node_violation_of};
 use super::iteration::{ConvexResult, ConvexSettings, Iteration};
 use super::layout::hold_at_sigma;
 use super::separation::Keepout;
@@ -98,21 +98,6 @@ fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) 
         });
     }
     out
-}
-
-/// `pc` with its airframe indices mapped by `map`, or `None` if one is not mapped.
-fn remapped(pc: &PointConstraint, map: &[Option<usize>]) -> Option<PointConstraint> {
-    let mut out = pc.clone();
-    match &mut out {
-        PointConstraint::Separation { i, j, .. } => {
-            *i = map[*i]?;
-            *j = map[*j]?;
-        }
-        PointConstraint::State { i, .. } | PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => {
-            *i = map[*i]?
-        }
-    }
-    Some(out)
 }
 
 /// Runs the iteration on `tr` from the transcription variables `x0`, repairing steps that crowd
@@ -335,7 +320,7 @@ fn partial(
         "a partial round solves some airframes, not all"
     );
     let part = solve_part(tr, x0, &ids, s, log, true);
-    merge(tr, x0, std::slice::from_ref(&part))
+    merge(tr, x0, std::slice::from_ref(&part), Check::All)
 }
 
 /// One part of a round: the airframes `ids` of `tr` solved as a program of their own from `x0`,
@@ -362,29 +347,15 @@ fn solve_part(
     for (a, &i) in ids.iter().enumerate() {
         map[i] = Some(a);
     }
-    let mut sub = Transcription::new(
-        tr.lg.clone(),
-        ids.iter().map(|&i| tr.starts[i]).collect(),
-        ids.iter().map(|&i| tr.goals[i]).collect(),
-        Limits {
-            tf_min: if floor {
-                tr.limits.tf_min.max(tr.tf(x0))
-            } else {
-                tr.limits.tf_min
-            },
-            ..tr.limits
+    let limits = Limits {
+        tf_min: if floor {
+            tr.limits.tf_min.max(tr.tf(x0))
+        } else {
+            tr.limits.tf_min
         },
-        tr.sep,
-        tr.rate_weight,
-    );
-    sub.level_at_end = tr.level_at_end;
-    sub.band = tr.band;
-    sub.extra = tr.extra.iter().filter_map(|pc| remapped(pc, &map)).collect();
-    let mut y0 = vec![0.0; sub.isig() + 1];
-    for (a, &i) in ids.iter().enumerate() {
-        copy_airframe(x0, tr, i, &mut y0, &sub, a);
-    }
-    y0[sub.isig()] = x0[tr.isig()];
+        ..tr.limits
+    };
+    let (sub, y0) = tr.subset(ids, limits, x0);
     let held_near;
     let r = {
         let mut fwd = |rec: &IterationRecord| {
@@ -413,12 +384,30 @@ fn copy_airframe(from: &[f64], ft: &Transcription, fi: usize, to: &mut [f64], tt
     }
 }
 
+/// Relative rise of `σ` in a merge below which the held airframes count as unchanged for its
+/// check ([`Check::Parts`]): it moves their constraints by about that fraction of their
+/// magnitude (a thrust of 20 m/s² by 2e-8 m/s²), far below [`HELD_TOL`]; parts that end at their
+/// floor end within about 1e-10 of it.
+const STRETCH_TOL: f64 = 1e-9;
+
+/// What [`merge`] checks of the merged iterate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Check {
+    /// Every node constraint of the program.
+    All,
+    /// Those the parts change, where `σ` rose by at most [`STRETCH_TOL`] (the held airframes then
+    /// are as in `x0`, up to that stretch): the parts' own constraints and their separation from
+    /// every airframe. For an `x0` that itself meets the program's constraints on the held
+    /// airframes.
+    Parts,
+}
+
 /// The parts merged into `tr`'s iterate: every airframe at the largest σ of the parts (each
 /// stretched to it, which keeps it feasible, module doc), the airframes of no part held at `x0`.
-/// `Ok` if every part converged and the merge meets every node constraint of `tr` (the
-/// separation between parts and from the held airframes included); `Err` with the parts' summed
-/// counts otherwise.
-fn merge(tr: &Transcription, x0: &[f64], parts: &[Part]) -> Result<ConvexResult, ConvexResult> {
+/// `Ok` if every part converged and the merge meets the node constraints of `tr` that `check`
+/// names (the separation between parts and from the held airframes included); `Err` with the
+/// parts' summed counts otherwise.
+fn merge(tr: &Transcription, x0: &[f64], parts: &[Part], check: Check) -> Result<ConvexResult, ConvexResult> {
     let sigma = parts
         .iter()
         .map(|p| p.r.x[p.sub.isig()])
@@ -451,7 +440,13 @@ fn merge(tr: &Transcription, x0: &[f64], parts: &[Part]) -> Result<ConvexResult,
     // the parts from each other and from the held airframes beyond the keep-outs' band, and the
     // linearised lower thrust bound of a scenario with `thrust_max < 0`, which the argument does
     // not.
-    if max_node_violation(tr, &x, tr.sep) > HELD_TOL {
+    let violation = if check == Check::Parts && sigma <= x0[tr.isig()] * (1.0 + STRETCH_TOL) {
+        let ids: Vec<usize> = parts.iter().flat_map(|p| p.ids.iter().copied()).collect();
+        max_node_violation_of(tr, &x, tr.sep, &ids)
+    } else {
+        max_node_violation(tr, &x, tr.sep)
+    };
+    if violation > HELD_TOL {
         return Err(sum);
     }
     Ok(ConvexResult {
@@ -553,7 +548,7 @@ fn decomposed(
             }
         },
     };
-    let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts));
+    let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts, Check::All));
     let add = |mut r: ConvexResult| {
         if let Some(sp) = &spent {
             r.add_counts(sp);
@@ -633,7 +628,7 @@ fn in_turn(
             raised = parts
                 .iter()
                 .any(|p| p.r.x[p.sub.isig()] > sigma_before * (1.0 + RAISE_TOL) && p.held_near);
-            merge(check.as_ref().unwrap_or(tr), &x, &parts)
+            merge(check.as_ref().unwrap_or(tr), &x, &parts, Check::Parts)
         });
         // This step's outcome, with the counts of the steps before it.
         let (mut sum, ok) = match merged {
@@ -815,6 +810,56 @@ mod tests {
         let down = hold_at_sigma(&tr, &x, 0.9 * sig);
         let v_down = max_node_violation(&tr, &down, tr.sep);
         assert!(v_down > 1e-2, "held at 0.9 σ: violation only {v_down}");
+    }
+
+    /// The check of a merge over some airframes ([`max_node_violation_of`]) against the whole
+    /// check, on the solved four with airframe 1 moved: up onto airframe 0 at one node (their
+    /// separation), beyond the speed bound at another (its own rows), and 0 and 1 joined by a
+    /// refinement separation point. Over `[1]` it finds the whole check's violation; over `[3]`
+    /// and `[2, 3]` (untouched, far from 1) what the whole check finds on the solved iterate; with
+    /// airframe 0 moved next to 1 instead, over `[1]`, their distance.
+    #[test]
+    fn a_merge_checked_over_its_parts_finds_what_the_whole_check_finds() {
+        let (mut tr, x) = solved();
+        let tau = 0.5 * (tr.lg.tau[2] + tr.lg.tau[3]);
+        tr.extra.push(PointConstraint::Separation {
+            i: 0,
+            j: 1,
+            tau,
+            basis: tr.lg.state_basis(tau),
+        });
+        let base = max_node_violation(&tr, &x, tr.sep);
+        let mut y = x.clone();
+        let (k0, k1) = (3, 8);
+        let p0 = tr.node_pos(&x, 0, k0);
+        for c in 0..3 {
+            y[tr.ix(1, k0, c)] = p0[c] + [1.0, 0.5, 0.0][c];
+        }
+        let b = tr.ix(1, k1, 3);
+        y[b] *= 3.0;
+        let whole = max_node_violation(&tr, &y, tr.sep);
+        assert!(whole > 1.0, "the moves must violate: {whole}");
+        let over_1 = max_node_violation_of(&tr, &y, tr.sep, &[1]);
+        assert!(
+            (over_1 - whole).abs() <= 1e-12 * whole,
+            "over [1]: {over_1} against {whole}"
+        );
+        for ids in [&[3][..], &[2, 3][..]] {
+            let v = max_node_violation_of(&tr, &y, tr.sep, ids);
+            assert!(v <= base + 1e-12, "over {ids:?}: {v} against {base} before the moves");
+        }
+        // Airframe 0 (outside the check) moved 0.5 m from airframe 1 at node k0: its own rows
+        // are not checked, its separation from 1 is, to the distance computed here.
+        let mut w = x.clone();
+        let p1 = tr.node_pos(&x, 1, k0);
+        for c in 0..3 {
+            w[tr.ix(0, k0, c)] = p1[c] + [0.3, 0.4, 0.0][c];
+        }
+        let over = max_node_violation_of(&tr, &w, tr.sep, &[1]);
+        assert!(
+            (over - (tr.sep - 0.5)).abs() < 1e-9,
+            "separation from a held airframe: {over}"
+        );
     }
 
     /// A round that adds a speed point (0.9 v_max between two nodes mid-flight) to the airframe
