@@ -59,12 +59,17 @@ const MARGIN_CAP: f64 = 0.01;
 /// neighbours, so a minimum that falls between two grid samples is found too.
 pub const REFINE_BAND: f64 = 0.5;
 
-/// Minimises `f` on `[a, b]` by golden-section search (60 steps: the bracket shrinks by ~1e-12).
+/// Steps of [`golden_min`]: the bracket shrinks by 0.618⁴⁰ ≈ 4e-9, from two grid spacings to
+/// about 1e-10 in τ on paper10's grid, below the √ε ≈ 1e-8 to which rounding resolves a smooth
+/// maximum anyway (docs/planner.md, stop 27: 60 steps cost 2 % more of paper10's instructions).
+const GOLDEN_STEPS: usize = 40;
+
+/// Minimises `f` on `[a, b]` by golden-section search ([`GOLDEN_STEPS`] steps).
 fn golden_min(mut a: f64, mut b: f64, f: impl Fn(f64) -> f64) -> (f64, f64) {
     let r = 0.5 * (5f64.sqrt() - 1.0);
     let (mut c, mut d) = (b - r * (b - a), a + r * (b - a));
     let (mut fc, mut fd) = (f(c), f(d));
-    for _ in 0..60 {
+    for _ in 0..GOLDEN_STEPS {
         if fc < fd {
             b = d;
             d = c;
@@ -433,4 +438,23 @@ fn control_check(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The golden-section search against known minima in a bracket of two grid spacings (0.01):
+    /// a quadratic to 1e-10 in the argument (the bracket's width after its steps); the same with
+    /// an offset of −1, to the 1e-7 that the values' rounding resolves (√ε); a minimum at the
+    /// bracket's end, found there.
+    #[test]
+    fn golden_min_finds_known_minima() {
+        let (x, v) = golden_min(0.3, 0.31, |x: f64| (x - 0.3037).powi(2));
+        assert!((x - 0.3037).abs() < 1e-10 && v < 1e-20, "quadratic: {x}, {v}");
+        let (x, _) = golden_min(0.3, 0.31, |x: f64| (x - 0.3011).powi(2) - 1.0);
+        assert!((x - 0.3011).abs() < 1e-7, "offset quadratic: {x}");
+        let (x, _) = golden_min(0.0, 0.01, |x| x);
+        assert!(x < 1e-10, "monotone: {x}");
+    }
 }
