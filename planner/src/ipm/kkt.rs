@@ -78,27 +78,20 @@ impl Kkt {
             }
         }
         let h = h.ok_or(KktError::NormalMatrix)?;
+        // Column r of Aᵀ, then H⁻¹ on it in place (a column of the column-major matrix is a slice).
         let mut hinv_at = DMatrix::zeros(n, m);
         let mut e = vec![0.0; m];
-        let mut col = vec![0.0; n];
         for r in 0..m {
             e.iter_mut().for_each(|x| *x = 0.0);
             e[r] = 1.0;
-            col.iter_mut().for_each(|x| *x = 0.0);
-            prog.at_mul(&e, &mut col);
-            let mut v = DVector::from_column_slice(&col);
-            h.solve_mut(&mut v);
-            hinv_at.set_column(r, &v);
+            let mut col = hinv_at.column_mut(r);
+            prog.at_mul(&e, col.as_mut_slice());
+            h.solve_mut(&mut col);
         }
         let s = if m > 0 {
             let mut a_hinv_at = DMatrix::zeros(m, m);
-            let mut out = vec![0.0; m];
             for r in 0..m {
-                let c: Vec<f64> = hinv_at.column(r).iter().copied().collect();
-                prog.a_mul(&c, &mut out);
-                for q in 0..m {
-                    a_hinv_at[(q, r)] = out[q];
-                }
+                prog.a_mul(hinv_at.column(r).as_slice(), a_hinv_at.column_mut(r).as_mut_slice());
             }
             let sym = (&a_hinv_at + a_hinv_at.transpose()) * 0.5;
             Some(Cholesky::new(sym).ok_or(KktError::Equalities)?)
