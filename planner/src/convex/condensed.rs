@@ -172,8 +172,8 @@ impl Condensed {
         let k = self.k;
         let mut v = vec![0.0; k];
         let mut sc = 0.0;
-        let bsum: f64 = b.iter().sum();
-        for m in 1..=k {
+        // (A node's basis has one nonzero weight: the zero ones add nothing, to the bit.)
+        for m in (1..=k).filter(|&m| b[m] != 0.0) {
             for j in 0..k {
                 v[j] += b[m] * self.cf * self.a2[(m - 1) * k + j];
             }
@@ -181,7 +181,12 @@ impl Condensed {
                 sc += b[m] * self.cs * G * self.a2_one[m - 1];
             }
         }
-        (v, sc, bsum * self.starts[i][c])
+        (v, sc, self.position_offset(i, b, c))
+    }
+
+    /// The constant of [`Self::position_map`]: `(Σ b) P0_c`.
+    fn position_offset(&self, i: usize, b: &[f64], c: usize) -> f64 {
+        b.iter().sum::<f64>() * self.starts[i][c]
     }
 
     /// The same for a velocity component: `W_c = Σ_m b_m W_m` (`W_0 = 0`).
@@ -189,7 +194,7 @@ impl Condensed {
         let k = self.k;
         let mut v = vec![0.0; k];
         let mut sc = 0.0;
-        for m in 1..=k {
+        for m in (1..=k).filter(|&m| b[m] != 0.0) {
             for j in 0..k {
                 v[j] += b[m] * self.cf * self.a1[(m - 1) * k + j];
             }
@@ -546,7 +551,7 @@ impl Condensed {
             let e = 3 * k * na + 1 + r;
             let i = sr.i;
             let (v, sc, _) = me.position_map(i, &b, 2);
-            let c0 = |a: usize| [0, 1, 2].map(|c| me.position_map(a, &b, c).2);
+            let c0 = |a: usize| [0, 1, 2].map(|c| me.position_offset(a, &b, c));
             let ci = c0(i);
             let (partner, rhs) = match sr.j {
                 Partner::Fixed(p) => (None, (0..3).map(|c| sr.n[c] * (ci[c] - p[c])).sum::<f64>() - tr.sep),
