@@ -22,7 +22,7 @@
 //! of each group's cones `u = c + C q`: a `v vᵀ` block per pair of components, 9 of them for a
 //! point between the nodes whatever its number of rows. The blocks that fall on the same pair of
 //! axis blocks are summed as one matrix product `(diag(w) V)ᵀ V` of the groups' stacked `v`
-//! ([`Gram`]), `w` the entries of the `M_g`.
+//! (`Gram`), `w` the entries of the `M_g`.
 
 use super::assembly::PROXIMAL;
 use super::layout::{column_scale, Layout, Where};
