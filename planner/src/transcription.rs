@@ -410,14 +410,20 @@ impl Transcription {
         sub.extra = self.extra.iter().filter_map(|pc| pc.remapped(&map)).collect();
         let mut y = vec![0.0; sub.isig() + 1];
         for (a, &i) in ids.iter().enumerate() {
-            for k in 0..self.lg.k {
-                for c in 0..NV {
-                    y[sub.ix(a, k, c)] = x[self.ix(i, k, c)];
-                }
-            }
+            self.copy_airframe_to(x, i, &sub, &mut y, a);
         }
         y[sub.isig()] = x[self.isig()];
         (sub, y)
+    }
+
+    /// Copies airframe `i`'s node variables of `x` (this layout) to airframe `a` of `y` (the
+    /// layout of `to`).
+    pub fn copy_airframe_to(&self, x: &[f64], i: usize, to: &Transcription, y: &mut [f64], a: usize) {
+        for k in 0..self.lg.k {
+            for c in 0..NV {
+                y[to.ix(a, k, c)] = x[self.ix(i, k, c)];
+            }
+        }
     }
 
     /// Position of airframe `i` at LG point `k` (m).

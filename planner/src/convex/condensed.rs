@@ -835,7 +835,7 @@ impl ConeProgram for Condensed {
     /// program with 16 keep-outs took 18-25 iterations, 9-16 from this start). `z_e` zeroes it,
     /// and `e = μ / (a₁ z_e)` keeps the pair `s_e z_e = μ` centred.
     fn warm_start(&self, mu: f64, x: &mut [f64], s: &mut [f64], z: &mut [f64]) {
-        let first = 3 * self.k * self.na + 1;
+        let first = self.is() + 1;
         for (g, &r0) in self.groups.iter().zip(&self.row0) {
             let Some(&Comp::Var(e)) = g.comps.last() else {
                 continue;

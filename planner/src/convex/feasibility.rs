@@ -89,19 +89,35 @@ pub fn max_node_violation(tr: &Transcription, x: &[f64], sep_hard: f64) -> f64 {
             _ => {}
         }
     }
+    v.max(separation_violation(tr, &z, &lay, sep_hard, |_, _| true))
+}
+
+/// Largest shortfall of the separation below `sep_hard` (0 if none) over the node pairs and the
+/// refinement separation points of the airframe pairs `(i, j)`, `i < j`, that `pair` selects, at
+/// the convex layout's iterate `z`.
+fn separation_violation(
+    tr: &Transcription,
+    z: &[f64],
+    lay: &Layout,
+    sep_hard: f64,
+    pair: impl Fn(usize, usize) -> bool,
+) -> f64 {
+    let mut v = 0.0_f64;
     for i in 0..lay.na {
-        for j in i + 1..lay.na {
+        for j in (i + 1..lay.na).filter(|&j| pair(i, j)) {
             for k in 0..lay.k {
-                v = v.max(sep_hard - distance(tr, &z, &lay, i, j, &Where::Node(k)).1);
+                v = v.max(sep_hard - distance(tr, z, lay, i, j, &Where::Node(k)).1);
             }
         }
     }
     for pc in &tr.extra {
         if let PointConstraint::Separation { i, j, basis, .. } = pc {
-            v = v.max(sep_hard - distance(tr, &z, &lay, *i, *j, &Where::Basis(basis)).1);
+            if pair(*i.min(j), *i.max(j)) {
+                v = v.max(sep_hard - distance(tr, z, lay, *i, *j, &Where::Basis(basis)).1);
+            }
         }
     }
-    v.max(0.0)
+    v
 }
 
 /// [`max_node_violation`] over the airframes `ids` of `tr` only: their own node constraints
@@ -114,24 +130,13 @@ pub fn max_node_violation_of(tr: &Transcription, x: &[f64], sep_hard: f64, ids: 
         return max_node_violation(tr, x, sep_hard);
     }
     let (sub, y) = tr.subset(ids, tr.limits, x);
-    let mut v = max_node_violation(&sub, &y, sep_hard);
+    let v = max_node_violation(&sub, &y, sep_hard);
     let lay = Layout { na, k: tr.lg.k };
     let z = from_transcription(tr, x, &lay);
     let mut inside = vec![false; na];
     ids.iter().for_each(|&i| inside[i] = true);
-    for &i in ids {
-        for j in (0..na).filter(|&j| !inside[j]) {
-            for k in 0..lay.k {
-                v = v.max(sep_hard - distance(tr, &z, &lay, i, j, &Where::Node(k)).1);
-            }
-        }
-    }
-    for pc in &tr.extra {
-        if let PointConstraint::Separation { i, j, basis, .. } = pc {
-            if inside[*i] != inside[*j] {
-                v = v.max(sep_hard - distance(tr, &z, &lay, *i, *j, &Where::Basis(basis)).1);
-            }
-        }
-    }
-    v.max(0.0)
+    // The pairs within `ids` are the subset's own; those across its boundary here.
+    v.max(separation_violation(tr, &z, &lay, sep_hard, |i, j| {
+        inside[i] != inside[j]
+    }))
 }

@@ -33,7 +33,7 @@ use super::separation::Keepout;
 use crate::iteration_log::IterationRecord;
 use crate::scenario::dist;
 use crate::status::Status;
-use crate::transcription::{Limits, PointConstraint, Transcription, NV};
+use crate::transcription::{Limits, PointConstraint, Transcription};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Largest node-constraint violation ([`max_node_violation`]) a merged round may have; the rounds
@@ -159,6 +159,18 @@ fn budget_after(s: &ConvexSettings, spent: &ConvexResult) -> Option<ConvexSettin
     (left > 0).then_some(ConvexSettings {
         max_iterations: left,
         ..*s
+    })
+}
+
+/// `s` with the iterations left after `spent` (all of them when nothing is spent), or `spent`
+/// ending at its iteration limit when none are.
+fn budget_left(s: &ConvexSettings, spent: Option<&ConvexResult>) -> Result<ConvexSettings, ConvexResult> {
+    let Some(sp) = spent else {
+        return Ok(*s);
+    };
+    budget_after(s, sp).ok_or_else(|| ConvexResult {
+        status: Status::IterationLimit,
+        ..sp.clone()
     })
 }
 
@@ -375,15 +387,6 @@ fn solve_part(
     }
 }
 
-/// Copies airframe `fi` of `from` (in the layout of `ft`) to airframe `ti` of `to` (layout `tt`).
-fn copy_airframe(from: &[f64], ft: &Transcription, fi: usize, to: &mut [f64], tt: &Transcription, ti: usize) {
-    for k in 0..ft.lg.k {
-        for c in 0..NV {
-            to[tt.ix(ti, k, c)] = from[ft.ix(fi, k, c)];
-        }
-    }
-}
-
 /// Relative rise of `σ` in a merge below which the held airframes count as unchanged for its
 /// check ([`Check::Parts`]): it moves their constraints by about that fraction of their
 /// magnitude (a thrust of 20 m/s² by 2e-8 m/s²), far below [`HELD_TOL`]; parts that end at their
@@ -433,7 +436,7 @@ fn merge(tr: &Transcription, x0: &[f64], parts: &[Part], check: Check) -> Result
             hold_at_sigma(&p.sub, &p.r.x, sigma)
         };
         for (a, &i) in p.ids.iter().enumerate() {
-            copy_airframe(&y, &p.sub, a, &mut x, tr, i);
+            p.sub.copy_airframe_to(&y, a, tr, &mut x, i);
         }
     }
     // The argument above, checked on the merged iterate: it also covers the node separation of
@@ -537,16 +540,9 @@ fn decomposed(
     if comps.len() < 2 {
         return Err(spent);
     }
-    let budget = match &spent {
-        None => *s,
-        Some(sp) => match budget_after(s, sp) {
-            Some(b) => b,
-            None => {
-                let mut r = sp.clone();
-                r.status = Status::IterationLimit;
-                return Err(Some(r));
-            }
-        },
+    let budget = match budget_left(s, spent.as_ref()) {
+        Ok(b) => b,
+        Err(r) => return Err(Some(r)),
     };
     let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts, Check::All));
     let add = |mut r: ConvexResult| {
@@ -598,19 +594,9 @@ fn in_turn(
     let mut x = x0.to_vec();
     let mut spent: Option<ConvexResult> = None;
     for step in steps {
-        let budget = match spent.take() {
-            None => *s,
-            Some(sp) => match budget_after(s, &sp) {
-                Some(b) => {
-                    spent = Some(sp);
-                    b
-                }
-                None => {
-                    let mut sum = sp;
-                    sum.status = Status::IterationLimit;
-                    return Turn::Failed(sum);
-                }
-            },
+        let budget = match budget_left(s, spent.as_ref()) {
+            Ok(b) => b,
+            Err(sum) => return Turn::Failed(sum),
         };
         pending.retain(|i| !step.iter().flatten().any(|j| j == i));
         let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
