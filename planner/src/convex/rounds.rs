@@ -52,8 +52,8 @@ pub fn point_airframes(pc: &PointConstraint) -> [Option<usize>; 2] {
 
 /// What the solved airframes (`map[i]` is `Some`) keep `s_min` from: the held airframes'
 /// positions in `x0` at the nodes where a pair is closer than `s_min + band_m`, and at every
-/// refinement separation point between a solved and a held airframe.
-fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) -> Vec<Keepout> {
+/// refinement separation point between a solved and a held airframe; each with the held airframe.
+fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) -> Vec<(usize, Keepout)> {
     let na = tr.airframes();
     let p = |i: usize, k: usize| tr.node_pos(x0, i, k);
     let mut out = Vec::new();
@@ -62,12 +62,15 @@ fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) 
         for j in (0..na).filter(|&j| map[j].is_none()) {
             for k in 0..tr.lg.k {
                 if dist(p(i, k), p(j, k)) < tr.sep + band_m {
-                    out.push(Keepout {
-                        i: a,
-                        node: Some(k),
-                        basis: Vec::new(),
-                        p: p(j, k),
-                    });
+                    out.push((
+                        j,
+                        Keepout {
+                            i: a,
+                            node: Some(k),
+                            basis: Vec::new(),
+                            p: p(j, k),
+                        },
+                    ));
                 }
             }
         }
@@ -81,21 +84,24 @@ fn keepouts(tr: &Transcription, x0: &[f64], map: &[Option<usize>], band_m: f64) 
             (None, Some(a)) => (a, *i),
             _ => continue,
         };
-        out.push(Keepout {
-            i: solved,
-            node: None,
-            basis: basis.clone(),
-            // Summed as the separation rows sum the interpolant (start term apart), so that the
-            // keep-out and the row agree to the bit (`Transcription::pos_at` sums in another order).
-            p: {
-                let mut q = [0.0; 3];
-                for (c, qc) in q.iter_mut().enumerate() {
-                    *qc = basis[0] * tr.starts[held][c]
-                        + (1..basis.len()).map(|m| basis[m] * p(held, m - 1)[c]).sum::<f64>();
-                }
-                q
+        out.push((
+            held,
+            Keepout {
+                i: solved,
+                node: None,
+                basis: basis.clone(),
+                // Summed as the separation rows sum the interpolant (start term apart), so that the
+                // keep-out and the row agree to the bit (`Transcription::pos_at` sums in another order).
+                p: {
+                    let mut q = [0.0; 3];
+                    for (c, qc) in q.iter_mut().enumerate() {
+                        *qc = basis[0] * tr.starts[held][c]
+                            + (1..basis.len()).map(|m| basis[m] * p(held, m - 1)[c]).sum::<f64>();
+                    }
+                    q
+                },
             },
-        });
+        ));
     }
     out
 }
@@ -331,16 +337,19 @@ fn partial(
         !ids.is_empty() && ids.len() < tr.airframes(),
         "a partial round solves some airframes, not all"
     );
-    let part = solve_part(tr, x0, &ids, s, log, true);
+    let part = solve_part(tr, x0, &ids, s, log, true, Crowding::Check);
     merge(tr, x0, std::slice::from_ref(&part), Check::All)
 }
 
 /// One part of a round: the airframes `ids` of `tr` solved as a program of their own from `x0`,
 /// keeping `s_min` from the others held at `x0` ([`keepouts`]), with `t_f` at least the current
 /// one when `floor` (a refinement round only adds constraints).
+#[derive(Clone)]
 struct Part {
     ids: Vec<usize>,
     sub: Transcription,
+    /// The program's start (`x0` on `ids`).
+    y0: Vec<f64>,
     r: ConvexResult,
     /// Some held airframe was near enough to enter the program as keep-outs.
     held_near: bool,
@@ -353,6 +362,7 @@ fn solve_part(
     s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     floor: bool,
+    crowding: Crowding,
 ) -> Part {
     let na = tr.airframes();
     let mut map = vec![None; na];
@@ -368,23 +378,85 @@ fn solve_part(
         ..tr.limits
     };
     let (sub, y0) = tr.subset(ids, limits, x0);
-    let held_near;
-    let r = {
-        let mut fwd = |rec: &IterationRecord| {
-            if let Some(f) = log.as_mut() {
-                f(rec)
-            }
-        };
-        let ko = keepouts(tr, x0, &map, s.band_m);
-        held_near = !ko.is_empty();
-        solve_with(&sub, &y0, s, &ko, Some(&mut fwd))
+    let mut ko: Vec<Keepout> = keepouts(tr, x0, &map, s.band_m).into_iter().map(|(_, o)| o).collect();
+    let held_near = !ko.is_empty();
+    let mut fwd = |rec: &IterationRecord| {
+        if let Some(f) = log.as_mut() {
+            f(rec)
+        }
     };
+    let mut r = solve_with(&sub, &y0, s, &ko, Some(&mut fwd));
+    let retries = match crowding {
+        Crowding::Retry if tr.rate_weight == 0.0 => CROWD_SOLVES,
+        _ => 0,
+    };
+    for _ in 0..retries {
+        if r.status != Status::Converged {
+            break;
+        }
+        let crowd: Vec<Keepout> = crowded(tr, x0, &map, &sub, &r.x)
+            .into_iter()
+            .map(|(_, o)| o)
+            .filter(|o| !ko.contains(o))
+            .collect();
+        if crowd.is_empty() {
+            break;
+        }
+        ko.extend(crowd);
+        let Ok(left) = budget_left(s, Some(&r)) else { break };
+        let mut again = solve_with(&sub, &y0, &left, &ko, Some(&mut fwd));
+        again.add_counts(&r);
+        r = again;
+    }
     Part {
         ids: ids.to_vec(),
         sub,
+        y0,
         r,
         held_near,
     }
+}
+
+/// What [`solve_part`] does where its solution crowds a held airframe beyond the band's keep-outs
+/// (comes within `s_min` of it at a node or point that is not a keep-out). With a control-rate
+/// term (a flight plan) it always checks: a part then moves wherever that term prefers at its
+/// floor, and on the sweep's 12-airframe seed-2 flight plan the retries left it crowding the held
+/// airframes between the nodes round after round, to the round limit (docs/planner.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Crowding {
+    /// Solves again keeping from those points too, up to [`CROWD_SOLVES`] times: for a step of
+    /// [`in_turn`], whose held airframes stay where they are and whose raises of `σ` are settled
+    /// ([`settle_raise`]); the merge's check would otherwise fail and the round fall back to a
+    /// whole one.
+    Retry,
+    /// Leaves it to the merge's check: the parts of a round solved apart move together, and a
+    /// keep-out from where another part was would raise `σ` for nothing.
+    Check,
+}
+
+/// Solves of a part beyond its first that [`Crowding::Retry`] spends on the points crowded.
+const CROWD_SOLVES: usize = 2;
+
+/// The held airframes' points (every node and refinement separation point, as [`keepouts`] with
+/// no band) that `y`, a solution of the program `sub` of the airframes `map` marks, comes within
+/// `s_min` of; each with the held airframe.
+fn crowded(
+    tr: &Transcription,
+    x0: &[f64],
+    map: &[Option<usize>],
+    sub: &Transcription,
+    y: &[f64],
+) -> Vec<(usize, Keepout)> {
+    keepouts(tr, x0, map, f64::INFINITY)
+        .into_iter()
+        .filter(|(_, o)| {
+            let at = match o.node {
+                Some(k) => sub.node_pos(y, o.i, k),
+                None => sub.pos_at(y, o.i, &o.basis),
+            };
+            dist(at, o.p) < tr.sep
+        })
+        .collect()
 }
 
 /// Relative rise of `σ` in a merge below which the held airframes count as unchanged for its
@@ -544,7 +616,8 @@ fn decomposed(
         Ok(b) => b,
         Err(r) => return Err(Some(r)),
     };
-    let out = solve_parts(tr, x0, &comps, &budget, log, floor).and_then(|parts| merge(tr, x0, &parts, Check::All));
+    let out = solve_parts(tr, x0, &comps, &budget, log, floor, Crowding::Check)
+        .and_then(|parts| merge(tr, x0, &parts, Check::All));
     let add = |mut r: ConvexResult| {
         if let Some(sp) = &spent {
             r.add_counts(sp);
@@ -555,8 +628,9 @@ fn decomposed(
 }
 
 /// How a round [`in_turn`] ended, each with the counts spent: done; a step needed a larger `t_f`
-/// than the round had reached while a held airframe was near (it may have been in the way: the
-/// round is solved by components instead); a step did not converge or its merge failed the check.
+/// than the round had reached while a held airframe was in the way and settling it failed
+/// ([`settle_raise`]: the round is solved by components instead); a step did not converge or its
+/// merge failed the check.
 enum Turn {
     Done(ConvexResult),
     Raised(ConvexResult),
@@ -573,11 +647,16 @@ const RAISE_TOL: f64 = 1e-7;
 /// so far, each merged before the next starts. Each step only adds constraints to what the held
 /// airframes already meet, so the argument of the module doc holds at every step, and the merge
 /// checks it (until its turn, an airframe of a coupled component does not meet the round's new
-/// points on it, so the merges before the last are checked without them). What it gives up: an
-/// airframe does not move one held beside it aside, so a step that needs a larger `t_f` than the
-/// round had reached with a held airframe near ends the sweep ([`Turn::Raised`]). On paper10 the
-/// coupled pair (airframes 7 and 8) then costs two one-airframe programs of our interior-point
-/// method per round instead of one of two airframes in clarabel (docs/planner.md, stop 25).
+/// points on it, so the merges before the last are checked without them). An airframe does not
+/// move one held beside it aside, so a step that needs a larger `t_f` than the round had reached
+/// with a held airframe near is settled ([`settle_raise`]): it stands where the raise is its own,
+/// the airframes in its way join it where they are not, and the sweep ends ([`Turn::Raised`])
+/// where neither holds. A step alone keeps from the held points it crowds as well
+/// ([`Crowding::Retry`]). On paper10 the coupled pair (airframes 7 and 8) then costs two
+/// one-airframe programs of our interior-point method per round instead of one of two airframes
+/// in clarabel (docs/planner.md, stop 25); on 40 generated airframes a round is a sweep of
+/// one-airframe programs and a group or two instead of one clarabel program over a component of
+/// 14-40 airframes (stop 28).
 fn in_turn(
     tr: &Transcription,
     x0: &[f64],
@@ -591,17 +670,26 @@ fn in_turn(
         .filter(|a| !a.is_empty())
         .chain(comps.iter().filter(|c| c.len() > 1).flatten().map(|&i| vec![vec![i]]));
     let mut pending: Vec<usize> = comps.iter().filter(|c| c.len() > 1).flatten().copied().collect();
+    let mut grouped: Vec<usize> = Vec::new();
     let mut x = x0.to_vec();
     let mut spent: Option<ConvexResult> = None;
     for step in steps {
+        // An airframe solved in an earlier step's group ([`settle_raise`]) has had its turn.
+        if step.iter().flatten().all(|i| grouped.contains(i)) {
+            continue;
+        }
         let budget = match budget_left(s, spent.as_ref()) {
             Ok(b) => b,
             Err(sum) => return Turn::Failed(sum),
         };
-        pending.retain(|i| !step.iter().flatten().any(|j| j == i));
-        let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
         let sigma_before = x[tr.isig()];
         let mut raised = false;
+        // One part alone holds every other airframe where it is.
+        let crowding = if step.len() == 1 {
+            Crowding::Retry
+        } else {
+            Crowding::Check
+        };
         let merged = solve_parts(
             tr,
             &x,
@@ -609,11 +697,32 @@ fn in_turn(
             &budget,
             log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             floor,
+            crowding,
         )
-        .and_then(|parts| {
-            raised = parts
-                .iter()
-                .any(|p| p.r.x[p.sub.isig()] > sigma_before * (1.0 + RAISE_TOL) && p.held_near);
+        .and_then(|mut parts| {
+            let raises = |p: &Part| p.r.x[p.sub.isig()] > sigma_before * (1.0 + RAISE_TOL) && p.held_near;
+            if let [p] = &mut parts[..] {
+                if raises(p) {
+                    match settle_raise(
+                        tr,
+                        &x,
+                        p,
+                        &budget,
+                        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+                        floor,
+                    ) {
+                        Some(group) => {
+                            grouped.extend(group.ids.iter().filter(|i| pending.contains(i)));
+                            *p = group;
+                        }
+                        None => raised = true,
+                    }
+                }
+            } else {
+                raised = parts.iter().any(raises);
+            }
+            pending.retain(|i| !parts.iter().any(|p| p.ids.contains(i)));
+            let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
             merge(check.as_ref().unwrap_or(tr), &x, &parts, Check::Parts)
         });
         // This step's outcome, with the counts of the steps before it.
@@ -639,6 +748,87 @@ fn in_turn(
     Turn::Done(r)
 }
 
+/// A step of [`in_turn`] whose part `p` raised `σ` with keep-outs from held airframes on it,
+/// settled where the held airframes do not make that raise: `p` solved again without them needs as
+/// large a `σ` (the raise is its own; a joint program over it and them cannot end lower, its
+/// airframes' own constraints being the same), and `p` stands; or, where that free solution needs
+/// less, the held airframes it comes within `s_min` of were in the way, they join `p`, and the
+/// group, solved as one part keeping from the rest, stands where its raise is its own in the same
+/// sense. Either way `p` carries the probes' counts. `None` where neither holds (the sweep ends,
+/// [`Turn::Raised`]).
+fn settle_raise(
+    tr: &Transcription,
+    x: &[f64],
+    p: &mut Part,
+    s: &ConvexSettings,
+    mut log: Option<&mut dyn FnMut(&IterationRecord)>,
+    floor: bool,
+) -> Option<Part> {
+    let free_solve = |part: &Part, log: &mut Option<&mut dyn FnMut(&IterationRecord)>| {
+        solve_with(
+            &part.sub,
+            &part.y0,
+            s,
+            &[],
+            log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        )
+    };
+    let free = free_solve(p, &mut log);
+    p.r.add_counts(&free);
+    if own_raise(p, &free) {
+        return Some(p.clone());
+    }
+    let way = match free.status {
+        Status::Converged => in_the_way(tr, x, p, &free.x),
+        _ => Vec::new(),
+    };
+    if way.is_empty() {
+        return None;
+    }
+    let mut ids: Vec<usize> = p.ids.iter().chain(&way).copied().collect();
+    ids.sort_unstable();
+    let mut group = solve_part(
+        tr,
+        x,
+        &ids,
+        s,
+        log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
+        floor,
+        Crowding::Retry,
+    );
+    group.r.add_counts(&p.r);
+    let raised = group.r.x[group.sub.isig()] > x[tr.isig()] * (1.0 + RAISE_TOL);
+    if group.r.status != Status::Converged || !raised || !group.held_near {
+        return Some(group);
+    }
+    let free = free_solve(&group, &mut log);
+    group.r.add_counts(&free);
+    if own_raise(&group, &free) {
+        return Some(group);
+    }
+    p.r.clone_from(&group.r);
+    None
+}
+
+/// Whether `free`, part `p` solved without its keep-outs, needs as large a `σ` as `p` did.
+fn own_raise(p: &Part, free: &ConvexResult) -> bool {
+    let isig = p.sub.isig();
+    free.status == Status::Converged && free.x[isig] >= p.r.x[isig] * (1.0 - RAISE_TOL)
+}
+
+/// The held airframes (those of no part) that `y`, a solution of part `p`'s program, comes
+/// within `s_min` of at a node or a refinement separation point, their positions as in `x`.
+fn in_the_way(tr: &Transcription, x: &[f64], p: &Part, y: &[f64]) -> Vec<usize> {
+    let mut map = vec![None; tr.airframes()];
+    for (a, &i) in p.ids.iter().enumerate() {
+        map[i] = Some(a);
+    }
+    let mut way: Vec<usize> = crowded(tr, x, &map, &p.sub, y).into_iter().map(|(j, _)| j).collect();
+    way.sort_unstable();
+    way.dedup();
+    way
+}
+
 /// `tr` without the refinement points on the airframes `ids`.
 fn without_points_on(tr: &Transcription, ids: &[usize]) -> Transcription {
     let mut out = tr.clone();
@@ -657,6 +847,7 @@ fn solve_parts(
     s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     floor: bool,
+    crowding: Crowding,
 ) -> Result<Vec<Part>, ConvexResult> {
     let threads = s.part_threads.clamp(1, comps.len());
     if threads > 1 && log.is_none() {
@@ -674,7 +865,7 @@ fn solve_parts(
                             if c >= comps.len() {
                                 break mine;
                             }
-                            mine.push((c, solve_part(tr, x0, &comps[c], s, None, floor)));
+                            mine.push((c, solve_part(tr, x0, &comps[c], s, None, floor, crowding)));
                         }
                     })
                 })
@@ -711,6 +902,7 @@ fn solve_parts(
             &budget,
             log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             floor,
+            crowding,
         );
         left = left.saturating_sub(part.r.iterations);
         parts.push(part);
@@ -779,6 +971,21 @@ mod tests {
             upper: true,
             limit: 9.0,
         }]);
+    }
+
+    /// [`in_turn`] over `comps` (a refinement round, `t_f` floored), which must end `Done`, with
+    /// the number of subproblems its log saw: every subproblem it solved is counted (the steps'
+    /// counts, and their probes', add up).
+    fn done_in_turn(tr: &Transcription, x: &[f64], comps: &[Vec<usize>], s: &ConvexSettings) -> (ConvexResult, usize) {
+        let mut logged = 0;
+        let mut count = |_: &IterationRecord| logged += 1;
+        let turn = match in_turn(tr, x, comps, s, Some(&mut count), true) {
+            Turn::Done(r) => r,
+            Turn::Raised(_) => panic!("raised t_f"),
+            Turn::Failed(r) => panic!("failed: {:?}", r.status),
+        };
+        assert_eq!(turn.iterations, logged);
+        (turn, logged)
     }
 
     /// The argument of the module doc, checked on the constraints themselves: a solution held at a
@@ -902,15 +1109,7 @@ mod tests {
         };
         tr.add_points(vec![point(0, true, p0 - 0.5), point(1, false, p1 + 0.5)]);
         assert!(max_node_violation(&tr, &x, tr.sep) > 0.4, "the points must bind at x");
-        // Every subproblem it solved is counted (the steps' counts add up).
-        let mut logged = 0;
-        let mut count = |_: &IterationRecord| logged += 1;
-        let turn = match in_turn(&tr, &x, &comps, &s, Some(&mut count), true) {
-            Turn::Done(r) => r,
-            Turn::Raised(_) => panic!("raised t_f"),
-            Turn::Failed(r) => panic!("failed: {:?}", r.status),
-        };
-        assert_eq!(turn.iterations, logged);
+        let (turn, logged) = done_in_turn(&tr, &x, &comps, &s);
         assert!(logged >= 2, "one subproblem at least per airframe: {logged}");
         let together = round(&tr, &x, &[0, 1], &s, None, true, false);
         for (name, r) in [("in turn", &turn), ("together", &together)] {
@@ -994,7 +1193,10 @@ mod tests {
     fn keepouts_are_the_held_positions_near_a_solved_airframe() {
         let (tr, x) = solved();
         let band = ConvexSettings::default().band_m;
-        let ko = keepouts(&tr, &x, &[Some(0), None, None, None], band);
+        let ko: Vec<Keepout> = keepouts(&tr, &x, &[Some(0), None, None, None], band)
+            .into_iter()
+            .map(|(_, o)| o)
+            .collect();
         let p = |i: usize, k: usize| tr.node_pos(&x, i, k);
         let mut want = Vec::new();
         for j in 1..4 {
@@ -1057,5 +1259,107 @@ mod tests {
             assert!(d >= tr.sep - 1e-6, "keep-out {k}: {d} m");
         }
         assert!(held.x[tr.isig()] > free.x[tr.isig()], "the detour costs no time");
+    }
+
+    /// The in-turn sweep over one component forced to hold all four airframes (every held
+    /// airframe near, a band of 1 km): a speed point on airframe 3, which sets `t_f` far from the
+    /// others, raises `σ` by airframe 3's own constraints. The raise stands (the sweep goes on to
+    /// `Done`; it ended `Raised` before it was settled), at the `t_f` the round over all four
+    /// together reaches, with every node constraint met.
+    #[test]
+    fn a_raise_of_its_own_stands_and_the_sweep_goes_on() {
+        let (mut tr, x) = solved();
+        speed_point(&mut tr);
+        let s = ConvexSettings {
+            separable: true,
+            band_m: 1000.0,
+            ..ConvexSettings::default()
+        };
+        let (turn, _) = done_in_turn(&tr, &x, &[vec![0, 1, 2, 3]], &s);
+        let together = round(&tr, &x, &[0, 1, 2, 3], &s, None, true, false);
+        assert_eq!(together.status, Status::Converged);
+        let (t0, tt, tj) = (tr.tf(&x), tr.tf(&turn.x), tr.tf(&together.x));
+        assert!(tt > t0 * (1.0 + 1e-4), "the speed point must raise t_f: {t0} -> {tt}");
+        assert!((tt - tj).abs() <= 1e-6 * tj, "in turn {tt} against together {tj}");
+        let v = max_node_violation(&tr, &turn.x, tr.sep);
+        assert!(v < 1e-6, "node violation {v}");
+    }
+
+    /// Airframe 0 flies 80 m along the x axis and sets `t_f`; airframe 1 hovers 6 m off its line
+    /// halfway; a third is far off. A point puts airframe 0, mid-flight, 2 m from where airframe
+    /// 1 hovers. Held, airframe 1 is in the way: airframe 0 alone must pass it ahead or behind, at a
+    /// larger `t_f`. The sweep finds it in the way, solves the two as a group (airframe 1 moves
+    /// aside), and ends at the `t_f` of the round over all together, below what airframe 0 alone
+    /// needs.
+    #[test]
+    fn an_airframe_in_the_way_joins_the_step_it_blocks() {
+        let tr = Transcription::new(
+            LegendreGauss::new(11).unwrap(),
+            vec![[-40.0, 0.0, -10.0], [0.0, 6.0, -10.0], [200.0, -20.0, -10.0]],
+            vec![[40.0, 0.0, -10.0], [0.0, 6.0, -10.0], [200.0, 20.0, -10.0]],
+            crate::convex::tests::limits(),
+            5.0,
+            0.0,
+        );
+        let (mut tr, x) = solved_from(tr);
+        let tau = tr.lg.tau[5];
+        let point = |comp: usize, limit: f64| PointConstraint::State {
+            i: 0,
+            comp,
+            tau,
+            basis: tr.lg.state_basis(tau),
+            upper: false,
+            limit,
+        };
+        // y ≥ 4 m, and no more than 1 m below airframe 1 (NED: z ≥ z₁ − 1).
+        let z1 = tr.node_pos(&x, 1, 5)[2];
+        let points = vec![point(1, 4.0), point(2, z1 - 1.0)];
+        tr.add_points(points);
+        // A band wide enough to couple the two at x (airframe 0 passes 9.5 m from airframe 1).
+        let s = ConvexSettings {
+            separable: true,
+            band_m: 10.0,
+            ..ConvexSettings::default()
+        };
+        let comps = components(&tr, &x, &[0, 1, 2], s.band_m);
+        assert_eq!(comps, vec![vec![0, 1], vec![2]], "the test needs 0 and 1 coupled");
+        let alone = solve_part(&tr, &x, &[0], &s, None, true, Crowding::Check);
+        assert_eq!(alone.r.status, Status::Converged);
+        let (turn, _) = done_in_turn(&tr, &x, &comps, &s);
+        let together = round(&tr, &x, &[0, 1, 2], &s, None, true, false);
+        assert_eq!(together.status, Status::Converged);
+        let (t_alone, tt, tj) = (alone.sub.tf(&alone.r.x), tr.tf(&turn.x), tr.tf(&together.x));
+        assert!(tt <= tj * (1.0 + 1e-6), "in turn {tt} above together {tj}");
+        assert!(
+            t_alone > tt * (1.0 + 1e-3),
+            "airframe 0 alone {t_alone} against the group's {tt}"
+        );
+        let v = max_node_violation(&tr, &turn.x, tr.sep);
+        assert!(v < 1e-6, "node violation {v}");
+    }
+
+    /// The held airframes a part's solution crowds: one node of airframe 0 put 1 m from airframe
+    /// 1's there (and nothing else moved) crowds airframe 1 at that node alone.
+    #[test]
+    fn a_crowded_node_names_the_airframe_it_crowds() {
+        let (tr, x) = solved();
+        let s = ConvexSettings::default();
+        let part = solve_part(&tr, &x, &[0], &s, None, true, Crowding::Check);
+        assert_eq!(part.r.status, Status::Converged);
+        assert!(
+            in_the_way(&tr, &x, &part, &part.r.x).is_empty(),
+            "the solution crowds none"
+        );
+        let mut y = part.r.x.clone();
+        let q = tr.node_pos(&x, 1, 4);
+        let b = part.sub.ix(0, 4, 0);
+        y[b..b + 3].copy_from_slice(&[q[0] + 1.0, q[1], q[2]]);
+        assert_eq!(in_the_way(&tr, &x, &part, &y), vec![1]);
+        let mut map = vec![None; tr.airframes()];
+        map[0] = Some(0);
+        let crowd = crowded(&tr, &x, &map, &part.sub, &y);
+        assert_eq!(crowd.len(), 1, "{crowd:?}");
+        assert_eq!(crowd[0].0, 1);
+        assert_eq!((crowd[0].1.i, crowd[0].1.node, crowd[0].1.p), (0, Some(4), q));
     }
 }

@@ -6,7 +6,7 @@ use crate::transcription::{norm, Transcription};
 
 /// A point an airframe of the program keeps `s_min` from: a held airframe's position at a node
 /// or at a refinement point, in a partial refinement round ([`super::rounds`]).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Keepout {
     /// Airframe of the program.
     pub i: usize,
