@@ -208,7 +208,10 @@ pub fn solve_round(
 
 /// The iteration, with repairs when `repair`: a step that asks for one gets a round over its
 /// airframes from the step (whose own whole-program fallback does not repair, so repairs do not
-/// nest), within the iterations the step left.
+/// nest), within the iterations the step left. Its coupled airframes are solved in turn
+/// ([`in_turn`]) as in a refinement round: the step meets every node constraint but the
+/// separation of the pairs the repair concerns, whose airframes are all solved, so the held ones
+/// meet theirs as the sweep needs.
 fn drive(
     tr: &Transcription,
     x0: &[f64],
@@ -232,7 +235,7 @@ fn drive(
             },
             log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
             false,
-            false,
+            true,
         );
         it.repaired(r);
     }
