@@ -347,7 +347,6 @@ fn partial(
 /// One part of a round: the airframes `ids` of `tr` solved as a program of their own from `x0`,
 /// keeping `s_min` from the others held at `x0` ([`keepouts`]), with `t_f` at least the current
 /// one when `floor` (a refinement round only adds constraints).
-#[derive(Clone)]
 struct Part {
     ids: Vec<usize>,
     sub: Transcription,
@@ -714,11 +713,12 @@ fn in_turn(
                         log.as_mut().map(|f| &mut **f as &mut dyn FnMut(&IterationRecord)),
                         floor,
                     ) {
-                        Some(group) => {
+                        Settled::Stands => {}
+                        Settled::Group(group) => {
                             grouped.extend(group.ids.iter().filter(|i| pending.contains(i)));
-                            *p = group;
+                            *p = *group;
                         }
-                        None => raised = true,
+                        Settled::Raised => raised = true,
                     }
                 }
             } else {
@@ -757,8 +757,7 @@ fn in_turn(
 /// airframes' own constraints being the same), and `p` stands; or, where that free solution needs
 /// less, the held airframes it comes within `s_min` of were in the way, they join `p`, and the
 /// group, solved as one part keeping from the rest, stands where its raise is its own in the same
-/// sense. Either way `p` carries the probes' counts. `None` where neither holds (the sweep ends,
-/// [`Turn::Raised`]).
+/// sense. `p`, or the group, carries the probes' counts.
 fn settle_raise(
     tr: &Transcription,
     x: &[f64],
@@ -766,7 +765,7 @@ fn settle_raise(
     s: &ConvexSettings,
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     floor: bool,
-) -> Option<Part> {
+) -> Settled {
     let free_solve = |part: &Part, log: &mut Option<&mut dyn FnMut(&IterationRecord)>| {
         solve_with(
             &part.sub,
@@ -779,14 +778,14 @@ fn settle_raise(
     let free = free_solve(p, &mut log);
     p.r.add_counts(&free);
     if own_raise(p, &free) {
-        return Some(p.clone());
+        return Settled::Stands;
     }
     let way = match free.status {
         Status::Converged => in_the_way(tr, x, p, &free.x),
         _ => Vec::new(),
     };
     if way.is_empty() {
-        return None;
+        return Settled::Raised;
     }
     let mut ids: Vec<usize> = p.ids.iter().chain(&way).copied().collect();
     ids.sort_unstable();
@@ -801,16 +800,26 @@ fn settle_raise(
     );
     group.r.add_counts(&p.r);
     let raised = group.r.x[group.sub.isig()] > x[tr.isig()] * (1.0 + RAISE_TOL);
-    if group.r.status != Status::Converged || !raised || !group.held_near {
-        return Some(group);
+    if group.r.status == Status::Converged && raised && group.held_near {
+        let free = free_solve(&group, &mut log);
+        group.r.add_counts(&free);
+        if !own_raise(&group, &free) {
+            p.r.clone_from(&group.r);
+            return Settled::Raised;
+        }
     }
-    let free = free_solve(&group, &mut log);
-    group.r.add_counts(&free);
-    if own_raise(&group, &free) {
-        return Some(group);
-    }
-    p.r.clone_from(&group.r);
-    None
+    Settled::Group(Box::new(group))
+}
+
+/// How [`settle_raise`] settled a step's raise of `σ`.
+enum Settled {
+    /// The raise is the step's own: its part stands.
+    Stands,
+    /// Held airframes were in the way: this part over the step's airframes and theirs replaces
+    /// the step's.
+    Group(Box<Part>),
+    /// Neither: the sweep ends ([`Turn::Raised`]).
+    Raised,
 }
 
 /// Whether `free`, part `p` solved without its keep-outs, needs as large a `σ` as `p` did.
