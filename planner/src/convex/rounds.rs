@@ -353,7 +353,8 @@ struct Part {
     /// The program's start (`x0` on `ids`).
     y0: Vec<f64>,
     r: ConvexResult,
-    /// Some held airframe was near enough to enter the program as keep-outs.
+    /// Some held airframe was near enough to enter the program as keep-outs (or crowded by it,
+    /// [`Crowding::Retry`]).
     held_near: bool,
 }
 
@@ -381,7 +382,6 @@ fn solve_part(
     };
     let (sub, y0) = tr.subset(ids, limits, x0);
     let mut ko: Vec<Keepout> = keepouts(tr, x0, &map, s.band_m).into_iter().map(|(_, o)| o).collect();
-    let held_near = !ko.is_empty();
     let mut fwd = |rec: &IterationRecord| {
         if let Some(f) = log.as_mut() {
             f(rec)
@@ -415,7 +415,7 @@ fn solve_part(
         sub,
         y0,
         r,
-        held_near,
+        held_near: !ko.is_empty(),
     }
 }
 
