@@ -673,6 +673,8 @@ fn in_turn(
         .chain(comps.iter().filter(|c| c.len() > 1).flatten().map(|&i| vec![vec![i]]));
     let mut pending: Vec<usize> = comps.iter().filter(|c| c.len() > 1).flatten().copied().collect();
     let mut grouped: Vec<usize> = Vec::new();
+    // The airframes the round solves: its components', and those a group took in.
+    let mut solved: Vec<usize> = comps.concat();
     let mut x = x0.to_vec();
     let mut spent: Option<ConvexResult> = None;
     for step in steps {
@@ -716,6 +718,11 @@ fn in_turn(
                         Settled::Stands => {}
                         Settled::Group(group) => {
                             grouped.extend(group.ids.iter().filter(|i| pending.contains(i)));
+                            for &i in &group.ids {
+                                if !solved.contains(&i) {
+                                    solved.push(i);
+                                }
+                            }
                             *p = *group;
                         }
                         Settled::Raised => raised = true,
@@ -747,7 +754,7 @@ fn in_turn(
         spent = Some(sum);
     }
     let mut r = spent.expect("a coupled component has airframes");
-    r.airframes_solved = comps.iter().map(Vec::len).sum();
+    r.airframes_solved = solved.len();
     Turn::Done(r)
 }
 
@@ -1302,7 +1309,7 @@ mod tests {
     /// 1 hovers. Held, airframe 1 is in the way: airframe 0 alone must pass it ahead or behind, at a
     /// larger `t_f`. The sweep finds it in the way, solves the two as a group (airframe 1 moves
     /// aside), and ends at the `t_f` of the round over all together, below what airframe 0 alone
-    /// needs.
+    /// needs; also where airframe 1 is outside the round's components.
     #[test]
     fn an_airframe_in_the_way_joins_the_step_it_blocks() {
         let tr = Transcription::new(
@@ -1347,6 +1354,15 @@ mod tests {
             "airframe 0 alone {t_alone} against the group's {tt}"
         );
         let v = max_node_violation(&tr, &turn.x, tr.sep);
+        assert!(v < 1e-6, "node violation {v}");
+        assert_eq!(turn.airframes_solved, 3);
+        // Airframe 1 outside the round's components (a partial round that holds it): the group
+        // takes it in all the same, and the round counts it among the airframes it solved.
+        let (outside, _) = done_in_turn(&tr, &x, &[vec![0, 2]], &s);
+        assert_eq!(outside.airframes_solved, 3);
+        let to = tr.tf(&outside.x);
+        assert!((to - tt).abs() <= 1e-6 * tt, "{to} against {tt}");
+        let v = max_node_violation(&tr, &outside.x, tr.sep);
         assert!(v < 1e-6, "node violation {v}");
     }
 
