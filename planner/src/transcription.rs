@@ -392,10 +392,7 @@ impl Transcription {
     /// refinement points on them (those between one of them and another airframe left out), and
     /// the variables `x` of this transcription in its layout.
     pub fn subset(&self, ids: &[usize], limits: Limits, x: &[f64]) -> (Transcription, Vec<f64>) {
-        let mut map = vec![None; self.airframes()];
-        for (a, &i) in ids.iter().enumerate() {
-            map[i] = Some(a);
-        }
+        let map = self.subset_map(ids);
         let mut sub = Transcription::new(
             self.lg.clone(),
             ids.iter().map(|&i| self.starts[i]).collect(),
@@ -414,6 +411,16 @@ impl Transcription {
         }
         y[sub.isig()] = x[self.isig()];
         (sub, y)
+    }
+
+    /// Where each airframe of this transcription is in [`Transcription::subset`]`(ids, ..)`:
+    /// `map[ids[a]] = Some(a)`, `None` for the airframes not in `ids`.
+    pub fn subset_map(&self, ids: &[usize]) -> Vec<Option<usize>> {
+        let mut map = vec![None; self.airframes()];
+        for (a, &i) in ids.iter().enumerate() {
+            map[i] = Some(a);
+        }
+        map
     }
 
     /// Copies airframe `i`'s node variables of `x` (this layout) to airframe `a` of `y` (the

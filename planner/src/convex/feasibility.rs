@@ -133,10 +133,9 @@ pub fn max_node_violation_of(tr: &Transcription, x: &[f64], sep_hard: f64, ids: 
     let v = max_node_violation(&sub, &y, sep_hard);
     let lay = Layout { na, k: tr.lg.k };
     let z = from_transcription(tr, x, &lay);
-    let mut inside = vec![false; na];
-    ids.iter().for_each(|&i| inside[i] = true);
+    let map = tr.subset_map(ids);
     // The pairs within `ids` are the subset's own; those across its boundary here.
     v.max(separation_violation(tr, &z, &lay, sep_hard, |i, j| {
-        inside[i] != inside[j]
+        map[i].is_some() != map[j].is_some()
     }))
 }

@@ -358,6 +358,19 @@ struct Part {
     held_near: bool,
 }
 
+impl Part {
+    /// The part's `σ` at its solution.
+    fn sigma(&self) -> f64 {
+        self.r.x[self.sub.isig()]
+    }
+
+    /// Whether the part raised `σ` above `sigma` (by more than [`RAISE_TOL`]) with held airframes
+    /// near: a raise they may have made ([`settle_raise`]).
+    fn raises_beside_held(&self, sigma: f64) -> bool {
+        self.sigma() > sigma * (1.0 + RAISE_TOL) && self.held_near
+    }
+}
+
 fn solve_part(
     tr: &Transcription,
     x0: &[f64],
@@ -367,11 +380,7 @@ fn solve_part(
     floor: bool,
     crowding: Crowding,
 ) -> Part {
-    let na = tr.airframes();
-    let mut map = vec![None; na];
-    for (a, &i) in ids.iter().enumerate() {
-        map[i] = Some(a);
-    }
+    let map = tr.subset_map(ids);
     let limits = Limits {
         tf_min: if floor {
             tr.limits.tf_min.max(tr.tf(x0))
@@ -485,10 +494,7 @@ enum Check {
 /// names (the separation between parts and from the held airframes included); `Err` with the
 /// parts' summed counts otherwise.
 fn merge(tr: &Transcription, x0: &[f64], parts: &[Part], check: Check) -> Result<ConvexResult, ConvexResult> {
-    let sigma = parts
-        .iter()
-        .map(|p| p.r.x[p.sub.isig()])
-        .fold(f64::NEG_INFINITY, f64::max);
+    let sigma = parts.iter().map(Part::sigma).fold(f64::NEG_INFINITY, f64::max);
     let mut sum = parts[0].r.clone();
     for p in &parts[1..] {
         sum.add_counts(&p.r);
@@ -504,7 +510,7 @@ fn merge(tr: &Transcription, x0: &[f64], parts: &[Part], check: Check) -> Result
     let mut x = hold_at_sigma(tr, x0, sigma);
     for p in parts {
         // The part at the common σ as it is (stretching by nothing is not exact in floating point).
-        let y = if p.r.x[p.sub.isig()] == sigma {
+        let y = if p.sigma() == sigma {
             p.r.x.clone()
         } else {
             hold_at_sigma(&p.sub, &p.r.x, sigma)
@@ -667,21 +673,20 @@ fn in_turn(
     mut log: Option<&mut dyn FnMut(&IterationRecord)>,
     floor: bool,
 ) -> Turn {
-    let apart: Vec<Vec<usize>> = comps.iter().filter(|c| c.len() == 1).cloned().collect();
-    let steps = std::iter::once(apart)
-        .filter(|a| !a.is_empty())
-        .chain(comps.iter().filter(|c| c.len() > 1).flatten().map(|&i| vec![vec![i]]));
+    let mut apart: Vec<Vec<usize>> = comps.iter().filter(|c| c.len() == 1).cloned().collect();
+    // The coupled airframes yet to have their turn, in order; a step removes those it solved (a
+    // group those of its airframes it took in, [`settle_raise`]).
     let mut pending: Vec<usize> = comps.iter().filter(|c| c.len() > 1).flatten().copied().collect();
-    let mut grouped: Vec<usize> = Vec::new();
     // The airframes the round solves: its components', and those a group took in.
     let mut solved: Vec<usize> = comps.concat();
     let mut x = x0.to_vec();
     let mut spent: Option<ConvexResult> = None;
-    for step in steps {
-        // An airframe solved in an earlier step's group ([`settle_raise`]) has had its turn.
-        if step.iter().flatten().all(|i| grouped.contains(i)) {
-            continue;
-        }
+    loop {
+        let step = match (apart.is_empty(), pending.first()) {
+            (false, _) => std::mem::take(&mut apart),
+            (true, Some(&i)) => vec![vec![i]],
+            (true, None) => break,
+        };
         let budget = match budget_left(s, spent.as_ref()) {
             Ok(b) => b,
             Err(sum) => return Turn::Failed(sum),
@@ -704,9 +709,8 @@ fn in_turn(
             crowding,
         )
         .and_then(|mut parts| {
-            let raises = |p: &Part| p.r.x[p.sub.isig()] > sigma_before * (1.0 + RAISE_TOL) && p.held_near;
             if let [p] = &mut parts[..] {
-                if raises(p) {
+                if p.raises_beside_held(sigma_before) {
                     match settle_raise(
                         tr,
                         &x,
@@ -717,7 +721,6 @@ fn in_turn(
                     ) {
                         Settled::Stands => {}
                         Settled::Group(group) => {
-                            grouped.extend(group.ids.iter().filter(|i| pending.contains(i)));
                             for &i in &group.ids {
                                 if !solved.contains(&i) {
                                     solved.push(i);
@@ -729,7 +732,7 @@ fn in_turn(
                     }
                 }
             } else {
-                raised = parts.iter().any(raises);
+                raised = parts.iter().any(|p| p.raises_beside_held(sigma_before));
             }
             pending.retain(|i| !parts.iter().any(|p| p.ids.contains(i)));
             let check = (!pending.is_empty()).then(|| without_points_on(tr, &pending));
@@ -806,8 +809,7 @@ fn settle_raise(
         Crowding::Retry,
     );
     group.r.add_counts(&p.r);
-    let raised = group.r.x[group.sub.isig()] > x[tr.isig()] * (1.0 + RAISE_TOL);
-    if group.r.status == Status::Converged && raised && group.held_near {
+    if group.r.status == Status::Converged && group.raises_beside_held(x[tr.isig()]) {
         let free = free_solve(&group, &mut log);
         group.r.add_counts(&free);
         if !own_raise(&group, &free) {
@@ -831,18 +833,16 @@ enum Settled {
 
 /// Whether `free`, part `p` solved without its keep-outs, needs as large a `σ` as `p` did.
 fn own_raise(p: &Part, free: &ConvexResult) -> bool {
-    let isig = p.sub.isig();
-    free.status == Status::Converged && free.x[isig] >= p.r.x[isig] * (1.0 - RAISE_TOL)
+    free.status == Status::Converged && free.x[p.sub.isig()] >= p.sigma() * (1.0 - RAISE_TOL)
 }
 
 /// The held airframes (those of no part) that `y`, a solution of part `p`'s program, comes
 /// within `s_min` of at a node or a refinement separation point, their positions as in `x`.
 fn in_the_way(tr: &Transcription, x: &[f64], p: &Part, y: &[f64]) -> Vec<usize> {
-    let mut map = vec![None; tr.airframes()];
-    for (a, &i) in p.ids.iter().enumerate() {
-        map[i] = Some(a);
-    }
-    let mut way: Vec<usize> = crowded(tr, x, &map, &p.sub, y).into_iter().map(|(j, _)| j).collect();
+    let mut way: Vec<usize> = crowded(tr, x, &tr.subset_map(&p.ids), &p.sub, y)
+        .into_iter()
+        .map(|(j, _)| j)
+        .collect();
     way.sort_unstable();
     way.dedup();
     way
@@ -1383,9 +1383,7 @@ mod tests {
         let b = part.sub.ix(0, 4, 0);
         y[b..b + 3].copy_from_slice(&[q[0] + 1.0, q[1], q[2]]);
         assert_eq!(in_the_way(&tr, &x, &part, &y), vec![1]);
-        let mut map = vec![None; tr.airframes()];
-        map[0] = Some(0);
-        let crowd = crowded(&tr, &x, &map, &part.sub, &y);
+        let crowd = crowded(&tr, &x, &tr.subset_map(&[0]), &part.sub, &y);
         assert_eq!(crowd.len(), 1, "{crowd:?}");
         assert_eq!(crowd[0].0, 1);
         assert_eq!((crowd[0].1.i, crowd[0].1.node, crowd[0].1.p), (0, Some(4), q));
