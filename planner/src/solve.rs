@@ -418,29 +418,50 @@ pub fn plan_controls(
         .collect()
 }
 
-/// Thrust and attitude points (E20) at the midpoints between consecutive LG points, for the
-/// airframes `airframes` of `tr`, in their order.
-pub fn midpoint_controls(tr: &Transcription, airframes: &[usize]) -> Vec<PointConstraint> {
+/// How far in τ (of [−1, 1]) from a thrust or attitude point the dense check found the
+/// midpoint points of [`midpoint_controls`] reach: a tenth of the horizon on either side, the
+/// stretch along which a bang-bang interpolant's overshoot slides from point to point while it
+/// rides its bound (docs/planner.md, issue 18 stop 29).
+pub const MIDPOINT_REACH_TAU: f64 = 0.2;
+
+/// Thrust and attitude points (E20) at the midpoints between consecutive LG points that `tr`
+/// does not have yet: for each airframe with thrust or attitude points in `found` (the dense
+/// check's), in the intervals whose midpoint lies within [`MIDPOINT_REACH_TAU`] of one of them;
+/// in airframe order, then τ.
+pub fn midpoint_controls(tr: &Transcription, found: &[PointConstraint]) -> Vec<PointConstraint> {
     let mut pts = Vec::new();
-    for &i in airframes {
+    for i in 0..tr.airframes() {
+        let near: Vec<f64> = found
+            .iter()
+            .filter_map(|p| match p {
+                PointConstraint::Control { i: a, tau, .. } | PointConstraint::Attitude { i: a, tau, .. } if *a == i => {
+                    Some(*tau)
+                }
+                _ => None,
+            })
+            .collect();
         for w in tr.lg.tau.windows(2) {
             let tau = 0.5 * (w[0] + w[1]);
+            if !near.iter().any(|t| (t - tau).abs() <= MIDPOINT_REACH_TAU) {
+                continue;
+            }
             let basis = tr.lg.control_basis(tau);
-            pts.push(PointConstraint::Control {
+            let thrust = PointConstraint::Control {
                 i,
                 comp: 3,
                 tau,
                 basis: basis.clone(),
                 upper: false,
                 limit: tr.limits.thrust_min,
-            });
-            pts.push(PointConstraint::Attitude {
+            };
+            let attitude = PointConstraint::Attitude {
                 i,
                 tau,
                 basis,
                 yaw: None,
                 margin: 0.0,
-            });
+            };
+            pts.extend([thrust, attitude].into_iter().filter(|p| !tr.extra.contains(p)));
         }
     }
     pts
@@ -706,21 +727,14 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             break;
         }
         let mut pts = report.as_ref().map(|r| r.points.clone()).unwrap_or_default();
-        if refinements == 0 && method == Method::Convex {
-            // Thrust and attitude at the midpoint of every interval between LG points, where a
-            // bang-bang control's interpolant overshoots most, for each airframe whose controls the
-            // first round left out of bounds: without them the overshoot of a thrust that rides
-            // zero slides from point to point (a vertical climb, `tests/convex.rs`).
-            let mut over: Vec<usize> = pts
-                .iter()
-                .filter_map(|p| match p {
-                    PointConstraint::Control { i, .. } | PointConstraint::Attitude { i, .. } => Some(*i),
-                    _ => None,
-                })
-                .collect();
-            over.sort_unstable();
-            over.dedup();
-            pts.extend(midpoint_controls(&tr, &over));
+        if method == Method::Convex {
+            // Thrust and attitude at the midpoints of the intervals between LG points near where
+            // this round left an airframe's controls out of bounds, where a bang-bang control's
+            // interpolant overshoots most: without them the overshoot of a thrust that rides zero
+            // slides from point to point (a vertical climb, `tests/convex.rs`). Every round adds
+            // those it lacks: a later round's points can lie where the first round's did not.
+            let mid = midpoint_controls(&tr, &pts);
+            pts.extend(mid);
         }
         let mut touched: Vec<usize> = pts.iter().flat_map(convex::point_airframes).flatten().collect();
         touched.sort_unstable();
@@ -796,4 +810,73 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         None
     };
     Ok(Solution { plan, summary })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_airframes() -> Transcription {
+        Transcription::new(
+            LegendreGauss::new(20).unwrap(),
+            vec![[0.0, 0.0, 0.0], [0.0, 20.0, 0.0]],
+            vec![[100.0, 0.0, -10.0], [100.0, 20.0, -10.0]],
+            crate::convex::tests::limits(),
+            5.0,
+            0.0,
+        )
+    }
+
+    fn attitude(i: usize, tau: f64, tr: &Transcription) -> PointConstraint {
+        PointConstraint::Attitude {
+            i,
+            tau,
+            basis: tr.lg.control_basis(tau),
+            yaw: None,
+            margin: 0.0,
+        }
+    }
+
+    /// The midpoint points lie on the airframes with control points, at every interval midpoint
+    /// within reach of one of that airframe's points and at no other, a thrust and an attitude
+    /// point each; those the transcription already has are not asked for again.
+    #[test]
+    fn midpoints_cover_the_reach_of_the_control_points_once() {
+        let mut tr = two_airframes();
+        let state = PointConstraint::State {
+            i: 0,
+            comp: 3,
+            tau: 0.9,
+            basis: tr.lg.state_basis(0.9),
+            upper: true,
+            limit: 10.0,
+        };
+        let found = vec![attitude(1, -0.5, &tr), state.clone(), attitude(1, 0.3, &tr)];
+        let mids: Vec<f64> = tr.lg.tau.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+        let expected: Vec<f64> = mids
+            .iter()
+            .copied()
+            .filter(|m| (m + 0.5).abs() <= MIDPOINT_REACH_TAU || (m - 0.3).abs() <= MIDPOINT_REACH_TAU)
+            .collect();
+        assert!(expected.len() >= 4 && expected.len() < mids.len());
+        let pts = midpoint_controls(&tr, &found);
+        assert_eq!(pts.len(), 2 * expected.len());
+        for (pair, m) in pts.chunks(2).zip(&expected) {
+            assert!(matches!(pair[0], PointConstraint::Control { i: 1, comp: 3, tau, .. } if tau == *m));
+            assert!(matches!(pair[1], PointConstraint::Attitude { i: 1, tau, yaw: None, .. } if tau == *m));
+        }
+        // The next round: the same points are not added twice, a new one adds only its own reach.
+        tr.add_points(pts);
+        assert!(midpoint_controls(&tr, &found).is_empty());
+        let later = midpoint_controls(&tr, &[attitude(1, 0.6, &tr)]);
+        let far: Vec<f64> = mids
+            .iter()
+            .copied()
+            .filter(|m| (m - 0.6).abs() <= MIDPOINT_REACH_TAU && !expected.contains(m))
+            .collect();
+        assert!(!far.is_empty());
+        assert_eq!(later.len(), 2 * far.len());
+        // A state point alone asks for no midpoints.
+        assert!(midpoint_controls(&tr, &[state]).is_empty());
+    }
 }
