@@ -871,7 +871,11 @@ fn solve_parts(
     let threads = s.part_threads.clamp(1, comps.len());
     if threads > 1 && log.is_none() {
         // The parts are independent: each on the next free thread, with the whole budget (a
-        // part's result does not depend on its limit unless it reaches it), the sum checked after.
+        // part's result does not depend on its limit unless it reaches it), the sum checked after;
+        // the largest first, so that a coupled component is not left to start last (paper10's
+        // first round: three airframes in clarabel, 27 ms, beside seven of 3 ms each).
+        let mut order: Vec<usize> = (0..comps.len()).collect();
+        order.sort_by_key(|&c| std::cmp::Reverse(comps[c].len()));
         let next = AtomicUsize::new(0);
         let mut slots: Vec<Option<Part>> = (0..comps.len()).map(|_| None).collect();
         std::thread::scope(|sc| {
@@ -880,10 +884,9 @@ fn solve_parts(
                     sc.spawn(|| {
                         let mut mine = Vec::new();
                         loop {
-                            let c = next.fetch_add(1, Ordering::Relaxed);
-                            if c >= comps.len() {
+                            let Some(&c) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
                                 break mine;
-                            }
+                            };
                             mine.push((c, solve_part(tr, x0, &comps[c], s, None, floor, crowding)));
                         }
                     })
