@@ -33,6 +33,7 @@ pub mod iteration_log;
 pub mod lg;
 pub mod model;
 pub mod nlp;
+pub mod par;
 pub mod prng;
 pub mod refine;
 pub mod rrt;

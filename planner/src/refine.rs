@@ -106,7 +106,9 @@ pub(crate) fn grid(tr: &Transcription, samples: usize) -> Vec<f64> {
 }
 
 /// Checks `trajs` (from the solution of `tr`, with node controls `controls`) on the dense grid
-/// against `sep_m` and `limits`; control points only when `refine_controls`.
+/// against `sep_m` and `limits`; control points only when `refine_controls`. The airframes and
+/// pairs on up to `threads` threads ([`crate::par::map`]); the report is the same on any number.
+#[allow(clippy::too_many_arguments)]
 pub fn dense_check(
     tr: &Transcription,
     trajs: &[Trajectory],
@@ -115,6 +117,7 @@ pub fn dense_check(
     sep_m: f64,
     samples: usize,
     refine_controls: bool,
+    threads: usize,
 ) -> DenseReport {
     let taus = grid(tr, samples);
     // Largest grid spacing: the local searches look this far on either side of a sample.
@@ -122,128 +125,40 @@ pub fn dense_check(
     let na = trajs.len();
     let tf = trajs.first().map(|t| t.tf_s()).unwrap_or(1.0);
     let t0 = trajs.first().map(|t| t.t0_s()).unwrap_or(0.0);
-    // Samples: [airframe][time] -> (p, v, u)
-    let mut pos = vec![Vec::with_capacity(taus.len()); na];
-    let mut worst_bound = String::new();
-    let mut max_bound = 0.0_f64;
+    let grid = Grid {
+        taus: &taus,
+        spacing,
+        samples,
+        t0,
+        tf,
+    };
     let mut points = Vec::new();
-    let ctl = control_check(tr, controls, limits, &taus, spacing, samples, tf - t0, t0);
+    let ctl = control_check(tr, controls, limits, &grid, threads);
     if refine_controls {
         points.extend(ctl.points);
     }
-    let nint = tr.lg.k + 1;
-    for (i, trj) in trajs.iter().enumerate() {
-        // Per (quantity, interval): worst excess and where.
-        let mut worst: Vec<(f64, f64, bool, bool)> = vec![(f64::NEG_INFINITY, 0.0, false, false); 6 * nint];
-        for (s, &tau) in taus.iter().enumerate() {
-            let t = t0 + 0.5 * (tau + 1.0) * (tf - t0);
-            let (p, v) = trj.position_velocity(t);
-            pos[i].push(p);
-            let interval = (s / samples).min(nint - 1);
-            let vals = [p[0], p[1], p[2], v[0], v[1], v[2]];
-            for (q, &v) in vals.iter().enumerate() {
-                let (lo, hi) = limits.state(q);
-                let (ex, upper) = if v > hi { (v - hi, true) } else { (lo - v, false) };
-                if ex > max_bound {
-                    max_bound = ex;
-                    worst_bound = format!(
-                        "airframe {i}: {} = {v:.6} at t = {t:.3} s outside [{lo:.6}, {hi:.6}]",
-                        QUANTITY[q]
-                    );
-                }
-                let w = &mut worst[q * nint + interval];
-                if ex > w.0 {
-                    *w = (ex, tau, upper, true);
-                }
-            }
+    // The first airframe with the largest excess names it, as one pass in airframe order would.
+    let states = crate::par::map(threads, na, |i| state_check(tr, i, &trajs[i], limits, &grid));
+    let mut worst_bound = String::new();
+    let mut max_bound = 0.0_f64;
+    let mut pos = Vec::with_capacity(na);
+    for st in states {
+        if st.max_bound > max_bound {
+            max_bound = st.max_bound;
+            worst_bound = st.worst_bound;
         }
-        let tt = |tau: f64| t0 + 0.5 * (tau + 1.0) * (tf - t0);
-        let state_of = |tau: f64, q: usize| {
-            let (p, v) = trj.position_velocity(tt(tau));
-            if q < 3 {
-                p[q]
-            } else {
-                v[q - 3]
-            }
-        };
-        for q in 0..6 {
-            for iv in 0..nint {
-                let (ex0, tau0, upper0, _) = worst[q * nint + iv];
-                if !(ex0 > -REFINE_BAND) {
-                    continue;
-                }
-                // Local search between the neighbouring samples for the largest excess.
-                let h = spacing;
-                let (lo, hi) = limits.state(q);
-                let limit0 = if upper0 { hi } else { lo };
-                let sgn = if upper0 { 1.0 } else { -1.0 };
-                let (tau, m) = golden_min((tau0 - h).max(-1.0), (tau0 + h).min(1.0), |x| {
-                    -sgn * (state_of(x, q) - limit0)
-                });
-                let ex = -m;
-                let (tau, ex) = if ex > ex0 { (tau, ex) } else { (tau0, ex0) };
-                if ex > max_bound {
-                    max_bound = ex;
-                    worst_bound = format!(
-                        "airframe {i}: {} = {:.6} at t = {:.3} s outside [{lo:.6}, {hi:.6}]",
-                        QUANTITY[q],
-                        state_of(tau, q),
-                        tt(tau)
-                    );
-                }
-                if ex <= BOUND_TOL {
-                    continue;
-                }
-                let upper = upper0;
-                let limit = limit0;
-                points.push(PointConstraint::State {
-                    i,
-                    comp: q,
-                    tau,
-                    basis: tr.lg.state_basis(tau),
-                    upper,
-                    limit,
-                });
-            }
-        }
+        points.extend(st.points);
+        pos.push(st.pos);
     }
+    let pairs: Vec<(usize, usize)> = (0..na).flat_map(|i| (i + 1..na).map(move |j| (i, j))).collect();
+    let seps = crate::par::map(threads, pairs.len(), |p| {
+        let (i, j) = pairs[p];
+        pair_check(tr, trajs, &pos, i, j, sep_m, &grid)
+    });
     let mut min_sep = f64::INFINITY;
-    for i in 0..na {
-        for j in i + 1..na {
-            let mut worst = vec![(f64::INFINITY, 0.0); nint];
-            for (s, &tau) in taus.iter().enumerate() {
-                let (a, b) = (pos[i][s], pos[j][s]);
-                let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-                min_sep = min_sep.min(d);
-                let iv = (s / samples).min(nint - 1);
-                if d < worst[iv].0 {
-                    worst[iv] = (d, tau);
-                }
-            }
-            let h = spacing;
-            for &(d0, tau0) in &worst {
-                if !(d0 < sep_m + REFINE_BAND) {
-                    continue;
-                }
-                // Local search between the neighbouring samples for the closest approach.
-                let f = |x: f64| {
-                    let t = t0 + 0.5 * (x + 1.0) * (tf - t0);
-                    let (a, b) = (trajs[i].position_velocity(t).0, trajs[j].position_velocity(t).0);
-                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-                };
-                let (tau, d) = golden_min((tau0 - h).max(-1.0), (tau0 + h).min(1.0), f);
-                let (tau, d) = if d < d0 { (tau, d) } else { (tau0, d0) };
-                min_sep = min_sep.min(d);
-                if d < sep_m {
-                    points.push(PointConstraint::Separation {
-                        i,
-                        j,
-                        tau,
-                        basis: tr.lg.state_basis(tau),
-                    });
-                }
-            }
-        }
+    for (d, pts) in seps {
+        min_sep = min_sep.min(d);
+        points.extend(pts);
     }
     DenseReport {
         min_separation_m: min_sep,
@@ -258,9 +173,172 @@ pub fn dense_check(
     }
 }
 
+/// The dense grid of one check: its times (τ), their largest spacing, the samples per node
+/// interval, and the plan's time span.
+struct Grid<'a> {
+    taus: &'a [f64],
+    spacing: f64,
+    samples: usize,
+    t0: f64,
+    tf: f64,
+}
+
+/// What the dense grid shows of one airframe's states: its positions at the grid's times, its
+/// largest bound excess (0 when all hold) and where, and its state points.
+struct StateReport {
+    pos: Vec<[f64; 3]>,
+    max_bound: f64,
+    worst_bound: String,
+    points: Vec<PointConstraint>,
+}
+
+/// The state part of [`dense_check`] for airframe `i` (trajectory `trj`): per quantity and
+/// interval the worst sample, refined by a local search, and a point where it exceeds
+/// [`BOUND_TOL`].
+fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, grid: &Grid<'_>) -> StateReport {
+    let (taus, spacing, samples, t0, tf) = (grid.taus, grid.spacing, grid.samples, grid.t0, grid.tf);
+    let nint = tr.lg.k + 1;
+    let mut pos = Vec::with_capacity(taus.len());
+    let mut worst_bound = String::new();
+    let mut max_bound = 0.0_f64;
+    let mut points = Vec::new();
+    // Per (quantity, interval): worst excess and where.
+    let mut worst: Vec<(f64, f64, bool, bool)> = vec![(f64::NEG_INFINITY, 0.0, false, false); 6 * nint];
+    for (s, &tau) in taus.iter().enumerate() {
+        let t = t0 + 0.5 * (tau + 1.0) * (tf - t0);
+        let (p, v) = trj.position_velocity(t);
+        pos.push(p);
+        let interval = (s / samples).min(nint - 1);
+        let vals = [p[0], p[1], p[2], v[0], v[1], v[2]];
+        for (q, &v) in vals.iter().enumerate() {
+            let (lo, hi) = limits.state(q);
+            let (ex, upper) = if v > hi { (v - hi, true) } else { (lo - v, false) };
+            if ex > max_bound {
+                max_bound = ex;
+                worst_bound = format!(
+                    "airframe {i}: {} = {v:.6} at t = {t:.3} s outside [{lo:.6}, {hi:.6}]",
+                    QUANTITY[q]
+                );
+            }
+            let w = &mut worst[q * nint + interval];
+            if ex > w.0 {
+                *w = (ex, tau, upper, true);
+            }
+        }
+    }
+    let tt = |tau: f64| t0 + 0.5 * (tau + 1.0) * (tf - t0);
+    let state_of = |tau: f64, q: usize| {
+        let (p, v) = trj.position_velocity(tt(tau));
+        if q < 3 {
+            p[q]
+        } else {
+            v[q - 3]
+        }
+    };
+    for q in 0..6 {
+        for iv in 0..nint {
+            let (ex0, tau0, upper0, _) = worst[q * nint + iv];
+            if !(ex0 > -REFINE_BAND) {
+                continue;
+            }
+            // Local search between the neighbouring samples for the largest excess.
+            let h = spacing;
+            let (lo, hi) = limits.state(q);
+            let limit0 = if upper0 { hi } else { lo };
+            let sgn = if upper0 { 1.0 } else { -1.0 };
+            let (tau, m) = golden_min((tau0 - h).max(-1.0), (tau0 + h).min(1.0), |x| {
+                -sgn * (state_of(x, q) - limit0)
+            });
+            let ex = -m;
+            let (tau, ex) = if ex > ex0 { (tau, ex) } else { (tau0, ex0) };
+            if ex > max_bound {
+                max_bound = ex;
+                worst_bound = format!(
+                    "airframe {i}: {} = {:.6} at t = {:.3} s outside [{lo:.6}, {hi:.6}]",
+                    QUANTITY[q],
+                    state_of(tau, q),
+                    tt(tau)
+                );
+            }
+            if ex <= BOUND_TOL {
+                continue;
+            }
+            let upper = upper0;
+            let limit = limit0;
+            points.push(PointConstraint::State {
+                i,
+                comp: q,
+                tau,
+                basis: tr.lg.state_basis(tau),
+                upper,
+                limit,
+            });
+        }
+    }
+    StateReport {
+        pos,
+        max_bound,
+        worst_bound,
+        points,
+    }
+}
+
+/// The separation part of [`dense_check`] for the pair `(i, j)` (`pos` the airframes' positions
+/// at the grid's times): the smallest distance, and a point per interval where the closest
+/// approach, refined by a local search, is below `sep_m`.
+fn pair_check(
+    tr: &Transcription,
+    trajs: &[Trajectory],
+    pos: &[Vec<[f64; 3]>],
+    i: usize,
+    j: usize,
+    sep_m: f64,
+    grid: &Grid<'_>,
+) -> (f64, Vec<PointConstraint>) {
+    let (taus, spacing, samples, t0, tf) = (grid.taus, grid.spacing, grid.samples, grid.t0, grid.tf);
+    let nint = tr.lg.k + 1;
+    let mut min_sep = f64::INFINITY;
+    let mut points = Vec::new();
+    let mut worst = vec![(f64::INFINITY, 0.0); nint];
+    for (s, &tau) in taus.iter().enumerate() {
+        let (a, b) = (pos[i][s], pos[j][s]);
+        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+        min_sep = min_sep.min(d);
+        let iv = (s / samples).min(nint - 1);
+        if d < worst[iv].0 {
+            worst[iv] = (d, tau);
+        }
+    }
+    let h = spacing;
+    for &(d0, tau0) in &worst {
+        if !(d0 < sep_m + REFINE_BAND) {
+            continue;
+        }
+        // Local search between the neighbouring samples for the closest approach.
+        let f = |x: f64| {
+            let t = t0 + 0.5 * (x + 1.0) * (tf - t0);
+            let (a, b) = (trajs[i].position_velocity(t).0, trajs[j].position_velocity(t).0);
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        let (tau, d) = golden_min((tau0 - h).max(-1.0), (tau0 + h).min(1.0), f);
+        let (tau, d) = if d < d0 { (tau, d) } else { (tau0, d0) };
+        min_sep = min_sep.min(d);
+        if d < sep_m {
+            points.push(PointConstraint::Separation {
+                i,
+                j,
+                tau,
+                basis: tr.lg.state_basis(tau),
+            });
+        }
+    }
+    (min_sep, points)
+}
+
 const QUANTITY: [&str; 6] = ["x (m)", "y (m)", "z (m)", "u (m/s)", "v (m/s)", "w (m/s)"];
 
-/// What the dense grid shows of the controls.
+/// What the dense grid shows of the controls (nothing, by default).
+#[derive(Default)]
 struct ControlReport {
     max_excess: f64,
     worst: String,
@@ -315,32 +393,55 @@ impl Recovered {
 
 /// The control part of [`dense_check`]: per airframe, interval and kind (thrust, attitude), the
 /// worst sample, refined by a local search, and a point where it exceeds [`BOUND_TOL`] between
-/// the first and the last LG point.
-#[allow(clippy::too_many_arguments)]
+/// the first and the last LG point; the airframes on up to `threads` threads.
 fn control_check(
     tr: &Transcription,
     controls: &[Vec<[f64; 4]>],
     limits: &Limits,
-    taus: &[f64],
-    spacing: f64,
-    samples: usize,
-    duration: f64,
-    t0: f64,
+    grid: &Grid<'_>,
+    threads: usize,
 ) -> ControlReport {
     let set = AttitudeSet::new(limits.tilt, limits.yaw);
+    // The grid's control bases, the same for every airframe.
+    let bases: Vec<Vec<f64>> = grid.taus.iter().map(|&tau| tr.lg.control_basis(tau)).collect();
+    let each = crate::par::map(threads, controls.len(), |i| {
+        control_check_one(tr, i, &controls[i], limits, &set, &bases, grid)
+    });
+    // The first airframe with the largest excess names it, as one pass in airframe order would.
+    let mut out = ControlReport::default();
+    for r in each {
+        if r.max_excess > out.max_excess {
+            out.max_excess = r.max_excess;
+            out.worst = r.worst;
+        }
+        if r.max_excess_ends > out.max_excess_ends {
+            out.max_excess_ends = r.max_excess_ends;
+            out.worst_ends = r.worst_ends;
+        }
+        out.points.extend(r.points);
+    }
+    out
+}
+
+/// [`control_check`] of airframe `i` with node controls `nodes` (`bases` the control bases at
+/// the grid's times).
+fn control_check_one(
+    tr: &Transcription,
+    i: usize,
+    nodes: &[[f64; 4]],
+    limits: &Limits,
+    set: &AttitudeSet,
+    bases: &[Vec<f64>],
+    grid: &Grid<'_>,
+) -> ControlReport {
+    let (taus, spacing, samples, t0, tf) = (grid.taus, grid.spacing, grid.samples, grid.t0, grid.tf);
     let (first, last) = (tr.lg.tau[0], tr.lg.tau[tr.lg.k - 1]);
     let nint = tr.lg.k + 1;
-    let mut out = ControlReport {
-        max_excess: 0.0,
-        worst: String::new(),
-        max_excess_ends: 0.0,
-        worst_ends: String::new(),
-        points: Vec::new(),
-    };
+    let mut out = ControlReport::default();
     let describe = |i: usize, tau: f64, r: &Recovered| {
         format!(
             "airframe {i} at t = {:.3} s: (phi, theta, psi, T) = ({:.5}, {:.5}, {:.5} rad, {:.4} m/s^2) against |phi|, |theta| <= {:.5}, |psi| <= {:.5} rad, T in [{:.3}, {:.3}] m/s^2",
-            t0 + 0.5 * (tau + 1.0) * duration,
+            t0 + 0.5 * (tau + 1.0) * (tf - t0),
             r.u[0],
             r.u[1],
             r.u[2],
@@ -351,90 +452,86 @@ fn control_check(
             limits.thrust_max
         )
     };
-    // The grid's control bases, the same for every airframe.
-    let bases: Vec<Vec<f64>> = taus.iter().map(|&tau| tr.lg.control_basis(tau)).collect();
-    for (i, nodes) in controls.iter().enumerate() {
-        let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
-        let yaws: Vec<f64> = nodes.iter().map(|u| u[2]).collect();
-        // Per interval and kind (0 thrust, 1 attitude): worst excess and its τ.
-        let mut worst = vec![(f64::NEG_INFINITY, 0.0); 2 * nint];
-        for (s, (&tau, b)) in taus.iter().zip(&bases).enumerate() {
-            let r = Recovered::with_basis(b, &forces, &yaws);
-            let ((thrust, _), att) = r.excess(limits);
-            let inside = tau >= first && tau <= last;
-            for (kind, ex) in [(0, thrust), (1, att)] {
-                if inside {
-                    let iv = (s / samples).min(nint - 1);
-                    let w = &mut worst[kind * nint + iv];
-                    if ex > w.0 {
-                        *w = (ex, tau);
-                    }
-                } else if ex > out.max_excess_ends {
-                    out.max_excess_ends = ex;
-                    out.worst_ends = describe(i, tau, &r);
+    let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
+    let yaws: Vec<f64> = nodes.iter().map(|u| u[2]).collect();
+    // Per interval and kind (0 thrust, 1 attitude): worst excess and its τ.
+    let mut worst = vec![(f64::NEG_INFINITY, 0.0); 2 * nint];
+    for (s, (&tau, b)) in taus.iter().zip(bases).enumerate() {
+        let r = Recovered::with_basis(b, &forces, &yaws);
+        let ((thrust, _), att) = r.excess(limits);
+        let inside = tau >= first && tau <= last;
+        for (kind, ex) in [(0, thrust), (1, att)] {
+            if inside {
+                let iv = (s / samples).min(nint - 1);
+                let w = &mut worst[kind * nint + iv];
+                if ex > w.0 {
+                    *w = (ex, tau);
                 }
+            } else if ex > out.max_excess_ends {
+                out.max_excess_ends = ex;
+                out.worst_ends = describe(i, tau, &r);
             }
         }
-        for kind in 0..2 {
-            for iv in 0..nint {
-                let (ex0, tau0) = worst[kind * nint + iv];
-                if !(ex0 > -REFINE_BAND) {
-                    continue;
-                }
-                let excess = |x: f64| {
-                    let ((thrust, _), att) = Recovered::at(tr, &forces, &yaws, x).excess(limits);
-                    if kind == 0 {
-                        thrust
-                    } else {
-                        att
-                    }
-                };
-                let (tau, m) = golden_min((tau0 - spacing).max(first), (tau0 + spacing).min(last), |x| -excess(x));
-                let (tau, ex) = if -m > ex0 { (tau, -m) } else { (tau0, ex0) };
-                let r = Recovered::at(tr, &forces, &yaws, tau);
-                if ex > out.max_excess {
-                    out.max_excess = ex;
-                    out.worst = describe(i, tau, &r);
-                }
-                if ex <= BOUND_TOL {
-                    continue;
-                }
-                let basis = tr.lg.control_basis(tau);
-                // Each point asks for the bound tightened by the excess it found (up to [`MARGIN_CAP`]
-                // of the bound): the excess of an interpolant that rides its bound slides along
-                // it from round to round, each round's point pushing its maximum a little aside,
-                // and the margin ends the slide.
-                out.points.push(if kind == 0 {
-                    let ((_, upper), _) = r.excess(limits);
-                    // T ≤ 0 holds by construction (T = −‖F‖); only the magnitude is a point.
-                    let _ = upper;
-                    let t_max = limits.thrust_min.abs();
-                    PointConstraint::Control {
-                        i,
-                        comp: 3,
-                        tau,
-                        basis,
-                        upper: false,
-                        limit: -(t_max - ex.min(MARGIN_CAP * t_max)),
-                    }
-                } else {
-                    // The direction outside the set: into it; in the set but not at the plan's
-                    // yaw there: into the attitudes at that yaw (within its bound). The margin is
-                    // in gnomonic coordinates, `d tan = (1 + tan²) dθ`.
-                    let q = limits.tilt.tan();
-                    PointConstraint::Attitude {
-                        i,
-                        tau,
-                        basis,
-                        yaw: if set.contains(r.f) {
-                            Some(r.u[2].clamp(-limits.yaw, limits.yaw))
-                        } else {
-                            None
-                        },
-                        margin: ((1.0 + q * q) * ex).min(MARGIN_CAP * q),
-                    }
-                });
+    }
+    for kind in 0..2 {
+        for iv in 0..nint {
+            let (ex0, tau0) = worst[kind * nint + iv];
+            if !(ex0 > -REFINE_BAND) {
+                continue;
             }
+            let excess = |x: f64| {
+                let ((thrust, _), att) = Recovered::at(tr, &forces, &yaws, x).excess(limits);
+                if kind == 0 {
+                    thrust
+                } else {
+                    att
+                }
+            };
+            let (tau, m) = golden_min((tau0 - spacing).max(first), (tau0 + spacing).min(last), |x| -excess(x));
+            let (tau, ex) = if -m > ex0 { (tau, -m) } else { (tau0, ex0) };
+            let r = Recovered::at(tr, &forces, &yaws, tau);
+            if ex > out.max_excess {
+                out.max_excess = ex;
+                out.worst = describe(i, tau, &r);
+            }
+            if ex <= BOUND_TOL {
+                continue;
+            }
+            let basis = tr.lg.control_basis(tau);
+            // Each point asks for the bound tightened by the excess it found (up to [`MARGIN_CAP`]
+            // of the bound): the excess of an interpolant that rides its bound slides along
+            // it from round to round, each round's point pushing its maximum a little aside,
+            // and the margin ends the slide.
+            out.points.push(if kind == 0 {
+                let ((_, upper), _) = r.excess(limits);
+                // T ≤ 0 holds by construction (T = −‖F‖); only the magnitude is a point.
+                let _ = upper;
+                let t_max = limits.thrust_min.abs();
+                PointConstraint::Control {
+                    i,
+                    comp: 3,
+                    tau,
+                    basis,
+                    upper: false,
+                    limit: -(t_max - ex.min(MARGIN_CAP * t_max)),
+                }
+            } else {
+                // The direction outside the set: into it; in the set but not at the plan's
+                // yaw there: into the attitudes at that yaw (within its bound). The margin is
+                // in gnomonic coordinates, `d tan = (1 + tan²) dθ`.
+                let q = limits.tilt.tan();
+                PointConstraint::Attitude {
+                    i,
+                    tau,
+                    basis,
+                    yaw: if set.contains(r.f) {
+                        Some(r.u[2].clamp(-limits.yaw, limits.yaw))
+                    } else {
+                        None
+                    },
+                    margin: ((1.0 + q * q) * ex).min(MARGIN_CAP * q),
+                }
+            });
         }
     }
     out

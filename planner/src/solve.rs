@@ -348,13 +348,15 @@ pub fn tf_lower_bound(scn: &Scenario, lim: &Limits) -> (f64, usize, usize) {
 /// variables; the convex method plans the thrust vector, whose yaws are chosen afterwards
 /// ([`crate::yaw`]: within each node's attitude set, vanishing at t0 by E17), `φ, θ` following
 /// from eq. 4 at those yaws; an airframe keeps its yaws in `previous` where they still realise
-/// its thrust ([`yaw::realises`]).
+/// its thrust ([`yaw::realises`]). The airframes on up to `threads` threads
+/// ([`crate::par::map`]), the result the same on any number.
 pub fn plan_controls(
     tr: &Transcription,
     x: &[f64],
     method: Method,
     samples: usize,
     previous: Option<&[Vec<[f64; 4]>]>,
+    threads: usize,
 ) -> Result<Vec<Vec<[f64; 4]>>, (usize, YawError)> {
     let k = tr.lg.k;
     let set = AttitudeSet::new(tr.limits.tilt, tr.limits.yaw);
@@ -368,54 +370,54 @@ pub fn plan_controls(
     } else {
         Vec::new()
     };
-    (0..tr.airframes())
-        .map(|i| {
-            let nodes: Vec<[f64; 4]> = (0..k).map(|kk| tr.node_values(x, i, kk).u).collect();
-            if method == Method::Nlp {
-                return Ok(nodes);
-            }
-            let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
-            // The dense grid's samples, and the attitude points the dense check has added.
-            let points = tr.extra.iter().filter_map(|pc| match pc {
-                PointConstraint::Attitude { i: a, basis, .. } if *a == i => Some(basis),
-                _ => None,
-            });
-            let samples: Vec<yaw::Sample> = between
-                .iter()
-                .chain(points)
-                .map(|b| yaw::Sample {
-                    basis: b,
-                    force: [0, 1, 2].map(|c| b.iter().zip(&forces).map(|(w, f)| w * f[c]).sum()),
-                })
-                .collect();
-            // The previous round's yaws where they still serve (an airframe a partial round held
-            // and stretched, or one whose thrust moved little), new ones otherwise: a yaw QP for
-            // yaws that still serve costs time and changes nothing the dense check sees.
-            let kept: Option<Vec<f64>> = previous
-                .map(|p| p[i].iter().map(|u| u[2]).collect::<Vec<f64>>())
-                .filter(|psi| yaw::realises(&set, &forces, tr.theta0_basis(), &samples, psi));
-            let psi = match kept {
-                Some(psi) => psi,
-                // New yaws nearest the previous round's: the attitude points the dense check adds
-                // ask for the thrust at the yaw the interpolant has there, and yaws that moved
-                // from round to round made each round's points ask at another yaw, shrinking the
-                // set round after round (docs/planner.md, stop 25).
-                None => match previous {
-                    Some(p) => {
-                        let anchor: Vec<f64> = p[i].iter().map(|u| u[2]).collect();
-                        yaw::assign_near(&set, &forces, tr.theta0_basis(), &samples, &anchor)
-                    }
-                    None => yaw::assign(&set, &forces, tr.theta0_basis(), &samples),
+    crate::par::map(threads, tr.airframes(), |i| {
+        let nodes: Vec<[f64; 4]> = (0..k).map(|kk| tr.node_values(x, i, kk).u).collect();
+        if method == Method::Nlp {
+            return Ok(nodes);
+        }
+        let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
+        // The dense grid's samples, and the attitude points the dense check has added.
+        let points = tr.extra.iter().filter_map(|pc| match pc {
+            PointConstraint::Attitude { i: a, basis, .. } if *a == i => Some(basis),
+            _ => None,
+        });
+        let samples: Vec<yaw::Sample> = between
+            .iter()
+            .chain(points)
+            .map(|b| yaw::Sample {
+                basis: b,
+                force: [0, 1, 2].map(|c| b.iter().zip(&forces).map(|(w, f)| w * f[c]).sum()),
+            })
+            .collect();
+        // The previous round's yaws where they still serve (an airframe a partial round held
+        // and stretched, or one whose thrust moved little), new ones otherwise: a yaw QP for
+        // yaws that still serve costs time and changes nothing the dense check sees.
+        let kept: Option<Vec<f64>> = previous
+            .map(|p| p[i].iter().map(|u| u[2]).collect::<Vec<f64>>())
+            .filter(|psi| yaw::realises(&set, &forces, tr.theta0_basis(), &samples, psi));
+        let psi = match kept {
+            Some(psi) => psi,
+            // New yaws nearest the previous round's: the attitude points the dense check adds
+            // ask for the thrust at the yaw the interpolant has there, and yaws that moved
+            // from round to round made each round's points ask at another yaw, shrinking the
+            // set round after round (docs/planner.md, stop 25).
+            None => match previous {
+                Some(p) => {
+                    let anchor: Vec<f64> = p[i].iter().map(|u| u[2]).collect();
+                    yaw::assign_near(&set, &forces, tr.theta0_basis(), &samples, &anchor)
                 }
-                .map_err(|e| (i, e))?,
-            };
-            Ok(forces
-                .iter()
-                .zip(psi)
-                .map(|(&f, p)| AttitudeSet::controls(f, p))
-                .collect())
-        })
-        .collect()
+                None => yaw::assign(&set, &forces, tr.theta0_basis(), &samples),
+            }
+            .map_err(|e| (i, e))?,
+        };
+        Ok(forces
+            .iter()
+            .zip(psi)
+            .map(|(&f, p)| AttitudeSet::controls(f, p))
+            .collect())
+    })
+    .into_iter()
+    .collect()
 }
 
 /// How far in τ (of [−1, 1]) from a thrust or attitude point the dense check found the
@@ -678,7 +680,14 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
         summary.status = status;
         summary.conflicts = conflicts;
         let t_dense = Instant::now();
-        let controls = match plan_controls(&tr, &x, method, scn.solver.dense_samples, last_controls.as_deref()) {
+        let controls = match plan_controls(
+            &tr,
+            &x,
+            method,
+            scn.solver.dense_samples,
+            last_controls.as_deref(),
+            opts.threads.max(1),
+        ) {
             Ok(c) => c,
             Err((i, e)) => {
                 summary.status = Status::Infeasible;
@@ -697,6 +706,7 @@ pub fn solve(scn: &Scenario, opts: &Options) -> Result<Solution, SolveError> {
             sep_plan,
             scn.solver.dense_samples,
             method == Method::Convex,
+            opts.threads.max(1),
         );
         last_controls = Some(controls);
         summary.dense_s += t_dense.elapsed().as_secs_f64();

@@ -410,3 +410,32 @@ fn the_iteration_budget_holds_over_rounds_and_repairs() {
         }
     }
 }
+
+/// On two threads (`--threads 2`: the separable rounds' parts, the plan's controls and the dense
+/// check by airframe and pair) the plan and every figure of the check are those of one thread:
+/// the parts and checks are independent and gathered in airframe order. Generated 6 airframes,
+/// seed 3 (coupled airframes, several refinement rounds), and its flight plan.
+#[test]
+fn two_threads_give_the_plan_of_one() {
+    let scn = Scenario::generated(6, 3, 20);
+    for flight in [false, true] {
+        let opts = |threads: usize| Options {
+            threads,
+            flight_margin: flight.then(|| scn.flight_margin.unwrap_or_default()),
+            ..convex()
+        };
+        let one = solve(&scn, &opts(1)).unwrap();
+        let two = solve(&scn, &opts(2)).unwrap();
+        let (a, b) = (&one.summary, &two.summary);
+        assert_eq!(a.status, Status::Converged, "{}", a.text());
+        assert_eq!(one.plan, two.plan, "flight {flight}");
+        assert_eq!(
+            (a.iterations, a.refinement_points, a.dense_min_separation_m),
+            (b.iterations, b.refinement_points, b.dense_min_separation_m)
+        );
+        assert_eq!(
+            (a.dense_max_bound_violation, a.dense_max_control_excess, &a.conflicts),
+            (b.dense_max_bound_violation, b.dense_max_control_excess, &b.conflicts)
+        );
+    }
+}
