@@ -90,7 +90,8 @@ enum Cmd {
         /// subproblem by clarabel (the plans differ at the airframes that do not set t_f).
         #[arg(long, value_enum, default_value = "separable")]
         rounds: Rounds,
-        /// Threads that solve the parts of a separable round (not with --verbose).
+        /// Threads that solve the parts of a separable round (not with --verbose), and that run the
+        /// dense check and the plan's controls by airframe; the plan is the same on any number.
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// How the trajectory starts: `flown`, at rest and level as flown (E22, E17 on the thrust
@@ -123,7 +124,8 @@ enum Cmd {
         /// How the convex method solves a round's airframes (see `solve --rounds`).
         #[arg(long, value_enum, default_value = "separable")]
         rounds: Rounds,
-        /// Threads for the parts of a separable round (see `solve --threads`).
+        /// Threads for the parts of a separable round, the dense check and the plan's controls (see
+        /// `solve --threads`).
         #[arg(long, default_value_t = 1)]
         threads: usize,
     },

@@ -80,7 +80,8 @@ pub struct Options {
     pub no_repair: bool,
     /// How the convex method solves the airframes of a round.
     pub rounds: Rounds,
-    /// Threads for the parts of a separable round (0 or 1: one).
+    /// Threads for the parts of a separable round, the dense check and the plan's controls (0 or
+    /// 1: one); the plan is the same on any number.
     pub threads: usize,
     /// How the trajectory starts (E17, E22); [`Start::Paper`] needs [`Method::Nlp`].
     pub start: Start,
