@@ -183,6 +183,13 @@ struct Grid<'a> {
     tf: f64,
 }
 
+impl Grid<'_> {
+    /// The plan's time (s) at `tau`.
+    fn time(&self, tau: f64) -> f64 {
+        self.t0 + 0.5 * (tau + 1.0) * (self.tf - self.t0)
+    }
+}
+
 /// What the dense grid shows of one airframe's states: its positions at the grid's times, its
 /// largest bound excess (0 when all hold) and where, and its state points.
 struct StateReport {
@@ -196,7 +203,7 @@ struct StateReport {
 /// interval the worst sample, refined by a local search, and a point where it exceeds
 /// [`BOUND_TOL`].
 fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, grid: &Grid<'_>) -> StateReport {
-    let (taus, spacing, samples, t0, tf) = (grid.taus, grid.spacing, grid.samples, grid.t0, grid.tf);
+    let (taus, spacing, samples) = (grid.taus, grid.spacing, grid.samples);
     let nint = tr.lg.k + 1;
     let mut pos = Vec::with_capacity(taus.len());
     let mut worst_bound = String::new();
@@ -205,7 +212,7 @@ fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, 
     // Per (quantity, interval): worst excess and where.
     let mut worst: Vec<(f64, f64, bool, bool)> = vec![(f64::NEG_INFINITY, 0.0, false, false); 6 * nint];
     for (s, &tau) in taus.iter().enumerate() {
-        let t = t0 + 0.5 * (tau + 1.0) * (tf - t0);
+        let t = grid.time(tau);
         let (p, v) = trj.position_velocity(t);
         pos.push(p);
         let interval = (s / samples).min(nint - 1);
@@ -226,9 +233,8 @@ fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, 
             }
         }
     }
-    let tt = |tau: f64| t0 + 0.5 * (tau + 1.0) * (tf - t0);
     let state_of = |tau: f64, q: usize| {
-        let (p, v) = trj.position_velocity(tt(tau));
+        let (p, v) = trj.position_velocity(grid.time(tau));
         if q < 3 {
             p[q]
         } else {
@@ -257,7 +263,7 @@ fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, 
                     "airframe {i}: {} = {:.6} at t = {:.3} s outside [{lo:.6}, {hi:.6}]",
                     QUANTITY[q],
                     state_of(tau, q),
-                    tt(tau)
+                    grid.time(tau)
                 );
             }
             if ex <= BOUND_TOL {
@@ -295,7 +301,7 @@ fn pair_check(
     sep_m: f64,
     grid: &Grid<'_>,
 ) -> (f64, Vec<PointConstraint>) {
-    let (taus, spacing, samples, t0, tf) = (grid.taus, grid.spacing, grid.samples, grid.t0, grid.tf);
+    let (taus, spacing, samples) = (grid.taus, grid.spacing, grid.samples);
     let nint = tr.lg.k + 1;
     let mut min_sep = f64::INFINITY;
     let mut points = Vec::new();
@@ -316,7 +322,7 @@ fn pair_check(
         }
         // Local search between the neighbouring samples for the closest approach.
         let f = |x: f64| {
-            let t = t0 + 0.5 * (x + 1.0) * (tf - t0);
+            let t = grid.time(x);
             let (a, b) = (trajs[i].position_velocity(t).0, trajs[j].position_velocity(t).0);
             ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
         };
@@ -434,14 +440,14 @@ fn control_check_one(
     bases: &[Vec<f64>],
     grid: &Grid<'_>,
 ) -> ControlReport {
-    let (taus, spacing, samples, t0, tf) = (grid.taus, grid.spacing, grid.samples, grid.t0, grid.tf);
+    let (taus, spacing, samples) = (grid.taus, grid.spacing, grid.samples);
     let (first, last) = (tr.lg.tau[0], tr.lg.tau[tr.lg.k - 1]);
     let nint = tr.lg.k + 1;
     let mut out = ControlReport::default();
     let describe = |i: usize, tau: f64, r: &Recovered| {
         format!(
             "airframe {i} at t = {:.3} s: (phi, theta, psi, T) = ({:.5}, {:.5}, {:.5} rad, {:.4} m/s^2) against |phi|, |theta| <= {:.5}, |psi| <= {:.5} rad, T in [{:.3}, {:.3}] m/s^2",
-            t0 + 0.5 * (tau + 1.0) * (tf - t0),
+            grid.time(tau),
             r.u[0],
             r.u[1],
             r.u[2],

@@ -393,23 +393,17 @@ pub fn plan_controls(
         // The previous round's yaws where they still serve (an airframe a partial round held
         // and stretched, or one whose thrust moved little), new ones otherwise: a yaw QP for
         // yaws that still serve costs time and changes nothing the dense check sees.
-        let kept: Option<Vec<f64>> = previous
-            .map(|p| p[i].iter().map(|u| u[2]).collect::<Vec<f64>>())
-            .filter(|psi| yaw::realises(&set, &forces, tr.theta0_basis(), &samples, psi));
-        let psi = match kept {
-            Some(psi) => psi,
+        let previous_yaws: Option<Vec<f64>> = previous.map(|p| p[i].iter().map(|u| u[2]).collect());
+        let psi = match previous_yaws {
+            Some(psi) if yaw::realises(&set, &forces, tr.theta0_basis(), &samples, &psi) => psi,
             // New yaws nearest the previous round's: the attitude points the dense check adds
             // ask for the thrust at the yaw the interpolant has there, and yaws that moved
             // from round to round made each round's points ask at another yaw, shrinking the
             // set round after round (docs/planner.md, stop 25).
-            None => match previous {
-                Some(p) => {
-                    let anchor: Vec<f64> = p[i].iter().map(|u| u[2]).collect();
-                    yaw::assign_near(&set, &forces, tr.theta0_basis(), &samples, &anchor)
-                }
-                None => yaw::assign(&set, &forces, tr.theta0_basis(), &samples),
+            Some(anchor) => {
+                yaw::assign_near(&set, &forces, tr.theta0_basis(), &samples, &anchor).map_err(|e| (i, e))?
             }
-            .map_err(|e| (i, e))?,
+            None => yaw::assign(&set, &forces, tr.theta0_basis(), &samples).map_err(|e| (i, e))?,
         };
         Ok(forces
             .iter()

@@ -34,7 +34,6 @@ use crate::iteration_log::IterationRecord;
 use crate::scenario::dist;
 use crate::status::Status;
 use crate::transcription::{Limits, PointConstraint, Transcription};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Largest node-constraint violation ([`max_node_violation`]) a merged round may have; the rounds
 /// over all airframes end at 1e-8 to 5e-7.
@@ -870,35 +869,18 @@ fn solve_parts(
 ) -> Result<Vec<Part>, ConvexResult> {
     let threads = s.part_threads.clamp(1, comps.len());
     if threads > 1 && log.is_none() {
-        // The parts are independent: each on the next free thread, with the whole budget (a
-        // part's result does not depend on its limit unless it reaches it), the sum checked after;
-        // the largest first, so that a coupled component is not left to start last (paper10's
-        // first round: three airframes in clarabel, 27 ms, beside seven of 3 ms each).
+        // The parts are independent: each on the next free thread ([`crate::par::map`]), with the
+        // whole budget (a part's result does not depend on its limit unless it reaches it), the
+        // sum checked after; the largest first, so that a coupled component is not left to start
+        // last (paper10's first round: three airframes in clarabel, 27 ms, beside seven of 3 ms).
         let mut order: Vec<usize> = (0..comps.len()).collect();
         order.sort_by_key(|&c| std::cmp::Reverse(comps[c].len()));
-        let next = AtomicUsize::new(0);
-        let mut slots: Vec<Option<Part>> = (0..comps.len()).map(|_| None).collect();
-        std::thread::scope(|sc| {
-            let workers: Vec<_> = (0..threads)
-                .map(|_| {
-                    sc.spawn(|| {
-                        let mut mine = Vec::new();
-                        loop {
-                            let Some(&c) = order.get(next.fetch_add(1, Ordering::Relaxed)) else {
-                                break mine;
-                            };
-                            mine.push((c, solve_part(tr, x0, &comps[c], s, None, floor, crowding)));
-                        }
-                    })
-                })
-                .collect();
-            for w in workers {
-                for (c, part) in w.join().expect("a thread of a separable round panicked") {
-                    slots[c] = Some(part);
-                }
-            }
+        let solved = crate::par::map(threads, comps.len(), |n| {
+            solve_part(tr, x0, &comps[order[n]], s, None, floor, crowding)
         });
-        let parts: Vec<Part> = slots.into_iter().map(|p| p.expect("every part is solved")).collect();
+        let mut by_comp: Vec<(usize, Part)> = order.into_iter().zip(solved).collect();
+        by_comp.sort_by_key(|&(c, _)| c);
+        let parts: Vec<Part> = by_comp.into_iter().map(|(_, p)| p).collect();
         if parts.iter().map(|p| p.r.iterations).sum::<usize>() > s.max_iterations {
             let mut sum = parts[0].r.clone();
             sum.iterations = s.max_iterations;
