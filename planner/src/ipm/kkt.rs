@@ -3,16 +3,16 @@
 //!
 //! `[H Aᵀ; A 0] [Δx; Δy] = [r_x; r_y]`
 //!
-//! solved by a Cholesky factorisation of `H` (regularised by a small multiple of its diagonal, only
-//! as much as it needs)
-//! and one of the Schur complement `S = A H⁻¹ Aᵀ`: `Δy = S⁻¹ (A H⁻¹ r_x − r_y)`,
-//! `Δx = H⁻¹ (r_x − Aᵀ Δy)`. Both are dense (nalgebra's Cholesky): the programs this solves have
-//! tens of variables and a handful of equalities. Up to two steps of iterative refinement against
+//! solved by a Cholesky factorisation `H = L Lᵀ` (regularised by a small multiple of its diagonal,
+//! only as much as it needs) and one of the Schur complement `S = A H⁻¹ Aᵀ = Yᵀ Y` with
+//! `Y = L⁻¹ Aᵀ`: with `u = L⁻¹ r_x`, `Δy = S⁻¹ (Yᵀ u − r_y)` and `Δx = L⁻ᵀ (u − Y Δy)`. Both are
+//! dense ([`super::dense`]): the programs this solves have tens of variables and a handful of
+//! equalities. Up to two steps of iterative refinement against
 //! the unregularised `H` recover the accuracy that an ill-conditioned `H` (near the optimum, `W⁻²`
 //! spans many orders of magnitude) and the regularisation lose, where they lost it.
 
+use super::dense;
 use super::program::{ConeBlocks, ConeProgram};
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 /// The residual, relative to the right-hand side (largest entries), below which a solve is not
 /// refined: three in four solves on paper10 are already there, and refining those changed neither
@@ -33,12 +33,14 @@ pub enum KktError {
     Equalities,
 }
 
-/// Buffers of [`Kkt::factor`] kept between the factorisations of one solve: the normal matrix
-/// and the scratch space of [`ConeProgram::normal_matrix`].
+/// Buffers of [`Kkt::factor`] kept between the factorisations of one solve: the normal matrix,
+/// the scratch space of [`ConeProgram::normal_matrix`], and the factors' storage.
 #[derive(Debug, Default)]
 pub struct KktBuffers {
     hm: Vec<f64>,
     work: Vec<f64>,
+    l: Vec<f64>,
+    y: Vec<f64>,
 }
 
 /// A factored Newton system.
@@ -47,16 +49,20 @@ pub struct Kkt {
     m: usize,
     /// The unregularised normal matrix, row-major.
     hm: Vec<f64>,
-    h: Cholesky<f64, Dyn>,
-    /// `H⁻¹ Aᵀ`, `n × m`.
-    hinv_at: DMatrix<f64>,
-    s: Option<Cholesky<f64, Dyn>>,
+    /// `L` (row-major, lower triangle) and `1 / L_ii`.
+    l: Vec<f64>,
+    l_inv_diag: Vec<f64>,
+    /// `Y = L⁻¹ Aᵀ` by columns: row `r` holds `L⁻¹ a_r` (`m × n`).
+    y: Vec<f64>,
+    /// The Cholesky factor `L_S` of `S = Yᵀ Y` (`m × m`, lower) and its `1 / diagonal`.
+    s: Vec<f64>,
+    s_inv_diag: Vec<f64>,
 }
 
 impl Kkt {
     /// Factors the system of `prog` with the cone blocks `d` (`W⁻²` per cone); `reg` is the
     /// relative regularisation of `H`'s diagonal.
-    /// The normal matrix moves from `buf` into the result; [`Kkt::recycle`] gives it back.
+    /// The buffers move from `buf` into the result; [`Kkt::recycle`] gives them back.
     pub fn factor<P: ConeProgram>(prog: &P, d: &ConeBlocks, reg: f64, buf: &mut KktBuffers) -> Result<Self, KktError> {
         let (n, m) = (prog.n(), prog.m_eq());
         let mut hm = std::mem::take(&mut buf.hm);
@@ -66,57 +72,73 @@ impl Kkt {
         // The smallest regularisation that factors: near the optimum `H`'s diagonal spans many
         // orders of magnitude, and a regularisation relative to its largest entry would swamp the
         // directions only `P` (the proximal term) holds.
-        let mut h = None;
+        let mut l = std::mem::take(&mut buf.l);
+        let mut l_inv_diag = vec![0.0; n];
+        let mut factored = false;
         for r in [reg, 1e3 * reg, 1e6 * reg] {
-            let mut hr = DMatrix::from_row_slice(n, n, &hm);
+            l.clear();
+            l.extend_from_slice(&hm);
             for j in 0..n {
-                hr[(j, j)] += r * dmax;
+                l[j * n + j] += r * dmax;
             }
-            if let Some(c) = Cholesky::new(hr) {
-                h = Some(c);
+            if dense::cholesky(&mut l, n, &mut l_inv_diag) {
+                factored = true;
                 break;
             }
         }
-        let h = h.ok_or(KktError::NormalMatrix)?;
-        // Column r of Aᵀ, then H⁻¹ on it in place (a column of the column-major matrix is a slice).
-        let mut hinv_at = DMatrix::zeros(n, m);
+        if !factored {
+            buf.hm = hm;
+            buf.l = l;
+            return Err(KktError::NormalMatrix);
+        }
+        // Row r of Y: L⁻¹ a_r (a_r = Aᵀ e_r, the r-th equality's coefficients).
+        let mut y = std::mem::take(&mut buf.y);
+        y.clear();
+        y.resize(m * n, 0.0);
         let mut e = vec![0.0; m];
         for r in 0..m {
             e.iter_mut().for_each(|x| *x = 0.0);
             e[r] = 1.0;
-            let mut col = hinv_at.column_mut(r);
-            prog.at_mul(&e, col.as_mut_slice());
-            h.solve_mut(&mut col);
+            let row = &mut y[r * n..(r + 1) * n];
+            prog.at_mul(&e, row);
+            dense::forward(&l, n, &l_inv_diag, row);
         }
-        let s = if m > 0 {
-            let mut a_hinv_at = DMatrix::zeros(m, m);
-            for r in 0..m {
-                prog.a_mul(hinv_at.column(r).as_slice(), a_hinv_at.column_mut(r).as_mut_slice());
+        let mut s = vec![0.0; m * m];
+        let mut s_inv_diag = vec![0.0; m];
+        for r in 0..m {
+            for c in 0..=r {
+                s[r * m + c] = dense::dot(&y[r * n..(r + 1) * n], &y[c * n..(c + 1) * n]);
             }
-            let sym = (&a_hinv_at + a_hinv_at.transpose()) * 0.5;
-            Some(Cholesky::new(sym).ok_or(KktError::Equalities)?)
-        } else {
-            None
-        };
+        }
+        if m > 0 && !dense::cholesky(&mut s, m, &mut s_inv_diag) {
+            buf.hm = hm;
+            buf.l = l;
+            buf.y = y;
+            return Err(KktError::Equalities);
+        }
         Ok(Self {
             n,
             m,
             hm,
-            h,
-            hinv_at,
+            l,
+            l_inv_diag,
+            y,
             s,
+            s_inv_diag,
         })
     }
 
-    /// Gives the normal matrix's storage back to `buf` for the next factorisation.
+    /// Gives the buffers back to `buf` for the next factorisation.
     pub fn recycle(self, buf: &mut KktBuffers) {
         buf.hm = self.hm;
+        buf.l = self.l;
+        buf.y = self.y;
     }
 
     /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined (at most twice) while the residual
     /// exceeds [`REFINE_TOL`] relative to the right-hand side.
     pub fn solve<P: ConeProgram>(&self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
-        self.solve_once(prog, rx, ry, dx, dy);
+        self.solve_once(rx, ry, dx, dy);
         let (n, m) = (self.n, self.m);
         let (mut ex, mut ey) = (vec![0.0; n], vec![0.0; m]);
         let (mut cx, mut cy) = (vec![0.0; n], vec![0.0; m]);
@@ -136,7 +158,7 @@ impl Kkt {
             if max_abs(&ex).max(max_abs(&ey)) <= REFINE_TOL * scale {
                 break;
             }
-            self.solve_once(prog, &ex, &ey, &mut cx, &mut cy);
+            self.solve_once(&ex, &ey, &mut cx, &mut cy);
             for j in 0..n {
                 dx[j] += cx[j];
             }
@@ -146,20 +168,26 @@ impl Kkt {
         }
     }
 
-    /// One solve with the factorisation.
-    fn solve_once<P: ConeProgram>(&self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
-        let mut v = DVector::from_column_slice(rx);
-        self.h.solve_mut(&mut v);
-        if let Some(s) = &self.s {
-            // Δy = S⁻¹ (A H⁻¹ r_x − r_y).
-            let vx: Vec<f64> = v.iter().copied().collect();
-            let mut ahr = vec![0.0; self.m];
-            prog.a_mul(&vx, &mut ahr);
-            let mut w = DVector::from_iterator(self.m, ahr.iter().zip(ry).map(|(a, r)| a - r));
-            s.solve_mut(&mut w);
-            dy.copy_from_slice(w.as_slice());
-            v -= &self.hinv_at * &w;
+    /// One solve with the factorisation (module doc).
+    fn solve_once(&self, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
+        let (n, m) = (self.n, self.m);
+        let u = &mut dx[..n];
+        u.copy_from_slice(rx);
+        dense::forward(&self.l, n, &self.l_inv_diag, u);
+        if m > 0 {
+            for r in 0..m {
+                dy[r] = dense::dot(&self.y[r * n..(r + 1) * n], u) - ry[r];
+            }
+            // S⁻¹ = L_S⁻ᵀ L_S⁻¹.
+            dense::forward(&self.s, m, &self.s_inv_diag, dy);
+            dense::backward(&self.s, m, &self.s_inv_diag, dy);
+            for r in 0..m {
+                let t = dy[r];
+                for (uj, yj) in u.iter_mut().zip(&self.y[r * n..(r + 1) * n]) {
+                    *uj -= t * yj;
+                }
+            }
         }
-        dx[..self.n].copy_from_slice(v.as_slice());
+        dense::backward(&self.l, n, &self.l_inv_diag, u);
     }
 }

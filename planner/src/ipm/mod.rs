@@ -9,11 +9,13 @@
 //! K = 20 and a handful of equalities, so its Newton system is a dense 61 × 61 normal matrix
 //! whose structure (per-axis blocks, node-local cones) its [`ConeProgram`] exploits.
 //!
-//! Roles, one file each: [`cones`] (the cones' algebra and Nesterov-Todd scaling), [`program`]
+//! Roles, one file each: [`cones`] (the cones' algebra and Nesterov-Todd scaling), [`dense`] (the
+//! dense Cholesky factor and triangular solves), [`program`]
 //! (the problem as a trait, and a general sparse implementation), [`kkt`] (the reduced Newton
 //! system), [`solver`] (the predictor-corrector iteration and its [`IpmStatus`]).
 
 pub mod cones;
+pub mod dense;
 pub mod kkt;
 pub mod program;
 pub mod solver;
