@@ -30,6 +30,49 @@ impl Cone {
     }
 }
 
+/// Consecutive cones that the iteration treats as one: a run of orthants merged into one orthant
+/// (their algebra is elementwise, so the partition changes no operation, and one loop over a run
+/// replaces a call per cone: the convex method's programs have 120 orthants of two rows in a
+/// row), or a second-order cone alone.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// Index of the run's first cone.
+    pub first: usize,
+    /// The run as one cone.
+    pub cone: Cone,
+    /// Its rows.
+    pub rows: std::ops::Range<usize>,
+}
+
+/// The runs of `cones`, in order.
+pub fn runs(cones: &[Cone]) -> Vec<Run> {
+    let mut out: Vec<Run> = Vec::new();
+    let mut at = 0;
+    for (c, cone) in cones.iter().enumerate() {
+        let d = cone.dim();
+        match (out.last_mut(), cone) {
+            (
+                Some(Run {
+                    cone: Cone::NonNegative(n),
+                    rows,
+                    ..
+                }),
+                Cone::NonNegative(_),
+            ) => {
+                *n += d;
+                rows.end += d;
+            }
+            _ => out.push(Run {
+                first: c,
+                cone: *cone,
+                rows: at..at + d,
+            }),
+        }
+        at += d;
+    }
+    out
+}
+
 /// The Nesterov-Todd scaling of one cone at `(s, z)`, a view of [`Scalings`].
 #[derive(Debug, Clone, Copy)]
 pub enum Scaling<'a> {
@@ -61,21 +104,24 @@ impl Scalings {
         }
     }
 
-    /// The scalings at `(s, z)`, both in the interior of every cone; `rows[c]` is cone `c`'s range.
-    pub fn update(&mut self, cones: &[Cone], rows: &[std::ops::Range<usize>], s: &[f64], z: &[f64]) {
-        for (c, (cone, r)) in cones.iter().zip(rows).enumerate() {
-            self.beta[c] = scaling_of(*cone, &s[r.clone()], &z[r.clone()], &mut self.data[r.clone()]);
+    /// The scalings at `(s, z)`, both in the interior of every cone, by the runs of the cones.
+    pub fn update(&mut self, runs: &[Run], s: &[f64], z: &[f64]) {
+        for run in runs {
+            let r = run.rows.clone();
+            self.beta[run.first] = scaling_of(run.cone, &s[r.clone()], &z[r.clone()], &mut self.data[r]);
         }
     }
 
-    /// Cone `c` (`cone`, rows `r`).
+    /// The scaling of `run`.
     #[inline]
-    pub fn get(&self, c: usize, cone: Cone, r: std::ops::Range<usize>) -> Scaling<'_> {
-        match cone {
-            Cone::NonNegative(_) => Scaling::NonNegative { w: &self.data[r] },
+    pub fn get(&self, run: &Run) -> Scaling<'_> {
+        match run.cone {
+            Cone::NonNegative(_) => Scaling::NonNegative {
+                w: &self.data[run.rows.clone()],
+            },
             Cone::SecondOrder(_) => Scaling::SecondOrder {
-                beta: self.beta[c],
-                v: &self.data[r],
+                beta: self.beta[run.first],
+                v: &self.data[run.rows.clone()],
             },
         }
     }

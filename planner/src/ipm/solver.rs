@@ -13,7 +13,7 @@
 //! `d_s = −λ ∘ λ`; the corrector `d_s = −λ ∘ λ − (W⁻¹ Δs_a) ∘ (W Δz_a) + σ μ e` with the centring
 //! `σ = (μ_a / μ)³` of the predictor's step. Both use one factorisation.
 
-use super::cones::{self, Cone, Scalings};
+use super::cones::{self, Cone, Run, Scalings};
 use super::kkt::{max_abs, Kkt, KktBuffers, REFINE_TOL};
 use super::program::{ConeBlocks, ConeProgram};
 
@@ -120,11 +120,10 @@ fn ranges(cones: &[Cone]) -> Vec<std::ops::Range<usize>> {
         .collect()
 }
 
-/// The program of one solve, with its cones' row ranges.
+/// The program of one solve, with its cones' runs.
 struct Newton<'a, P: ConeProgram> {
     prog: &'a P,
-    cones: &'a [Cone],
-    rng: Vec<std::ops::Range<usize>>,
+    runs: Vec<Run>,
 }
 
 /// Work buffers of [`Newton::reduced`], allocated once per solve (`n` variables, `m` cone rows).
@@ -240,8 +239,9 @@ impl<P: ConeProgram> Newton<'_, P> {
         for j in 0..m {
             e3[j] += dsl[j] + rz[j];
         }
-        for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
-            let wc = w.get(ci, *c, r.clone());
+        for run in &self.runs {
+            let (c, r) = (&run.cone, run.rows.clone());
+            let wc = w.get(run);
             wc.apply(&dz[r.clone()], &mut a[r.clone()]);
             wc.apply_inverse(&dsl[r.clone()], &mut b[r.clone()]);
             for j in r.clone() {
@@ -288,11 +288,13 @@ impl<P: ConeProgram> Newton<'_, P> {
         let (dx, dy, dz, dsl) = out;
         let n = self.prog.n();
         let Reduced { t, u, tmp, rhs, neg_ry } = red;
-        for (c, r) in self.cones.iter().zip(&self.rng) {
-            cones::divide(*c, &lambda[r.clone()], &ds[r.clone()], &mut t[r.clone()]);
+        for run in &self.runs {
+            let r = run.rows.clone();
+            cones::divide(run.cone, &lambda[r.clone()], &ds[r.clone()], &mut t[r]);
         }
-        for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
-            let wc = w.get(ci, *c, r.clone());
+        for run in &self.runs {
+            let r = run.rows.clone();
+            let wc = w.get(run);
             wc.apply_inverse(&rz[r.clone()], &mut tmp[r.clone()]);
             for j in r.clone() {
                 tmp[j] += t[j];
@@ -313,12 +315,13 @@ impl<P: ConeProgram> Newton<'_, P> {
         let gdx = u;
         gdx.iter_mut().for_each(|v| *v = 0.0);
         self.prog.g_mul(dx, gdx);
-        for (ci, (c, r)) in self.cones.iter().zip(&self.rng).enumerate() {
+        for run in &self.runs {
+            let r = run.rows.clone();
             for j in r.clone() {
                 gdx[j] += rz[j];
                 dsl[j] = -gdx[j];
             }
-            let wc = w.get(ci, *c, r.clone());
+            let wc = w.get(run);
             wc.apply_inverse(&gdx[r.clone()], &mut tmp[r.clone()]);
             for j in r.clone() {
                 tmp[j] += t[j];
@@ -330,10 +333,11 @@ impl<P: ConeProgram> Newton<'_, P> {
     /// The largest step in `(0, 1]` that keeps `s + α Δs` and `z + α Δz` in the cones.
     fn step(&self, s: &[f64], ds: &[f64], z: &[f64], dz: &[f64]) -> f64 {
         let mut a = f64::INFINITY;
-        for (c, r) in self.cones.iter().zip(&self.rng) {
+        for run in &self.runs {
+            let (c, r) = (run.cone, run.rows.clone());
             a = a
-                .min(cones::max_step(*c, &s[r.clone()], &ds[r.clone()]))
-                .min(cones::max_step(*c, &z[r.clone()], &dz[r.clone()]));
+                .min(cones::max_step(c, &s[r.clone()], &ds[r.clone()]))
+                .min(cones::max_step(c, &z[r.clone()], &dz[r]));
         }
         a
     }
@@ -353,7 +357,10 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
     let rng = ranges(cones);
     let m: usize = cones.iter().map(|c| c.dim()).sum();
     let nu: usize = cones.iter().map(|c| c.degree()).sum::<usize>().max(1);
-    let newton = Newton { prog, cones, rng };
+    let newton = Newton {
+        prog,
+        runs: cones::runs(cones),
+    };
     let mut out = IpmSolution {
         x: vec![0.0; n],
         y: vec![0.0; me],
@@ -398,7 +405,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         kkt.solve(prog, &neg_q, &vec![0.0; me], &mut wd, &mut yd);
         prog.g_mul(&wd, &mut out.z);
         kkt.recycle(&mut kbuf);
-        for (c, r) in cones.iter().zip(&newton.rng) {
+        for (c, r) in cones.iter().zip(&rng) {
             for v in [&mut out.s, &mut out.z] {
                 let a = cones::distance_to_boundary(*c, &v[r.clone()]);
                 if a >= -1e-8 {
@@ -415,7 +422,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         for j in 0..m {
             out.s[j] = prog.h()[j] - gx[j];
         }
-        for (c, r) in cones.iter().zip(&newton.rng) {
+        for (c, r) in cones.iter().zip(&rng) {
             let sv = &mut out.s[r.clone()];
             let a = cones::distance_to_boundary(*c, sv);
             if a > -MARGIN {
@@ -446,7 +453,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
     let (mut lambda, mut ds, mut tmp, mut tmp2) = (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let mut scratch = Scratch::new(n, me, m);
     let mut scalings = Scalings::for_cones(cones);
-    let mut corr = vec![0.0; cones.iter().map(|c| c.dim()).max().unwrap_or(0)];
+    let mut corr = vec![0.0; newton.runs.iter().map(|r| r.cone.dim()).max().unwrap_or(0)];
     let mut px = vec![0.0; n];
     let scale_p = 1f64.max(norm(prog.b()).hypot(norm(prog.h())));
     let scale_d = 1f64.max(norm(prog.q()));
@@ -514,19 +521,22 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             return fallback(best, out, IpmStatus::InsufficientProgress);
         }
         // Scaling and the factorisation.
-        scalings.update(cones, &newton.rng, &out.s, &out.z);
+        scalings.update(&newton.runs, &out.s, &out.z);
         let w = &scalings;
-        for (ci, (c, r)) in cones.iter().zip(&newton.rng).enumerate() {
-            let wc = w.get(ci, *c, r.clone());
-            wc.apply(&out.z[r.clone()], &mut lambda[r.clone()]);
-            wc.inverse(blocks.block_mut(ci, *c));
+        for run in &newton.runs {
+            let r = run.rows.clone();
+            let wc = w.get(run);
+            wc.apply(&out.z[r.clone()], &mut lambda[r]);
+            // A run of orthants' blocks lie one after the other, as one orthant's would.
+            wc.inverse(blocks.block_mut(run.first, run.cone));
         }
         let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
             return fallback(best, out, IpmStatus::NumericalError);
         };
         // Predictor.
-        for (c, r) in cones.iter().zip(&newton.rng) {
-            cones::product(*c, &lambda[r.clone()], &lambda[r.clone()], &mut ds[r.clone()]);
+        for run in &newton.runs {
+            let r = run.rows.clone();
+            cones::product(run.cone, &lambda[r.clone()], &lambda[r.clone()], &mut ds[r]);
         }
         ds.iter_mut().for_each(|v| *v = -*v);
         newton.direction(
@@ -546,8 +556,9 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             / nu as f64;
         let centring = (mu_a / mu).clamp(0.0, 1.0).powi(3);
         // Corrector: d_s = −λ∘λ − (W⁻¹Δs_a)∘(WΔz_a) + σ μ e.
-        for (ci, (c, r)) in cones.iter().zip(&newton.rng).enumerate() {
-            let wc = w.get(ci, *c, r.clone());
+        for run in &newton.runs {
+            let (c, r) = (&run.cone, run.rows.clone());
+            let wc = w.get(run);
             wc.apply_inverse(&dsa[r.clone()], &mut tmp[r.clone()]);
             wc.apply(&dza[r.clone()], &mut tmp2[r.clone()]);
             let corr = &mut corr[..c.dim()];
