@@ -919,7 +919,14 @@ impl ConeProgram for Condensed {
                         continue;
                     }
                     match (*ca, *cb) {
-                        (Comp::Block(_), Comp::Block(_)) => {}
+                        // A node's own entry (one nonzero in `v`): one entry of the block, here;
+                        // wider `v`s through the Gram products below.
+                        (Comp::Block(ba), Comp::Block(bb)) => {
+                            if let [v] = g.v.vals[..] {
+                                let lo = g.v.lo;
+                                hm[(ba + lo) * n + bb + lo] += w * v * v;
+                            }
+                        }
                         (Comp::Block(ba), Comp::Var(eb)) => {
                             let lo = g.v.lo;
                             for (i, vi) in g.v.vals.iter().enumerate() {
@@ -966,13 +973,15 @@ impl ConeProgram for Condensed {
     }
 }
 
-/// The Gram products of `groups` (K-vectors of length `k`): one per pair of axis blocks that a
-/// group's two components fall on, the lower block first.
+/// The Gram products of `groups` (K-vectors of length `k`) whose `v` spans more than one entry:
+/// one per pair of axis blocks that a group's two components fall on, the lower block first.
 fn grams(groups: &[Group], k: usize) -> Vec<Gram> {
     // Per pair of blocks: the rows' K-vectors, one after the other, and each row's terms.
     type Rows = (Vec<f64>, Vec<Vec<(usize, usize, usize)>>);
     let mut by: std::collections::BTreeMap<(usize, usize), Rows> = std::collections::BTreeMap::new();
-    for (gi, g) in groups.iter().enumerate() {
+    // A group whose `v` has one nonzero entry (or none) adds one entry per pair of blocks, which
+    // `normal_matrix` adds directly: a row of the product would cost `K²` for it.
+    for (gi, g) in groups.iter().enumerate().filter(|(_, g)| g.v.vals.len() > 1) {
         for (a, ca) in g.comps.iter().enumerate() {
             for (b, cb) in g.comps.iter().enumerate() {
                 let (Comp::Block(ba), Comp::Block(bb)) = (*ca, *cb) else {
