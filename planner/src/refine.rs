@@ -59,6 +59,40 @@ const MARGIN_CAP: f64 = 0.01;
 /// neighbours, so a minimum that falls between two grid samples is found too.
 pub const REFINE_BAND: f64 = 0.5;
 
+/// Whether the excess `kind` of the samples `sampled` (NaN where not sampled) could exceed
+/// [`BOUND_TOL`] between the grid's samples in `[lo, hi]`, the window of a local search: where
+/// its largest sample there, plus twice the largest change between neighbouring samples there,
+/// does (a smooth excess rises above its largest sample by less than the change between
+/// samples). Where it cannot, the search would find no point; it costs 40 evaluations of the
+/// controls, and an attitude excess is within [`REFINE_BAND`] (rad) of its bound everywhere.
+fn may_exceed(taus: &[f64], sampled: &[[f64; 2]], kind: usize, lo: f64, hi: f64) -> bool {
+    let (mut top, mut change, mut prev) = (f64::NEG_INFINITY, 0.0_f64, f64::NAN);
+    for (t, e) in taus.iter().zip(sampled) {
+        let ex = e[kind];
+        if *t < lo || *t > hi || ex.is_nan() {
+            prev = f64::NAN;
+            continue;
+        }
+        top = top.max(ex);
+        if !prev.is_nan() {
+            change = change.max((ex - prev).abs());
+        }
+        prev = ex;
+    }
+    top + 2.0 * change > BOUND_TOL
+}
+
+/// The index of the largest first entry (the first of equals; 0 for an empty slice).
+fn argmax(worst: &[(f64, f64)]) -> usize {
+    let mut at = 0;
+    for (i, w) in worst.iter().enumerate() {
+        if w.0 > worst[at].0 {
+            at = i;
+        }
+    }
+    at
+}
+
 /// Steps of [`golden_min`]: the bracket shrinks by 0.618⁴⁰ ≈ 4e-9, from two grid spacings to
 /// about 1e-10 in τ on paper10's grid, below the √ε ≈ 1e-8 to which rounding resolves a smooth
 /// maximum anyway (docs/planner.md, stop 27: 60 steps cost 2 % more of paper10's instructions).
@@ -460,12 +494,17 @@ fn control_check_one(
     };
     let forces: Vec<[f64; 3]> = nodes.iter().map(|&u| thrust_vector(u)).collect();
     let yaws: Vec<f64> = nodes.iter().map(|u| u[2]).collect();
-    // Per interval and kind (0 thrust, 1 attitude): worst excess and its τ.
+    // Per interval and kind (0 thrust, 1 attitude): worst excess and its τ; per sample between
+    // the first and the last LG point, both excesses (NaN outside).
     let mut worst = vec![(f64::NEG_INFINITY, 0.0); 2 * nint];
+    let mut sampled = vec![[f64::NAN; 2]; taus.len()];
     for (s, (&tau, b)) in taus.iter().zip(bases).enumerate() {
         let r = Recovered::with_basis(b, &forces, &yaws);
         let ((thrust, _), att) = r.excess(limits);
         let inside = tau >= first && tau <= last;
+        if inside {
+            sampled[s] = [thrust, att];
+        }
         for (kind, ex) in [(0, thrust), (1, att)] {
             if inside {
                 let iv = (s / samples).min(nint - 1);
@@ -480,9 +519,14 @@ fn control_check_one(
         }
     }
     for kind in 0..2 {
+        let top = argmax(&worst[kind * nint..(kind + 1) * nint]);
         for iv in 0..nint {
             let (ex0, tau0) = worst[kind * nint + iv];
             if !(ex0 > -REFINE_BAND) {
+                continue;
+            }
+            let (lo, hi) = ((tau0 - spacing).max(first), (tau0 + spacing).min(last));
+            if iv != top && !may_exceed(taus, &sampled, kind, lo, hi) {
                 continue;
             }
             let excess = |x: f64| {
@@ -493,7 +537,7 @@ fn control_check_one(
                     att
                 }
             };
-            let (tau, m) = golden_min((tau0 - spacing).max(first), (tau0 + spacing).min(last), |x| -excess(x));
+            let (tau, m) = golden_min(lo, hi, |x| -excess(x));
             let (tau, ex) = if -m > ex0 { (tau, -m) } else { (tau0, ex0) };
             let r = Recovered::at(tr, &forces, &yaws, tau);
             if ex > out.max_excess {
