@@ -1292,8 +1292,9 @@ mod tests {
     /// both solutions to 1e-8, and our solution, mapped back to the sparse layout, within every
     /// constraint of the sparse subproblem to 1e-6 (in the units of its scaled rows); at the
     /// straight-line guess, with refinement points of every kind and a keep-out, for a flight
-    /// plan's rate term and level end, and for two airframes crossing (separation rows between
-    /// them). Positions and velocities are not compared one by one: where
+    /// plan's rate term and level end, for two airframes crossing (separation rows between
+    /// them), and for three crossing at one point (every node pair's row: the size of part the
+    /// separable rounds give our method, `ConvexSettings::ipm_max_airframes`). Positions and velocities are not compared one by one: where
     /// no constraint binds only the weak proximal term (1e-5) fixes them, so a gap of 1e-8 leaves
     /// them free to about 3 % of their scale, in either solver.
     #[test]
@@ -1303,6 +1304,7 @@ mod tests {
         cases.push(one([0.0, 0.0, -5.0], [-60.0, 90.0, -30.0], 1e-2));
         cases.push(refined_one());
         cases.push(crossing_two());
+        cases.push(crate::convex::tests::crossing());
         for (case, tr) in cases.iter().enumerate() {
             let lay = Layout {
                 na: tr.airframes(),
@@ -1321,6 +1323,11 @@ mod tests {
                 0 => vec![SepRow::keepout(tr, &zb, &lay, &ko)],
                 3 => (0..tr.lg.k)
                     .map(|k| SepRow::linearised(tr, &zb, &lay, 0, 1, Where::Node(k)).0)
+                    .collect(),
+                4 => [(0, 1), (0, 2), (1, 2)]
+                    .into_iter()
+                    .flat_map(|(i, j)| (0..tr.lg.k).map(move |k| (i, j, k)))
+                    .map(|(i, j, k)| SepRow::linearised(tr, &zb, &lay, i, j, Where::Node(k)).0)
                     .collect(),
                 _ => Vec::new(),
             };

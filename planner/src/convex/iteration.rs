@@ -54,7 +54,10 @@ pub struct ConvexSettings {
     /// Solve the airframes of a round apart where no separation row couples them at its start,
     /// each part with a time scale of its own, merged at the largest ([`super::rounds`]); and
     /// solve a subproblem of at most `ipm_max_airframes` airframes by [`crate::ipm`] in the
-    /// condensed variables ([`super::condensed`]), clarabel where that does not end solved.
+    /// condensed variables ([`super::condensed`]), clarabel where that does not end solved. Three
+    /// by default: paper10's first round couples three airframes, whose dense normal matrix of
+    /// 181 variables our method factors in fewer instructions than clarabel's sparse one (its
+    /// density grows with the airframes: forty in one take a hundred times longer).
     /// Off in these settings' default, the coupled iteration the convex tests check; `planner
     /// solve` turns it on unless told `--rounds coupled` ([`crate::Rounds`]).
     pub separable: bool,
@@ -76,7 +79,7 @@ impl Default for ConvexSettings {
             provisional: false,
             repair_max_fraction: 0.5,
             separable: false,
-            ipm_max_airframes: 1,
+            ipm_max_airframes: 3,
             part_threads: 1,
         }
     }
