@@ -1,17 +1,29 @@
 //! Dense Cholesky factorisation and triangular solves on row-major storage, for the normal
-//! matrices of [`super::kkt`] (tens of rows).
+//! matrices of [`super::kkt`] (tens to a couple of hundred rows).
 //!
 //! Why our own: on matrices of 61 rows nalgebra's generic column operations (a view and a
 //! bounds-checked `axpy` per column pair, and an adjoint solve by strided dot products) cost
-//! about six instructions per multiply-add; here every inner loop runs over a contiguous row
-//! prefix of the row-major lower factor `L` (`H = L Lᵀ`), whose upper triangle is neither read
-//! nor written. (An outer-product form with `axpy`s along the rows cost a third more on paper10:
-//! its inner loops are as short and twice as many.)
+//! about six instructions per multiply-add; here every inner loop is a dot product over
+//! contiguous row prefixes of the row-major lower factor `L` (`H = L Lᵀ`, whose upper triangle
+//! is neither read nor written), starting where the rows' envelopes do, and runs on AVX2 and FMA
+//! where the CPU has them. (An outer-product form with `axpy`s along the rows cost a third more on
+//! paper10: its inner loops are as short and twice as many.)
 
 /// `a · b` over the shorter length, with four accumulators (the products summed in a fixed
-/// order, so the result does not depend on the caller).
-#[inline]
+/// order, so the result does not depend on the caller); with AVX2 and FMA where the CPU has them
+/// (fused multiply-adds: the last bits differ from the portable sum).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if fma::available() {
+        // SAFETY: the CPU has AVX2 and FMA (checked at run time).
+        return unsafe { fma::dot(a, b) };
+    }
+    dot_portable(a, b)
+}
+
+/// [`dot`] in baseline x86-64 (SSE2) or any other target's instructions.
+#[inline(always)]
+fn dot_portable(a: &[f64], b: &[f64]) -> f64 {
     let len = a.len().min(b.len());
     let (a, b) = (&a[..len], &b[..len]);
     let mut acc = [0.0; 4];
@@ -33,17 +45,43 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Factors the symmetric `n × n` matrix in `a` (row-major; its lower triangle is read) in place
 /// into its lower Cholesky factor `L` (`a = L Lᵀ`), row by row
 /// (`L_ij = (a_ij − L_i,<j · L_j,<j) / L_jj`, dot products of contiguous row prefixes), and
-/// writes `1 / L_ii` to `inv_diag`. `false` where a pivot is not positive (the matrix is not
-/// positive definite to working precision); `a` is then partly overwritten.
-pub fn cholesky(a: &mut [f64], n: usize, inv_diag: &mut [f64]) -> bool {
-    debug_assert!(a.len() >= n * n && inv_diag.len() >= n);
+/// writes `1 / L_ii` to `inv_diag`. A row's entries before its first nonzero stay zero in `L`
+/// (the factor keeps the matrix's envelope), so each dot product starts at the later of its two
+/// rows' first nonzeros: the normal matrices' axis blocks couple only at a node's own entry
+/// unless points between the nodes couple them. `first` is scratch space (`n` entries). `false`
+/// where a pivot is not positive (the matrix is not positive definite to working precision);
+/// `a` is then partly overwritten.
+pub fn cholesky(a: &mut [f64], n: usize, inv_diag: &mut [f64], first: &mut [usize]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if fma::available() {
+        // SAFETY: as in `dot`.
+        return unsafe { fma::cholesky(a, n, inv_diag, first) };
+    }
+    cholesky_with(a, n, inv_diag, first, dot_portable)
+}
+
+/// [`cholesky`] with the dot product `dot`.
+#[inline(always)]
+fn cholesky_with(
+    a: &mut [f64],
+    n: usize,
+    inv_diag: &mut [f64],
+    first: &mut [usize],
+    dot: impl Fn(&[f64], &[f64]) -> f64,
+) -> bool {
+    debug_assert!(a.len() >= n * n && inv_diag.len() >= n && first.len() >= n);
+    for i in 0..n {
+        first[i] = a[i * n..i * n + i].iter().position(|v| *v != 0.0).unwrap_or(i);
+    }
     for i in 0..n {
         let (done, rest) = a.split_at_mut(i * n);
         let row_i = &mut rest[..n];
-        for j in 0..i {
-            row_i[j] = (row_i[j] - dot(&row_i[..j], &done[j * n..j * n + j])) * inv_diag[j];
+        let fi = first[i];
+        for j in fi..i {
+            let f = fi.max(first[j]);
+            row_i[j] = (row_i[j] - dot(&row_i[f..j], &done[j * n + f..j * n + j])) * inv_diag[j];
         }
-        let pivot = row_i[i] - dot(&row_i[..i], &row_i[..i]);
+        let pivot = row_i[i] - dot(&row_i[fi..i], &row_i[fi..i]);
         if !(pivot > 0.0 && pivot.is_finite()) {
             return false;
         }
@@ -58,6 +96,17 @@ pub fn cholesky(a: &mut [f64], n: usize, inv_diag: &mut [f64]) -> bool {
 /// `b`'s first nonzero stay zero and are skipped (a column of `Aᵀ` is nonzero on one airframe's
 /// variables only).
 pub fn forward(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if fma::available() {
+        // SAFETY: as in `dot`.
+        return unsafe { fma::forward(l, n, inv_diag, b) };
+    }
+    forward_with(l, n, inv_diag, b, dot_portable)
+}
+
+/// [`forward`] with the dot product `dot`.
+#[inline(always)]
+fn forward_with(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64], dot: impl Fn(&[f64], &[f64]) -> f64) {
     let first = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
     for i in first..n {
         b[i] = (b[i] - dot(&l[i * n..i * n + i], &b[..i])) * inv_diag[i];
@@ -73,6 +122,61 @@ pub fn backward(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64]) {
         for (bk, lik) in b[..i].iter_mut().zip(&l[i * n..i * n + i]) {
             *bk -= lik * xi;
         }
+    }
+}
+
+/// The kernels compiled for AVX2 and FMA, chosen at run time (the planner's binaries are built
+/// for baseline x86-64, and this machine kind has both: a 256-bit fused multiply-add does four
+/// of the factorisation's multiply-adds in one instruction where SSE2 needs four for two).
+#[cfg(target_arch = "x86_64")]
+mod fma {
+    use std::arch::x86_64::*;
+
+    /// Whether the CPU has AVX2 and FMA (cached by the standard library after the first call).
+    #[inline]
+    pub fn available() -> bool {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+
+    /// [`super::dot`] with two 256-bit accumulators.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn dot(a: &[f64], b: &[f64]) -> f64 {
+        let len = a.len().min(b.len());
+        let (pa, pb) = (a.as_ptr(), b.as_ptr());
+        let (mut acc0, mut acc1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+        let mut i = 0;
+        // SAFETY (loads): `i + 8 ≤ len` (`i + 4 ≤ len` below), both slices hold `len` entries.
+        while i + 8 <= len {
+            acc0 = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(i)), _mm256_loadu_pd(pb.add(i)), acc0);
+            acc1 = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(i + 4)), _mm256_loadu_pd(pb.add(i + 4)), acc1);
+            i += 8;
+        }
+        if i + 4 <= len {
+            acc0 = _mm256_fmadd_pd(_mm256_loadu_pd(pa.add(i)), _mm256_loadu_pd(pb.add(i)), acc0);
+            i += 4;
+        }
+        let acc = _mm256_add_pd(acc0, acc1);
+        let pair = _mm_add_pd(_mm256_castpd256_pd128(acc), _mm256_extractf128_pd::<1>(acc));
+        let mut sum = _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)));
+        while i < len {
+            sum = a[i].mul_add(b[i], sum);
+            i += 1;
+        }
+        sum
+    }
+
+    /// [`super::cholesky`] on these kernels.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn cholesky(a: &mut [f64], n: usize, inv_diag: &mut [f64], first: &mut [usize]) -> bool {
+        // SAFETY: this function runs only where `dot`'s features are present.
+        super::cholesky_with(a, n, inv_diag, first, |x, y| unsafe { dot(x, y) })
+    }
+
+    /// [`super::forward`] on these kernels.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn forward(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64]) {
+        // SAFETY: as in `cholesky`.
+        super::forward_with(l, n, inv_diag, b, |x, y| unsafe { dot(x, y) })
     }
 }
 
@@ -104,8 +208,8 @@ mod tests {
         for &n in &[1usize, 2, 3, 4, 5, 7, 8, 14, 31, 61, 200] {
             let a = spd(&mut rng, n);
             let mut l = a.clone();
-            let mut inv = vec![0.0; n];
-            assert!(cholesky(&mut l, n, &mut inv), "n {n}");
+            let (mut inv, mut first) = (vec![0.0; n], vec![0; n]);
+            assert!(cholesky(&mut l, n, &mut inv, &mut first), "n {n}");
             let reference = nalgebra::Cholesky::new(DMatrix::from_row_slice(n, n, &a)).expect("SPD");
             let lr = reference.l();
             let scale = lr.amax();
@@ -128,17 +232,57 @@ mod tests {
         }
     }
 
+    /// The portable kernels, which run where the CPU lacks AVX2 or FMA, agree with those this
+    /// CPU runs (the fused ones here if it has them) on random SPD matrices to 1e-12 relative,
+    /// and their dot products on random vectors of every length up to 70 to 1e-14.
+    #[test]
+    fn portable_and_fused_kernels_agree() {
+        let mut rng = SplitMix64::new(9);
+        for len in 0..70 {
+            let a: Vec<f64> = (0..len).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let b: Vec<f64> = (0..len).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let scale: f64 = a.iter().zip(&b).map(|(x, y)| (x * y).abs()).sum::<f64>().max(1e-300);
+            assert!(
+                (dot(&a, &b) - dot_portable(&a, &b)).abs() <= 1e-14 * scale,
+                "length {len}"
+            );
+        }
+        for &n in &[3usize, 17, 61, 190] {
+            let a = spd(&mut rng, n);
+            let (mut l1, mut l2) = (a.clone(), a.clone());
+            let (mut inv1, mut inv2, mut first) = (vec![0.0; n], vec![0.0; n], vec![0; n]);
+            assert!(cholesky(&mut l1, n, &mut inv1, &mut first));
+            assert!(cholesky_with(&mut l2, n, &mut inv2, &mut first, dot_portable));
+            let scale = l2.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            for i in 0..n {
+                for j in 0..=i {
+                    assert!(
+                        (l1[i * n + j] - l2[i * n + j]).abs() <= 1e-12 * scale,
+                        "n {n}: L[{i}][{j}]"
+                    );
+                }
+            }
+            let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let (mut x1, mut x2) = (b.clone(), b.clone());
+            forward(&l1, n, &inv1, &mut x1);
+            forward_with(&l2, n, &inv2, &mut x2, dot_portable);
+            for i in 0..n {
+                assert!((x1[i] - x2[i]).abs() <= 1e-10 * (1.0 + x2[i].abs()), "n {n}: y[{i}]");
+            }
+        }
+    }
+
     /// A matrix that is not positive definite is refused: a negative pivot (an indefinite
     /// matrix), a zero one (singular), and a NaN entry.
     #[test]
     fn not_positive_definite_is_refused() {
-        let mut inv = vec![0.0; 2];
+        let (mut inv, mut first) = (vec![0.0; 2], vec![0; 2]);
         let mut indefinite = vec![1.0, 2.0, 2.0, 1.0];
-        assert!(!cholesky(&mut indefinite, 2, &mut inv));
+        assert!(!cholesky(&mut indefinite, 2, &mut inv, &mut first));
         let mut singular = vec![1.0, 1.0, 1.0, 1.0];
-        assert!(!cholesky(&mut singular, 2, &mut inv));
+        assert!(!cholesky(&mut singular, 2, &mut inv, &mut first));
         let mut nan = vec![1.0, 0.0, 0.0, f64::NAN];
-        assert!(!cholesky(&mut nan, 2, &mut inv));
+        assert!(!cholesky(&mut nan, 2, &mut inv, &mut first));
     }
 
     /// `dot` sums every product, whatever the length's remainder by four.

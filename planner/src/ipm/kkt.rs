@@ -74,6 +74,7 @@ impl Kkt {
         // directions only `P` (the proximal term) holds.
         let mut l = std::mem::take(&mut buf.l);
         let mut l_inv_diag = vec![0.0; n];
+        let mut first = vec![0; n.max(m)];
         let mut factored = false;
         for r in [reg, 1e3 * reg, 1e6 * reg] {
             l.clear();
@@ -81,7 +82,7 @@ impl Kkt {
             for j in 0..n {
                 l[j * n + j] += r * dmax;
             }
-            if dense::cholesky(&mut l, n, &mut l_inv_diag) {
+            if dense::cholesky(&mut l, n, &mut l_inv_diag, &mut first) {
                 factored = true;
                 break;
             }
@@ -110,7 +111,7 @@ impl Kkt {
                 s[r * m + c] = dense::dot(&y[r * n..(r + 1) * n], &y[c * n..(c + 1) * n]);
             }
         }
-        if m > 0 && !dense::cholesky(&mut s, m, &mut s_inv_diag) {
+        if m > 0 && !dense::cholesky(&mut s, m, &mut s_inv_diag, &mut first) {
             buf.hm = hm;
             buf.l = l;
             buf.y = y;
