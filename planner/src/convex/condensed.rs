@@ -135,6 +135,13 @@ pub(super) struct Condensed {
     /// normal matrix's scratch beside the groups' `M` and a `K × K` block.
     ct_len: usize,
     vtw_len: usize,
+    /// The separation rows between two airframes (each its group's first row), the groups they
+    /// are the first rows of, and per group whether it is one: the Newton system takes those
+    /// rows as a low-rank update ([`ConeProgram::low_rank_rows`]), so that the normal matrix
+    /// keeps the airframes' blocks apart.
+    low_rank: Vec<usize>,
+    low_rank_groups: Vec<usize>,
+    coupling: Vec<bool>,
 }
 
 /// The terms `Σ_g w_g v_g v_gᵀ` of the normal matrix on one pair of axis blocks `(ba, bb)`,
@@ -247,6 +254,9 @@ impl Condensed {
             grams: Vec::new(),
             ct_len: 0,
             vtw_len: 0,
+            low_rank: Vec::new(),
+            low_rank_groups: Vec::new(),
+            coupling: Vec::new(),
         };
         let is = me.is();
         let node_basis = |kk: usize| {
@@ -576,6 +586,9 @@ impl Condensed {
             }
             comps.push(Comp::Var(e));
             cm.push(1.0);
+            if partner.is_some() {
+                me.low_rank_groups.push(me.groups.len());
+            }
             let qd = comps.len();
             let mut second = vec![0.0; qd];
             second[qd - 1] = 1.0;
@@ -686,7 +699,12 @@ impl Condensed {
                 at += lc.cone.dim();
             }
         }
-        me.grams = grams(&me.groups, k);
+        me.coupling = vec![false; me.groups.len()];
+        for &g in &me.low_rank_groups {
+            me.coupling[g] = true;
+            me.low_rank.push(me.row0[g]);
+        }
+        me.grams = grams(&me.groups, &me.coupling, k);
         me.ct_len = me
             .groups
             .iter()
@@ -828,6 +846,25 @@ impl ConeProgram for Condensed {
             self.local_t(g, &t, out);
         }
     }
+    fn low_rank_rows(&self) -> &[usize] {
+        &self.low_rank
+    }
+    fn g_row(&self, r: usize, out: &mut [f64]) {
+        let Ok(at) = self.low_rank.binary_search(&r) else {
+            // Any other row, as the trait's default has it.
+            let mut e = vec![0.0; self.h.len()];
+            e[r] = 1.0;
+            return self.gt_mul(&e, out);
+        };
+        let g = &self.groups[self.low_rank_groups[at]];
+        let qd = g.comps.len();
+        // G = −C B: the row is −Bᵀ c₀ (c₀ the cone's first row of C).
+        let mut t = [0.0; QMAX];
+        for j in 0..qd {
+            t[j] = -g.cones[0].cm[j];
+        }
+        self.local_t(g, &t, out);
+    }
     /// The separation rows' slacks `e` where their dual residual vanishes: with no quadratic
     /// term on `e`, that residual is `q_e − a₀ z_row − a₁ z_e` (`a₀`, `a₁` the scaled
     /// coefficients of `e` in its row and in `e ≥ 0`), which the generic `z = μ s⁻¹` leaves near
@@ -899,7 +936,10 @@ impl ConeProgram for Condensed {
                         }
                     }
                 }
-                for a in 0..dim {
+                // A separation row between airframes (its cone's first row) is the Newton
+                // system's low-rank update, not a term here.
+                let from = usize::from(self.coupling[gi]);
+                for a in from..dim {
                     for i in 0..qd {
                         let ca = ct[a * qd + i];
                         if ca == 0.0 {
@@ -975,13 +1015,18 @@ impl ConeProgram for Condensed {
 
 /// The Gram products of `groups` (K-vectors of length `k`) whose `v` spans more than one entry:
 /// one per pair of axis blocks that a group's two components fall on, the lower block first.
-fn grams(groups: &[Group], k: usize) -> Vec<Gram> {
+fn grams(groups: &[Group], coupling: &[bool], k: usize) -> Vec<Gram> {
     // Per pair of blocks: the rows' K-vectors, one after the other, and each row's terms.
     type Rows = (Vec<f64>, Vec<Vec<(usize, usize, usize)>>);
     let mut by: std::collections::BTreeMap<(usize, usize), Rows> = std::collections::BTreeMap::new();
     // A group whose `v` has one nonzero entry (or none) adds one entry per pair of blocks, which
     // `normal_matrix` adds directly: a row of the product would cost `K²` for it.
-    for (gi, g) in groups.iter().enumerate().filter(|(_, g)| g.v.vals.len() > 1) {
+    // A separation row between airframes adds no block term either (`Condensed::low_rank`).
+    for (gi, g) in groups
+        .iter()
+        .enumerate()
+        .filter(|(gi, g)| g.v.vals.len() > 1 && !coupling[*gi])
+    {
         for (a, ca) in g.comps.iter().enumerate() {
             for (b, cb) in g.comps.iter().enumerate() {
                 let (Comp::Block(ba), Comp::Block(bb)) = (*ca, *cb) else {
@@ -1105,9 +1150,10 @@ mod tests {
 
     /// The normal matrix from the groups' Gram products against `P + Σ_c (V_c G_c)ᵀ (V_c G_c)`
     /// formed column by column from `p_mul` and `g_mul` (`V_c` the cone's block: a diagonal for an
-    /// orthant, a dense square for a second-order cone), with random blocks: one airframe with
-    /// refinement points of every kind, and two airframes with node separation rows (the Gram
-    /// products across two airframes' blocks), to 1e-12 of the largest entry.
+    /// orthant, a dense square for a second-order cone) over every row but the low-rank ones, with
+    /// random blocks: one airframe with refinement points of every kind, and two airframes with
+    /// node separation rows, to 1e-12 of the largest entry; the low-rank rows are the separation
+    /// rows between the airframes, and `g_row` gives each as `g_mul`'s columns do.
     #[test]
     fn the_normal_matrix_matches_the_rows_it_sums() {
         let mut rng = crate::prng::SplitMix64::new(7);
@@ -1166,6 +1212,10 @@ mod tests {
                     }
                 }
                 for a in 0..d {
+                    // The low-rank rows are the Newton system's, not the normal matrix's.
+                    if prog.low_rank_rows().contains(&(row0 + a)) {
+                        continue;
+                    }
                     for i in 0..n {
                         for j in 0..n {
                             reference[i * n + j] += vg[a * n + i] * vg[a * n + j];
@@ -1173,6 +1223,19 @@ mod tests {
                     }
                 }
                 row0 += d;
+            }
+            // Those rows are the separation rows between airframes, and `g_row` gives them.
+            let between = seps.iter().filter(|r| matches!(r.j, Partner::Airframe(_))).count();
+            assert_eq!(prog.low_rank_rows().len(), between, "case {case}");
+            for &r in prog.low_rank_rows() {
+                let mut row = vec![0.0; n];
+                prog.g_row(r, &mut row);
+                for j in 0..n {
+                    assert!(
+                        (row[j] - g[r * n + j]).abs() <= 1e-14 * (1.0 + g[r * n + j].abs()),
+                        "case {case}: row {r}"
+                    );
+                }
             }
             let scale = reference.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
             let worst = hm

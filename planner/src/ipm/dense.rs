@@ -92,34 +92,43 @@ fn cholesky_with(
     true
 }
 
-/// `b ← L⁻¹ b` (forward substitution, by dot products along rows of `L`). The entries before
-/// `b`'s first nonzero stay zero and are skipped (a column of `Aᵀ` is nonzero on one airframe's
-/// variables only).
-pub fn forward(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64]) {
+/// `b ← L⁻¹ b` (forward substitution, by dot products along rows of `L`), `first` the rows'
+/// first nonzero columns ([`cholesky`]'s). The entries before `b`'s first nonzero stay zero
+/// and are skipped (a column of `Aᵀ` is nonzero on one airframe's variables only).
+pub fn forward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if fma::available() {
         // SAFETY: as in `dot`.
-        return unsafe { fma::forward(l, n, inv_diag, b) };
+        return unsafe { fma::forward(l, n, inv_diag, first, b) };
     }
-    forward_with(l, n, inv_diag, b, dot_portable)
+    forward_with(l, n, inv_diag, first, b, dot_portable)
 }
 
 /// [`forward`] with the dot product `dot`.
 #[inline(always)]
-fn forward_with(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64], dot: impl Fn(&[f64], &[f64]) -> f64) {
-    let first = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
-    for i in first..n {
-        b[i] = (b[i] - dot(&l[i * n..i * n + i], &b[..i])) * inv_diag[i];
+fn forward_with(
+    l: &[f64],
+    n: usize,
+    inv_diag: &[f64],
+    first: &[usize],
+    b: &mut [f64],
+    dot: impl Fn(&[f64], &[f64]) -> f64,
+) {
+    let start = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
+    for i in start..n {
+        let f = first[i].max(start);
+        b[i] = (b[i] - dot(&l[i * n + f..i * n + i], &b[f..i])) * inv_diag[i];
     }
 }
 
 /// `b ← L⁻ᵀ b` (backward substitution, as an update of the entries above by each solved one, so
-/// that it runs along rows of `L`).
-pub fn backward(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64]) {
+/// that it runs along rows of `L`, from their first nonzeros `first`).
+pub fn backward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64]) {
     for i in (0..n).rev() {
         let xi = b[i] * inv_diag[i];
         b[i] = xi;
-        for (bk, lik) in b[..i].iter_mut().zip(&l[i * n..i * n + i]) {
+        let f = first[i];
+        for (bk, lik) in b[f..i].iter_mut().zip(&l[i * n + f..i * n + i]) {
             *bk -= lik * xi;
         }
     }
@@ -174,9 +183,9 @@ mod fma {
 
     /// [`super::forward`] on these kernels.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn forward(l: &[f64], n: usize, inv_diag: &[f64], b: &mut [f64]) {
+    pub unsafe fn forward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64]) {
         // SAFETY: as in `cholesky`.
-        super::forward_with(l, n, inv_diag, b, |x, y| unsafe { dot(x, y) })
+        super::forward_with(l, n, inv_diag, first, b, |x, y| unsafe { dot(x, y) })
     }
 }
 
@@ -221,8 +230,8 @@ mod tests {
             }
             let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
             let mut x = b.clone();
-            forward(&l, n, &inv, &mut x);
-            backward(&l, n, &inv, &mut x);
+            forward(&l, n, &inv, &first, &mut x);
+            backward(&l, n, &inv, &first, &mut x);
             let xr = reference.solve(&DVector::from_column_slice(&b));
             for i in 0..n {
                 let r: f64 = (0..n).map(|j| a[i * n + j] * x[j]).sum::<f64>() - b[i];
@@ -264,11 +273,56 @@ mod tests {
             }
             let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
             let (mut x1, mut x2) = (b.clone(), b.clone());
-            forward(&l1, n, &inv1, &mut x1);
-            forward_with(&l2, n, &inv2, &mut x2, dot_portable);
+            forward(&l1, n, &inv1, &first, &mut x1);
+            forward_with(&l2, n, &inv2, &first, &mut x2, dot_portable);
             for i in 0..n {
                 assert!((x1[i] - x2[i]).abs() <= 1e-10 * (1.0 + x2[i].abs()), "n {n}: y[{i}]");
             }
+        }
+    }
+
+    /// A block-diagonal SPD matrix with a dense last row and column (a coupled program's normal
+    /// matrix: the airframes' blocks, then σ), whose factor keeps the envelope: it matches
+    /// nalgebra's to 1e-12, and `L⁻ᵀ L⁻¹ b` solves the system to 1e-10.
+    #[test]
+    fn an_arrow_matrix_keeps_its_envelope() {
+        let mut rng = SplitMix64::new(21);
+        let (blocks, size) = (3, 12);
+        let n = blocks * size + 1;
+        let mut a = vec![0.0; n * n];
+        for b in 0..blocks {
+            let blk = spd(&mut rng, size);
+            for i in 0..size {
+                for j in 0..size {
+                    a[(b * size + i) * n + b * size + j] = blk[i * size + j];
+                }
+            }
+        }
+        for j in 0..n - 1 {
+            let v = rng.uniform(-0.3, 0.3);
+            a[(n - 1) * n + j] = v;
+            a[j * n + n - 1] = v;
+        }
+        a[(n - 1) * n + n - 1] = 10.0;
+        let mut l = a.clone();
+        let (mut inv, mut first) = (vec![0.0; n], vec![0; n]);
+        assert!(cholesky(&mut l, n, &mut inv, &mut first));
+        assert_eq!(first[size], size, "the second block's first row starts at its block");
+        let lr = nalgebra::Cholesky::new(DMatrix::from_row_slice(n, n, &a))
+            .expect("SPD")
+            .l();
+        for i in 0..n {
+            for j in 0..=i {
+                assert!((l[i * n + j] - lr[(i, j)]).abs() < 1e-12 * lr.amax(), "L[{i}][{j}]");
+            }
+        }
+        let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+        let mut x = b.clone();
+        forward(&l, n, &inv, &first, &mut x);
+        backward(&l, n, &inv, &first, &mut x);
+        for i in 0..n {
+            let r: f64 = (0..n).map(|j| a[i * n + j] * x[j]).sum::<f64>() - b[i];
+            assert!(r.abs() < 1e-10, "residual {r} in row {i}");
         }
     }
 

@@ -3,14 +3,21 @@
 //!
 //! `[H Aᵀ; A 0] [Δx; Δy] = [r_x; r_y]`
 //!
-//! solved by a Cholesky factorisation `H = L Lᵀ` (regularised by a small multiple of its diagonal,
-//! only as much as it needs) and one of the Schur complement `S = A H⁻¹ Aᵀ = Yᵀ Y` with
-//! `Y = L⁻¹ Aᵀ`: with `u = L⁻¹ r_x`, `Δy = S⁻¹ (Yᵀ u − r_y)` and `Δx = L⁻ᵀ (u − Y Δy)`. Both are
-//! dense ([`super::dense`]): the programs this solves have tens of variables and a handful of
-//! equalities. Up to two steps of iterative refinement against
-//! the unregularised `H` recover the accuracy that an ill-conditioned `H` (near the optimum, `W⁻²`
-//! spans many orders of magnitude) and the regularisation lose, where they lost it.
+//! `H = H_D + U Uᵀ`: `H_D` from [`ConeProgram::normal_matrix`], and one column `uᵣ = W⁻¹ᵣ gᵣ` of
+//! `U` per row `r` the program names low-rank ([`ConeProgram::low_rank_rows`]: the separation
+//! rows between airframes, without which `H_D` keeps the airframes' blocks apart). With
+//! `Δv = Uᵀ Δx` as unknowns beside `Δy`, and `C = [U Aᵀ]`, the system is
+//! `(Cᵀ H_D⁻¹ C + diag(I, 0)) (Δv, Δy) = Cᵀ H_D⁻¹ r_x − (0, r_y)`, `Δx = H_D⁻¹ (r_x − C (Δv, Δy))`,
+//! solved by a Cholesky factorisation `H_D = L Lᵀ` (regularised by a small multiple of its
+//! diagonal, only as much as it needs) and one of `S = Yᵀ Y + diag(I, 0)` with `Y = L⁻¹ C`:
+//! with `u = L⁻¹ r_x`, `(Δv, Δy) = S⁻¹ (Yᵀ u − (0, r_y))` and `Δx = L⁻ᵀ (u − Y (Δv, Δy))`. Both
+//! are dense ([`super::dense`]), on the envelope of `H_D` (block-diagonal over the airframes of a
+//! coupled program but for `σ` and the slacks, which come last). Up to two steps of iterative
+//! refinement against the unregularised `H` recover the accuracy that an ill-conditioned `H`
+//! (near the optimum, `W⁻²` spans many orders of magnitude) and the regularisation lose, where
+//! they lost it.
 
+use super::cones::Cone;
 use super::dense;
 use super::program::{ConeBlocks, ConeProgram};
 
@@ -46,17 +53,43 @@ pub struct KktBuffers {
 /// A factored Newton system.
 pub struct Kkt {
     n: usize,
+    /// Equalities, and low-rank columns of `U`.
     m: usize,
-    /// The unregularised normal matrix, row-major.
+    p: usize,
+    /// `H_D`, unregularised, row-major.
     hm: Vec<f64>,
-    /// `L` (row-major, lower triangle) and `1 / L_ii`.
+    /// `L` (row-major, lower triangle), `1 / L_ii`, and each row's first nonzero column.
     l: Vec<f64>,
     l_inv_diag: Vec<f64>,
-    /// `Y = L⁻¹ Aᵀ` by columns: row `r` holds `L⁻¹ a_r` (`m × n`).
+    l_first: Vec<usize>,
+    /// `U`'s columns as rows (`p × n`).
+    u: Vec<f64>,
+    /// `Y = L⁻¹ C` by columns: row `k` holds `L⁻¹ c_k` (`(p + m) × n`), nonzero in `y_span[k]`.
     y: Vec<f64>,
-    /// The Cholesky factor `L_S` of `S = Yᵀ Y` (`m × m`, lower) and its `1 / diagonal`.
+    y_span: Vec<(usize, usize)>,
+    /// The Cholesky factor `L_S` of `S` (`(p + m)²`, lower), `1 / diagonal`, first nonzeros.
     s: Vec<f64>,
     s_inv_diag: Vec<f64>,
+    s_first: Vec<usize>,
+}
+
+/// The orthant entries of `d` (one per row of an orthant) at the rows `rows` (increasing) of the
+/// program whose cones are `cones`.
+fn orthant_entries(cones: &[Cone], d: &ConeBlocks, rows: &[usize]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(rows.len());
+    let (mut c, mut r0) = (0, 0);
+    for &r in rows {
+        while r >= r0 + cones[c].dim() {
+            r0 += cones[c].dim();
+            c += 1;
+        }
+        debug_assert!(
+            matches!(cones[c], Cone::NonNegative(_)),
+            "a low-rank row lies in an orthant"
+        );
+        out.push(d.block(c, cones[c])[r - r0]);
+    }
+    out
 }
 
 impl Kkt {
@@ -74,7 +107,7 @@ impl Kkt {
         // directions only `P` (the proximal term) holds.
         let mut l = std::mem::take(&mut buf.l);
         let mut l_inv_diag = vec![0.0; n];
-        let mut first = vec![0; n.max(m)];
+        let mut first = vec![0; n];
         let mut factored = false;
         for r in [reg, 1e3 * reg, 1e6 * reg] {
             l.clear();
@@ -92,26 +125,48 @@ impl Kkt {
             buf.l = l;
             return Err(KktError::NormalMatrix);
         }
-        // Row r of Y: L⁻¹ a_r (a_r = Aᵀ e_r, the r-th equality's coefficients).
+        // The columns of C: U's (W⁻¹ᵣ gᵣ), then Aᵀ's (a_r = Aᵀ e_r).
+        let low = prog.low_rank_rows();
+        let p = low.len();
+        let k = p + m;
+        let mut u = vec![0.0; p * n];
+        for ((t, &r), w) in low.iter().enumerate().zip(orthant_entries(prog.cones(), d, low)) {
+            let col = &mut u[t * n..(t + 1) * n];
+            prog.g_row(r, col);
+            col.iter_mut().for_each(|v| *v *= w);
+        }
         let mut y = std::mem::take(&mut buf.y);
         y.clear();
-        y.resize(m * n, 0.0);
+        y.resize(k * n, 0.0);
+        y[..p * n].copy_from_slice(&u);
         let mut e = vec![0.0; m];
         for r in 0..m {
             e.iter_mut().for_each(|x| *x = 0.0);
             e[r] = 1.0;
-            let row = &mut y[r * n..(r + 1) * n];
-            prog.at_mul(&e, row);
-            dense::forward(&l, n, &l_inv_diag, row);
+            prog.at_mul(&e, &mut y[(p + r) * n..(p + r + 1) * n]);
         }
-        let mut s = vec![0.0; m * m];
-        let mut s_inv_diag = vec![0.0; m];
-        for r in 0..m {
-            for c in 0..=r {
-                s[r * m + c] = dense::dot(&y[r * n..(r + 1) * n], &y[c * n..(c + 1) * n]);
+        let mut y_span = Vec::with_capacity(k);
+        for row in y.chunks_exact_mut(n) {
+            dense::forward(&l, n, &l_inv_diag, &first, row);
+            let lo = row.iter().position(|v| *v != 0.0).unwrap_or(n);
+            let hi = row.iter().rposition(|v| *v != 0.0).map_or(lo, |h| h + 1);
+            y_span.push((lo, hi));
+        }
+        let mut s = vec![0.0; k * k];
+        let mut s_inv_diag = vec![0.0; k];
+        let mut s_first = vec![0; k];
+        for a in 0..k {
+            for b in 0..=a {
+                let (lo, hi) = (y_span[a].0.max(y_span[b].0), y_span[a].1.min(y_span[b].1));
+                if lo < hi {
+                    s[a * k + b] = dense::dot(&y[a * n + lo..a * n + hi], &y[b * n + lo..b * n + hi]);
+                }
+            }
+            if a < p {
+                s[a * k + a] += 1.0;
             }
         }
-        if m > 0 && !dense::cholesky(&mut s, m, &mut s_inv_diag, &mut first) {
+        if k > 0 && !dense::cholesky(&mut s, k, &mut s_inv_diag, &mut s_first) {
             buf.hm = hm;
             buf.l = l;
             buf.y = y;
@@ -120,12 +175,17 @@ impl Kkt {
         Ok(Self {
             n,
             m,
+            p,
             hm,
             l,
             l_inv_diag,
+            l_first: first,
+            u,
             y,
+            y_span,
             s,
             s_inv_diag,
+            s_first,
         })
     }
 
@@ -147,8 +207,13 @@ impl Kkt {
         for _ in 0..2 {
             // Residual of [H Aᵀ; A 0] [dx; dy] = [r_x; r_y].
             for r in 0..n {
-                let row = &self.hm[r * n..(r + 1) * n];
-                ex[r] = rx[r] - row.iter().zip(dx.iter()).map(|(h, x)| h * x).sum::<f64>();
+                ex[r] = rx[r] - dense::dot(&self.hm[r * n..(r + 1) * n], dx);
+            }
+            for col in self.u.chunks_exact(n) {
+                let t = dense::dot(col, dx);
+                for (e, c) in ex.iter_mut().zip(col) {
+                    *e -= t * c;
+                }
             }
             let neg_dy: Vec<f64> = dy.iter().map(|v| -v).collect();
             prog.at_mul(&neg_dy, &mut ex);
@@ -171,24 +236,37 @@ impl Kkt {
 
     /// One solve with the factorisation (module doc).
     fn solve_once(&self, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
-        let (n, m) = (self.n, self.m);
+        let (n, p, k) = (self.n, self.p, self.p + self.m);
         let u = &mut dx[..n];
         u.copy_from_slice(rx);
-        dense::forward(&self.l, n, &self.l_inv_diag, u);
-        if m > 0 {
-            for r in 0..m {
-                dy[r] = dense::dot(&self.y[r * n..(r + 1) * n], u) - ry[r];
-            }
-            // S⁻¹ = L_S⁻ᵀ L_S⁻¹.
-            dense::forward(&self.s, m, &self.s_inv_diag, dy);
-            dense::backward(&self.s, m, &self.s_inv_diag, dy);
-            for r in 0..m {
-                let t = dy[r];
-                for (uj, yj) in u.iter_mut().zip(&self.y[r * n..(r + 1) * n]) {
-                    *uj -= t * yj;
+        dense::forward(&self.l, n, &self.l_inv_diag, &self.l_first, u);
+        if k > 0 {
+            // (Δv, Δy) = S⁻¹ (Yᵀ u − (0, r_y)), S⁻¹ = L_S⁻ᵀ L_S⁻¹.
+            let mut t: Vec<f64> = (0..k)
+                .map(|a| {
+                    let (lo, hi) = self.y_span[a];
+                    let yu = if lo < hi {
+                        dense::dot(&self.y[a * n + lo..a * n + hi], &u[lo..hi])
+                    } else {
+                        0.0
+                    };
+                    if a < p {
+                        yu
+                    } else {
+                        yu - ry[a - p]
+                    }
+                })
+                .collect();
+            dense::forward(&self.s, k, &self.s_inv_diag, &self.s_first, &mut t);
+            dense::backward(&self.s, k, &self.s_inv_diag, &self.s_first, &mut t);
+            for (a, ta) in t.iter().enumerate() {
+                let (lo, hi) = self.y_span[a];
+                for (uj, yj) in u[lo..hi].iter_mut().zip(&self.y[a * n + lo..a * n + hi]) {
+                    *uj -= ta * yj;
                 }
             }
+            dy.copy_from_slice(&t[p..]);
         }
-        dense::backward(&self.l, n, &self.l_inv_diag, u);
+        dense::backward(&self.l, n, &self.l_inv_diag, &self.l_first, u);
     }
 }

@@ -78,6 +78,7 @@ mod tests {
             g,
             h,
             cones: cones.to_vec(),
+            low_rank: Vec::new(),
         }
     }
 
@@ -127,8 +128,9 @@ mod tests {
         (solver.solution.x.clone(), solver.solution.obj_val)
     }
 
-    /// Random programs with equalities, orthants and second-order cones of several sizes: the
-    /// method ends `Solved` and agrees with clarabel to 1e-8 in the objective and to 3e-6 in every
+    /// Random programs with equalities, orthants and second-order cones of several sizes, each
+    /// solved as it is and with every other orthant row a low-rank update of the Newton system
+    /// ([`ConeProgram::low_rank_rows`]): the method ends `Solved` and agrees with clarabel to 1e-8 in the objective and to 3e-6 in every
     /// variable (gap and feasibility tolerances 1e-10 here, 1e-11 for clarabel). `x` is fixed by
     /// the gap only to about its square root over the smallest eigenvalue of `P` (1 here), so the
     /// variables cannot be compared to the objective's accuracy; the largest difference found is
@@ -163,26 +165,42 @@ mod tests {
         let mut worst = 0.0_f64;
         for (n, me, cones) in &shapes {
             for _ in 0..20 {
-                let prog = random_program(&mut rng, *n, *me, cones);
+                let mut prog = random_program(&mut rng, *n, *me, cones);
                 let tight = Settings {
                     tol_feas: 1e-10,
                     tol_gap_abs: 1e-10,
                     tol_gap_rel: 1e-10,
                     ..Settings::default()
                 };
-                let sol = solve(&prog, &tight);
-                assert_eq!(sol.status, IpmStatus::Solved, "n {n}, {cones:?}");
                 let (x, obj) = clarabel(&prog);
-                for j in 0..*n {
-                    let e = (sol.x[j] - x[j]).abs() / (1.0 + x[j].abs());
-                    worst = worst.max(e);
-                    assert!(e < 3e-6, "x[{j}] {} against {}", sol.x[j], x[j]);
+                // As is, and with every other orthant row a low-rank update of the Newton system.
+                let mut orthant_rows = Vec::new();
+                let mut row = 0;
+                for c in cones {
+                    if let Cone::NonNegative(d) = c {
+                        orthant_rows.extend(row..row + d);
+                    }
+                    row += c.dim();
                 }
-                assert!(
-                    (sol.objective - obj).abs() < 1e-8 * (1.0 + obj.abs()),
-                    "objective {} against {obj}",
-                    sol.objective
-                );
+                for low_rank in [false, true] {
+                    prog.low_rank = if low_rank {
+                        orthant_rows.iter().copied().step_by(2).collect()
+                    } else {
+                        Vec::new()
+                    };
+                    let sol = solve(&prog, &tight);
+                    assert_eq!(sol.status, IpmStatus::Solved, "n {n}, {cones:?}, low rank {low_rank}");
+                    for j in 0..*n {
+                        let e = (sol.x[j] - x[j]).abs() / (1.0 + x[j].abs());
+                        worst = worst.max(e);
+                        assert!(e < 3e-6, "x[{j}] {} against {} (low rank {low_rank})", sol.x[j], x[j]);
+                    }
+                    assert!(
+                        (sol.objective - obj).abs() < 1e-8 * (1.0 + obj.abs()),
+                        "objective {} against {obj} (low rank {low_rank})",
+                        sol.objective
+                    );
+                }
             }
         }
         eprintln!("largest relative difference in x: {worst:.2e}");

@@ -82,6 +82,20 @@ pub trait ConeProgram {
     /// implementation may use as it likes; the method keeps it between calls, so that forming
     /// the matrix allocates nothing once it has grown.
     fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], work: &mut Vec<f64>);
+    /// Rows of `G`, in increasing order and each in an orthant, whose terms `normal_matrix`
+    /// leaves out: the Newton system adds them as a low-rank update instead ([`super::kkt`]).
+    /// For rows that couple blocks of variables the normal matrix otherwise keeps apart (the
+    /// separation rows between two airframes), so that its factor keeps the blocks apart too.
+    /// The default: none.
+    fn low_rank_rows(&self) -> &[usize] {
+        &[]
+    }
+    /// `out += gᵣ`, row `r` of `G` as a vector of the variables. The default: `Gᵀ eᵣ`.
+    fn g_row(&self, r: usize, out: &mut [f64]) {
+        let mut e = vec![0.0; self.h().len()];
+        e[r] = 1.0;
+        self.gt_mul(&e, out);
+    }
     /// A warm start's point where the program knows better than the method's generic one
     /// ([`super::solve_from`]: `s = h − G x` pushed into the cones, `z = μ s⁻¹`): it may move `x`,
     /// `s` and `z`, keeping `s` and `z` inside the cones. The default leaves them.
@@ -108,6 +122,8 @@ pub struct SparseProgram {
     pub h: Vec<f64>,
     /// Cones of the rows of `G`.
     pub cones: Vec<Cone>,
+    /// [`ConeProgram::low_rank_rows`] (orthant rows, increasing).
+    pub low_rank: Vec<usize>,
 }
 
 impl ConeProgram for SparseProgram {
@@ -158,6 +174,9 @@ impl ConeProgram for SparseProgram {
             }
         }
     }
+    fn low_rank_rows(&self) -> &[usize] {
+        &self.low_rank
+    }
     fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], _work: &mut Vec<f64>) {
         let n = self.n;
         hm.iter_mut().for_each(|x| *x = 0.0);
@@ -171,6 +190,9 @@ impl ConeProgram for SparseProgram {
             if let Cone::NonNegative(_) = cone {
                 // V is diagonal: one row at a time.
                 for a in 0..dim {
+                    if self.low_rank.contains(&(row + a)) {
+                        continue;
+                    }
                     let w = vb[a] * vb[a];
                     for &(i, gi) in &self.g[row + a] {
                         for &(j, gj) in &self.g[row + a] {
