@@ -76,8 +76,9 @@ pub fn runs(cones: &[Cone]) -> Vec<Run> {
 /// The Nesterov-Todd scaling of one cone at `(s, z)`, a view of [`Scalings`].
 #[derive(Debug, Clone, Copy)]
 pub enum Scaling<'a> {
-    /// `W = diag(w)`, `w = √(s / z)`.
-    NonNegative { w: &'a [f64] },
+    /// `W = diag(w)`, `w = √(s / z)`, and `1 / w` (applying `W⁻¹` multiplies: a division costs
+    /// several multiplications' time, and the Newton directions apply `W⁻¹` four times a row).
+    NonNegative { w: &'a [f64], w_inv: &'a [f64] },
     /// `W = β (2 v vᵀ − J)` with `J = diag(1, −I)` and `vᵀ J v = 1`; `W⁻¹ = (2 (Jv)(Jv)ᵀ − J) / β`.
     SecondOrder { beta: f64, v: &'a [f64] },
 }
@@ -93,14 +94,18 @@ fn det(u: &[f64]) -> f64 {
 pub struct Scalings {
     beta: Vec<f64>,
     data: Vec<f64>,
+    /// `1 / w` on the orthants' rows (unused on the second-order cones').
+    inv: Vec<f64>,
 }
 
 impl Scalings {
     /// Storage for `cones` (all zero until [`Scalings::update`]).
     pub fn for_cones(cones: &[Cone]) -> Self {
+        let m = cones.iter().map(|c| c.dim()).sum();
         Self {
             beta: vec![0.0; cones.len()],
-            data: vec![0.0; cones.iter().map(|c| c.dim()).sum()],
+            data: vec![0.0; m],
+            inv: vec![0.0; m],
         }
     }
 
@@ -108,7 +113,12 @@ impl Scalings {
     pub fn update(&mut self, runs: &[Run], s: &[f64], z: &[f64]) {
         for run in runs {
             let r = run.rows.clone();
-            self.beta[run.first] = scaling_of(run.cone, &s[r.clone()], &z[r.clone()], &mut self.data[r]);
+            self.beta[run.first] = scaling_of(run.cone, &s[r.clone()], &z[r.clone()], &mut self.data[r.clone()]);
+            if let Cone::NonNegative(_) = run.cone {
+                for (i, w) in self.inv[r.clone()].iter_mut().zip(&self.data[r]) {
+                    *i = 1.0 / w;
+                }
+            }
         }
     }
 
@@ -118,6 +128,7 @@ impl Scalings {
         match run.cone {
             Cone::NonNegative(_) => Scaling::NonNegative {
                 w: &self.data[run.rows.clone()],
+                w_inv: &self.inv[run.rows.clone()],
             },
             Cone::SecondOrder(_) => Scaling::SecondOrder {
                 beta: self.beta[run.first],
@@ -161,7 +172,7 @@ impl Scaling<'_> {
     /// `out = W u`.
     pub fn apply(&self, u: &[f64], out: &mut [f64]) {
         match self {
-            Scaling::NonNegative { w } => {
+            Scaling::NonNegative { w, .. } => {
                 for j in 0..u.len() {
                     out[j] = w[j] * u[j];
                 }
@@ -180,9 +191,9 @@ impl Scaling<'_> {
     /// `out = W⁻¹ u`.
     pub fn apply_inverse(&self, u: &[f64], out: &mut [f64]) {
         match self {
-            Scaling::NonNegative { w } => {
+            Scaling::NonNegative { w_inv, .. } => {
                 for j in 0..u.len() {
-                    out[j] = u[j] / w[j];
+                    out[j] = u[j] * w_inv[j];
                 }
             }
             Scaling::SecondOrder { beta, v } => {
@@ -200,11 +211,7 @@ impl Scaling<'_> {
     /// second-order cone.
     pub fn inverse(&self, out: &mut [f64]) {
         match self {
-            Scaling::NonNegative { w } => {
-                for j in 0..w.len() {
-                    out[j] = 1.0 / w[j];
-                }
-            }
+            Scaling::NonNegative { w_inv, .. } => out[..w_inv.len()].copy_from_slice(w_inv),
             Scaling::SecondOrder { beta, v } => {
                 // (2 (Jv)(Jv)ᵀ − J) / β.
                 let d = v.len();
