@@ -1,13 +1,15 @@
-//! An interior-point method of our own for the small cone programs of one airframe (the convex
-//! method's subproblems when a round solves airframes apart).
+//! An interior-point method of our own for the small cone programs of one to three airframes
+//! (the convex method's subproblems when a round solves airframes apart).
 //!
 //! `min ½ xᵀ P x + qᵀ x` s.t. `A x = b`, `G x + s = h`, `s ∈ K`, with `K` a product of
 //! nonnegative orthants and second-order cones: the problem clarabel solves, with the same
-//! notation (and clarabel stays the solver of the coupled subproblems and the fallback of this
+//! notation (and clarabel stays the solver of larger coupled subproblems and the fallback of this
 //! one). Why our own: clarabel factors a sparse KKT matrix of a few thousand rows, while a
 //! single airframe's program, with its positions and velocities eliminated, has 61 variables at
 //! K = 20 and a handful of equalities, so its Newton system is a dense 61 × 61 normal matrix
-//! whose structure (per-axis blocks, node-local cones) its [`ConeProgram`] exploits.
+//! whose structure (per-axis blocks, node-local cones) its [`ConeProgram`] exploits; a few
+//! airframes' programs keep their blocks apart but for σ, the slacks and the separation rows
+//! between them, which the Newton system takes as a low-rank update.
 //!
 //! Roles, one file each: [`cones`] (the cones' algebra and Nesterov-Todd scaling), [`dense`] (the
 //! dense Cholesky factor and triangular solves), [`program`]
