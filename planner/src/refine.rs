@@ -59,17 +59,19 @@ const MARGIN_CAP: f64 = 0.01;
 /// neighbours, so a minimum that falls between two grid samples is found too.
 pub const REFINE_BAND: f64 = 0.5;
 
-/// Whether the excess `kind` of the samples `sampled` (NaN where not sampled) could exceed
-/// [`BOUND_TOL`] between the grid's samples in `[lo, hi]`, the window of a local search: where
-/// its largest sample there, plus twice the largest change between neighbouring samples there,
-/// does (a smooth excess rises above its largest sample by less than the change between
-/// samples). Where it cannot, the search would find no point; it costs 40 evaluations of the
-/// controls, and an attitude excess is within [`REFINE_BAND`] (rad) of its bound everywhere.
-fn may_exceed(taus: &[f64], sampled: &[[f64; 2]], kind: usize, lo: f64, hi: f64) -> bool {
+/// Whether an excess sampled on the grid (`excess(s)` at sample `s`, NaN where not sampled)
+/// could exceed [`BOUND_TOL`] between the samples in `[lo, hi]`, the window of a local search:
+/// where its largest sample there, plus twice the largest change between neighbouring samples
+/// there, does (a smooth excess rises above its largest sample by less than the change between
+/// samples). Where it cannot, the search would find no point; it costs 40 evaluations, and an
+/// attitude excess is within [`REFINE_BAND`] (rad) of its bound everywhere.
+fn may_exceed(taus: &[f64], excess: impl Fn(usize) -> f64, lo: f64, hi: f64) -> bool {
     let (mut top, mut change, mut prev) = (f64::NEG_INFINITY, 0.0_f64, f64::NAN);
-    for (t, e) in taus.iter().zip(sampled) {
-        let ex = e[kind];
-        if *t < lo || *t > hi || ex.is_nan() {
+    // The grid's samples in the window (`taus` increases).
+    let (from, to) = (taus.partition_point(|t| *t < lo), taus.partition_point(|t| *t <= hi));
+    for s in from..to {
+        let ex = excess(s);
+        if ex.is_nan() {
             prev = f64::NAN;
             continue;
         }
@@ -82,12 +84,12 @@ fn may_exceed(taus: &[f64], sampled: &[[f64; 2]], kind: usize, lo: f64, hi: f64)
     top + 2.0 * change > BOUND_TOL
 }
 
-/// The index of the largest first entry (the first of equals; 0 for an empty slice).
-fn argmax(worst: &[(f64, f64)]) -> usize {
-    let mut at = 0;
-    for (i, w) in worst.iter().enumerate() {
-        if w.0 > worst[at].0 {
-            at = i;
+/// The index of the largest of `values` (the first of equals; 0 for none).
+fn argmax(values: impl Iterator<Item = f64>) -> usize {
+    let (mut at, mut best) = (0, f64::NEG_INFINITY);
+    for (i, v) in values.enumerate() {
+        if v > best {
+            (at, best) = (i, v);
         }
     }
     at
@@ -243,8 +245,9 @@ fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, 
     let mut worst_bound = String::new();
     let mut max_bound = 0.0_f64;
     let mut points = Vec::new();
-    // Per (quantity, interval): worst excess and where.
+    // Per (quantity, interval): worst excess and where; per sample, each quantity's excess.
     let mut worst: Vec<(f64, f64, bool, bool)> = vec![(f64::NEG_INFINITY, 0.0, false, false); 6 * nint];
+    let mut sampled = vec![[0.0; 6]; taus.len()];
     for (s, &tau) in taus.iter().enumerate() {
         let t = grid.time(tau);
         let (p, v) = trj.position_velocity(t);
@@ -254,6 +257,7 @@ fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, 
         for (q, &v) in vals.iter().enumerate() {
             let (lo, hi) = limits.state(q);
             let (ex, upper) = if v > hi { (v - hi, true) } else { (lo - v, false) };
+            sampled[s][q] = ex;
             if ex > max_bound {
                 max_bound = ex;
                 worst_bound = format!(
@@ -276,19 +280,22 @@ fn state_check(tr: &Transcription, i: usize, trj: &Trajectory, limits: &Limits, 
         }
     };
     for q in 0..6 {
+        let top = argmax(worst[q * nint..(q + 1) * nint].iter().map(|w| w.0));
         for iv in 0..nint {
             let (ex0, tau0, upper0, _) = worst[q * nint + iv];
             if !(ex0 > -REFINE_BAND) {
                 continue;
             }
-            // Local search between the neighbouring samples for the largest excess.
-            let h = spacing;
+            // Local search between the neighbouring samples for the largest excess, where one
+            // could find a point ([`may_exceed`]), and in the worst interval (the report's).
+            let (w_lo, w_hi) = ((tau0 - spacing).max(-1.0), (tau0 + spacing).min(1.0));
+            if iv != top && !may_exceed(taus, |s| sampled[s][q], w_lo, w_hi) {
+                continue;
+            }
             let (lo, hi) = limits.state(q);
             let limit0 = if upper0 { hi } else { lo };
             let sgn = if upper0 { 1.0 } else { -1.0 };
-            let (tau, m) = golden_min((tau0 - h).max(-1.0), (tau0 + h).min(1.0), |x| {
-                -sgn * (state_of(x, q) - limit0)
-            });
+            let (tau, m) = golden_min(w_lo, w_hi, |x| -sgn * (state_of(x, q) - limit0));
             let ex = -m;
             let (tau, ex) = if ex > ex0 { (tau, ex) } else { (tau0, ex0) };
             if ex > max_bound {
@@ -519,14 +526,14 @@ fn control_check_one(
         }
     }
     for kind in 0..2 {
-        let top = argmax(&worst[kind * nint..(kind + 1) * nint]);
+        let top = argmax(worst[kind * nint..(kind + 1) * nint].iter().map(|w| w.0));
         for iv in 0..nint {
             let (ex0, tau0) = worst[kind * nint + iv];
             if !(ex0 > -REFINE_BAND) {
                 continue;
             }
             let (lo, hi) = ((tau0 - spacing).max(first), (tau0 + spacing).min(last));
-            if iv != top && !may_exceed(taus, &sampled, kind, lo, hi) {
+            if iv != top && !may_exceed(taus, |s| sampled[s][kind], lo, hi) {
                 continue;
             }
             let excess = |x: f64| {

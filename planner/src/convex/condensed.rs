@@ -28,7 +28,7 @@ use super::assembly::PROXIMAL;
 use super::layout::{column_scale, Layout, Where};
 use super::separation::{Partner, SepRow};
 use crate::attitude::AttitudeSet;
-use crate::ipm::{Cone, ConeBlocks, ConeProgram};
+use crate::ipm::{row_of_g, Cone, ConeBlocks, ConeProgram};
 use crate::model::G;
 use crate::transcription::{norm, PointConstraint, Transcription};
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
@@ -135,12 +135,11 @@ pub(super) struct Condensed {
     /// normal matrix's scratch beside the groups' `M` and a `K × K` block.
     ct_len: usize,
     vtw_len: usize,
-    /// The separation rows between two airframes (each its group's first row), the groups they
-    /// are the first rows of, and per group whether it is one: the Newton system takes those
-    /// rows as a low-rank update ([`ConeProgram::low_rank_rows`]), so that the normal matrix
-    /// keeps the airframes' blocks apart.
+    /// The separation rows between two airframes (each its group's first row), and per group
+    /// whether it is one: the Newton system takes those rows as a low-rank update
+    /// ([`ConeProgram::low_rank_rows`]), so that the normal matrix keeps the airframes' blocks
+    /// apart.
     low_rank: Vec<usize>,
-    low_rank_groups: Vec<usize>,
     coupling: Vec<bool>,
 }
 
@@ -255,7 +254,6 @@ impl Condensed {
             ct_len: 0,
             vtw_len: 0,
             low_rank: Vec::new(),
-            low_rank_groups: Vec::new(),
             coupling: Vec::new(),
         };
         let is = me.is();
@@ -553,6 +551,7 @@ impl Condensed {
         });
         // Separation rows: n̂·(P_i(at) − P_j(at)) − s_min + e ≥ 0 (P_j a fixed point for a
         // keep-out) and e ≥ 0.
+        let mut coupling_groups = Vec::new();
         for (r, sr) in seps.iter().enumerate() {
             let b = match &sr.at {
                 Where::Node(kk) => node_basis(*kk),
@@ -587,7 +586,7 @@ impl Condensed {
             comps.push(Comp::Var(e));
             cm.push(1.0);
             if partner.is_some() {
-                me.low_rank_groups.push(me.groups.len());
+                coupling_groups.push(me.groups.len());
             }
             let qd = comps.len();
             let mut second = vec![0.0; qd];
@@ -700,7 +699,7 @@ impl Condensed {
             }
         }
         me.coupling = vec![false; me.groups.len()];
-        for &g in &me.low_rank_groups {
+        for g in coupling_groups {
             me.coupling[g] = true;
             me.low_rank.push(me.row0[g]);
         }
@@ -850,13 +849,13 @@ impl ConeProgram for Condensed {
         &self.low_rank
     }
     fn g_row(&self, r: usize, out: &mut [f64]) {
-        let Ok(at) = self.low_rank.binary_search(&r) else {
-            // Any other row, as the trait's default has it.
-            let mut e = vec![0.0; self.h.len()];
-            e[r] = 1.0;
-            return self.gt_mul(&e, out);
-        };
-        let g = &self.groups[self.low_rank_groups[at]];
+        // The group whose rows hold `r` (`row0` increases); a row other than a low-rank one,
+        // which are their groups' first rows, as the trait's default has it.
+        let gi = self.row0.partition_point(|&r0| r0 <= r) - 1;
+        if !(self.coupling[gi] && self.row0[gi] == r) {
+            return row_of_g(self, r, out);
+        }
+        let g = &self.groups[gi];
         let qd = g.comps.len();
         // G = −C B: the row is −Bᵀ c₀ (c₀ the cone's first row of C).
         let mut t = [0.0; QMAX];

@@ -23,7 +23,7 @@ pub mod program;
 pub mod solver;
 
 pub use cones::Cone;
-pub use program::{ConeBlocks, ConeProgram, SparseProgram};
+pub use program::{row_of_g, ConeBlocks, ConeProgram, SparseProgram};
 pub use solver::{solve, solve_from, IpmSolution, IpmStatus, Settings};
 
 #[cfg(test)]

@@ -90,16 +90,21 @@ pub trait ConeProgram {
     fn low_rank_rows(&self) -> &[usize] {
         &[]
     }
-    /// `out += gᵣ`, row `r` of `G` as a vector of the variables. The default: `Gᵀ eᵣ`.
+    /// `out += gᵣ`, row `r` of `G` as a vector of the variables. The default: [`row_of_g`].
     fn g_row(&self, r: usize, out: &mut [f64]) {
-        let mut e = vec![0.0; self.h().len()];
-        e[r] = 1.0;
-        self.gt_mul(&e, out);
+        row_of_g(self, r, out)
     }
     /// A warm start's point where the program knows better than the method's generic one
     /// ([`super::solve_from`]: `s = h − G x` pushed into the cones, `z = μ s⁻¹`): it may move `x`,
     /// `s` and `z`, keeping `s` and `z` inside the cones. The default leaves them.
     fn warm_start(&self, _mu: f64, _x: &mut [f64], _s: &mut [f64], _z: &mut [f64]) {}
+}
+
+/// `out += Gᵀ eᵣ` (row `r` of `prog`'s `G`) through [`ConeProgram::gt_mul`].
+pub fn row_of_g<P: ConeProgram + ?Sized>(prog: &P, r: usize, out: &mut [f64]) {
+    let mut e = vec![0.0; prog.h().len()];
+    e[r] = 1.0;
+    prog.gt_mul(&e, out);
 }
 
 /// A cone program with sparse rows: the general implementation (tests, and programs without
