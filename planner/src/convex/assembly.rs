@@ -188,7 +188,20 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
     let sig_ref = zb[isig].max(1e-6);
     let d = &tr.lg.d;
     let w = &tr.lg.w;
-    let mut rw = Rows::default();
+    // Room for the rows and entries (measured on paper10 at K = 20 and 40: about 34 rows and
+    // 6 K + 58 entries per node, five rows per point constraint), so that they are not copied
+    // as they grow.
+    let (m_est, nnz_est) = (
+        na * kk * 36 + 8 * (tr.extra.len() + ns),
+        na * kk * (6 * kk + 64) + 40 * (tr.extra.len() + ns),
+    );
+    let mut rw = Rows {
+        r: Vec::with_capacity(nnz_est),
+        c: Vec::with_capacity(nnz_est),
+        v: Vec::with_capacity(nnz_est),
+        b: Vec::with_capacity(m_est),
+        cones: Vec::new(),
+    };
     let mut e: Vec<(usize, f64)> = Vec::with_capacity(kk + 2);
     let end_basis = if tr.level_at_end {
         tr.lg.control_basis(1.0)

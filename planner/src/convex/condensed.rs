@@ -734,6 +734,38 @@ impl Condensed {
         }
     }
 
+    /// `G x` on a group's rows (from `r0`), `qd` its components: `G = −C B`. Inlined so that a
+    /// constant `qd` unrolls the loops.
+    #[inline(always)]
+    fn g_group(&self, qd: usize, g: &Group, r0: usize, x: &[f64], out: &mut [f64]) {
+        let mut q = [0.0; QMAX];
+        self.local(g, x, &mut q);
+        let q = &q[..qd];
+        let mut row = r0;
+        for lc in &g.cones {
+            for cm in lc.cm.chunks_exact(qd).take(lc.cone.dim()) {
+                out[row] = -cm.iter().zip(q).map(|(c, q)| c * q).sum::<f64>();
+                row += 1;
+            }
+        }
+    }
+
+    /// `x += Gᵀ z` from a group's rows (from `r0`), as [`Condensed::g_group`].
+    #[inline(always)]
+    fn gt_group(&self, qd: usize, g: &Group, r0: usize, z: &[f64], out: &mut [f64]) {
+        let mut t = [0.0; QMAX];
+        let mut row = r0;
+        for lc in &g.cones {
+            for cm in lc.cm.chunks_exact(qd).take(lc.cone.dim()) {
+                for (t, c) in t.iter_mut().zip(cm) {
+                    *t -= c * z[row];
+                }
+                row += 1;
+            }
+        }
+        self.local_t(g, &t, out);
+    }
+
     /// The program's variables at the layout's iterate `zb` (`f = F̂ / (g σ̄)`, `s = 1`, slacks 0):
     /// a start near the solution.
     pub(super) fn start(&self, zb: &[f64], lay: &Layout) -> Vec<f64> {
@@ -815,34 +847,22 @@ impl ConeProgram for Condensed {
         }
     }
     fn g_mul(&self, x: &[f64], out: &mut [f64]) {
-        let mut q = [0.0; QMAX];
         for (g, &r0) in self.groups.iter().zip(&self.row0) {
-            self.local(g, x, &mut q);
-            let qd = g.comps.len();
-            let mut row = r0;
-            for lc in &g.cones {
-                for r in 0..lc.cone.dim() {
-                    // G = −C B.
-                    out[row] = -(0..qd).map(|j| lc.cm[r * qd + j] * q[j]).sum::<f64>();
-                    row += 1;
-                }
+            // The loops specialised to the components most groups have (normal_matrix).
+            match g.comps.len() {
+                2 => self.g_group(2, g, r0, x, out),
+                4 => self.g_group(4, g, r0, x, out),
+                qd => self.g_group(qd, g, r0, x, out),
             }
         }
     }
     fn gt_mul(&self, z: &[f64], out: &mut [f64]) {
         for (g, &r0) in self.groups.iter().zip(&self.row0) {
-            let qd = g.comps.len();
-            let mut t = [0.0; QMAX];
-            let mut row = r0;
-            for lc in &g.cones {
-                for r in 0..lc.cone.dim() {
-                    for j in 0..qd {
-                        t[j] -= lc.cm[r * qd + j] * z[row];
-                    }
-                    row += 1;
-                }
+            match g.comps.len() {
+                2 => self.gt_group(2, g, r0, z, out),
+                4 => self.gt_group(4, g, r0, z, out),
+                qd => self.gt_group(qd, g, r0, z, out),
             }
-            self.local_t(g, &t, out);
         }
     }
     fn low_rank_rows(&self) -> &[usize] {
@@ -907,48 +927,14 @@ impl ConeProgram for Condensed {
         let mut ci = 0;
         for (gi, g) in self.groups.iter().enumerate() {
             let qd = g.comps.len();
-            // M = Σ (V C)ᵀ (V C) over the group's cones.
+            // M = Σ (V C)ᵀ (V C) over the group's cones; its loops specialised to the
+            // components most groups have (a bound's two, a node's four).
             let m = &mut ms[gi * QQ..gi * QQ + qd * qd];
-            m.iter_mut().for_each(|x| *x = 0.0);
-            for lc in &g.cones {
-                let dim = lc.cone.dim();
-                let vb = v.block(ci, lc.cone);
-                ci += 1;
-                let ct = &mut ct[..dim * qd];
-                match lc.cone {
-                    Cone::NonNegative(_) => {
-                        for a in 0..dim {
-                            for j in 0..qd {
-                                ct[a * qd + j] = vb[a] * lc.cm[a * qd + j];
-                            }
-                        }
-                    }
-                    Cone::SecondOrder(_) => {
-                        ct.iter_mut().for_each(|x| *x = 0.0);
-                        for a in 0..dim {
-                            for b in 0..dim {
-                                let w = vb[a * dim + b];
-                                for j in 0..qd {
-                                    ct[a * qd + j] += w * lc.cm[b * qd + j];
-                                }
-                            }
-                        }
-                    }
-                }
-                // A separation row between airframes (its cone's first row) is the Newton
-                // system's low-rank update, not a term here.
-                let from = usize::from(self.coupling[gi]);
-                for a in from..dim {
-                    for i in 0..qd {
-                        let ca = ct[a * qd + i];
-                        if ca == 0.0 {
-                            continue;
-                        }
-                        for j in 0..qd {
-                            m[i * qd + j] += ca * ct[a * qd + j];
-                        }
-                    }
-                }
+            let from = usize::from(self.coupling[gi]);
+            match qd {
+                2 => group_m(2, g, v, &mut ci, from, ct, m),
+                4 => group_m(4, g, v, &mut ci, from, ct, m),
+                _ => group_m(qd, g, v, &mut ci, from, ct, m),
             }
             // H += Bᵀ M B: the terms on two axis blocks through the Gram products below.
             for (a, ca) in g.comps.iter().enumerate() {
@@ -1008,6 +994,55 @@ impl ConeProgram for Condensed {
                     }
                 }
             }
+        }
+    }
+}
+
+/// A group's `M = Σ (V C)ᵀ (V C)` over its cones (`V` their blocks of `v`, from the `ci`-th),
+/// leaving out the first `from` rows of each (a separation row between airframes, the first row
+/// of its group's one cone, is the Newton system's low-rank update). The upper triangle is summed, the lower one mirrors it.
+/// Inlined so that a constant `qd` unrolls the loops.
+#[inline(always)]
+fn group_m(qd: usize, g: &Group, v: &ConeBlocks, ci: &mut usize, from: usize, ct: &mut [f64], m: &mut [f64]) {
+    m.iter_mut().for_each(|x| *x = 0.0);
+    for lc in &g.cones {
+        let dim = lc.cone.dim();
+        let vb = v.block(*ci, lc.cone);
+        *ci += 1;
+        let ct = &mut ct[..dim * qd];
+        match lc.cone {
+            Cone::NonNegative(_) => {
+                for ((row, cm), w) in ct.chunks_exact_mut(qd).zip(lc.cm.chunks_exact(qd)).zip(vb) {
+                    for (o, c) in row.iter_mut().zip(cm) {
+                        *o = w * c;
+                    }
+                }
+            }
+            Cone::SecondOrder(_) => {
+                ct.iter_mut().for_each(|x| *x = 0.0);
+                for (row, vrow) in ct.chunks_exact_mut(qd).zip(vb.chunks_exact(dim)) {
+                    for (w, cm) in vrow.iter().zip(lc.cm.chunks_exact(qd)) {
+                        for (o, c) in row.iter_mut().zip(cm) {
+                            *o += w * c;
+                        }
+                    }
+                }
+            }
+        }
+        for row in ct.chunks_exact(qd).skip(from) {
+            for (i, &ca) in row.iter().enumerate() {
+                if ca == 0.0 {
+                    continue;
+                }
+                for (mj, cj) in m[i * qd + i..(i + 1) * qd].iter_mut().zip(&row[i..]) {
+                    *mj += ca * cj;
+                }
+            }
+        }
+    }
+    for i in 0..qd {
+        for j in i + 1..qd {
+            m[j * qd + i] = m[i * qd + j];
         }
     }
 }

@@ -173,8 +173,8 @@ impl Scaling<'_> {
     pub fn apply(&self, u: &[f64], out: &mut [f64]) {
         match self {
             Scaling::NonNegative { w, .. } => {
-                for j in 0..u.len() {
-                    out[j] = w[j] * u[j];
+                for ((o, w), u) in out.iter_mut().zip(*w).zip(u) {
+                    *o = w * u;
                 }
             }
             Scaling::SecondOrder { beta, v } => {
@@ -192,8 +192,8 @@ impl Scaling<'_> {
     pub fn apply_inverse(&self, u: &[f64], out: &mut [f64]) {
         match self {
             Scaling::NonNegative { w_inv, .. } => {
-                for j in 0..u.len() {
-                    out[j] = u[j] * w_inv[j];
+                for ((o, u), wi) in out.iter_mut().zip(u).zip(*w_inv) {
+                    *o = u * wi;
                 }
             }
             Scaling::SecondOrder { beta, v } => {
@@ -238,8 +238,8 @@ impl Scaling<'_> {
 pub fn product(cone: Cone, u: &[f64], v: &[f64], out: &mut [f64]) {
     match cone {
         Cone::NonNegative(_) => {
-            for j in 0..u.len() {
-                out[j] = u[j] * v[j];
+            for ((o, u), v) in out.iter_mut().zip(u).zip(v) {
+                *o = u * v;
             }
         }
         Cone::SecondOrder(n) => {
@@ -255,8 +255,8 @@ pub fn product(cone: Cone, u: &[f64], v: &[f64], out: &mut [f64]) {
 pub fn divide(cone: Cone, lambda: &[f64], u: &[f64], out: &mut [f64]) {
     match cone {
         Cone::NonNegative(_) => {
-            for j in 0..u.len() {
-                out[j] = u[j] / lambda[j];
+            for ((o, u), l) in out.iter_mut().zip(u).zip(lambda) {
+                *o = u / l;
             }
         }
         Cone::SecondOrder(n) => {
