@@ -125,6 +125,9 @@ pub(super) struct Condensed {
     a_eq: Vec<Vec<f64>>,
     b_eq: Vec<f64>,
     p: Vec<f64>,
+    /// `P`'s nonzero runs `(row, from, to)`, by rows: an axis block's rows hold their block and
+    /// σ's column, so that a product over the runs skips the other blocks.
+    p_runs: Vec<(usize, usize, usize)>,
     q: Vec<f64>,
     /// Offset of each group's cones in the cone rows.
     row0: Vec<usize>,
@@ -248,6 +251,7 @@ impl Condensed {
             a_eq: Vec::new(),
             b_eq: Vec::new(),
             p: vec![0.0; n * n],
+            p_runs: Vec::new(),
             q: vec![0.0; n],
             row0: Vec::new(),
             grams: Vec::new(),
@@ -704,6 +708,20 @@ impl Condensed {
             me.low_rank.push(me.row0[g]);
         }
         me.grams = grams(&me.groups, &me.coupling, k);
+        for (i, row) in me.p.chunks_exact(n).enumerate() {
+            let mut j = 0;
+            while j < n {
+                if row[j] == 0.0 {
+                    j += 1;
+                    continue;
+                }
+                let from = j;
+                while j < n && row[j] != 0.0 {
+                    j += 1;
+                }
+                me.p_runs.push((i, from, j));
+            }
+        }
         me.ct_len = me
             .groups
             .iter()
@@ -825,13 +843,18 @@ impl ConeProgram for Condensed {
         &self.h
     }
     fn p_mul(&self, x: &[f64], out: &mut [f64]) {
+        // Row by row over its runs, in the order of the dense row: the same sums.
         let n = self.n;
+        let mut runs = self.p_runs.iter().peekable();
         for (i, o) in out.iter_mut().enumerate() {
-            *o += self.p[i * n..(i + 1) * n]
-                .iter()
-                .zip(x)
-                .map(|(a, b)| a * b)
-                .sum::<f64>();
+            let mut t = 0.0;
+            while let Some(&(_, from, to)) = runs.next_if(|r| r.0 == i) {
+                t = self.p[i * n + from..i * n + to]
+                    .iter()
+                    .zip(&x[from..to])
+                    .fold(t, |t, (a, b)| t + a * b);
+            }
+            *o += t;
         }
     }
     fn a_mul(&self, x: &[f64], out: &mut [f64]) {
