@@ -732,9 +732,10 @@ impl Condensed {
         me
     }
 
-    /// `q = B x` of a group.
-    fn local(&self, g: &Group, x: &[f64], q: &mut [f64; QMAX]) {
-        for (j, c) in g.comps.iter().enumerate() {
+    /// `q = B x` of a group of `qd` components (inlined, so that a constant `qd` unrolls it).
+    #[inline(always)]
+    fn local(&self, g: &Group, qd: usize, x: &[f64], q: &mut [f64; QMAX]) {
+        for (j, c) in g.comps[..qd].iter().enumerate() {
             q[j] = match *c {
                 Comp::Block(b) => g.v.dot(x, b),
                 Comp::Var(e) => x[e],
@@ -742,9 +743,10 @@ impl Condensed {
         }
     }
 
-    /// `x += Bᵀ t` of a group.
-    fn local_t(&self, g: &Group, t: &[f64; QMAX], x: &mut [f64]) {
-        for (j, c) in g.comps.iter().enumerate() {
+    /// `x += Bᵀ t` of a group of `qd` components (as [`Condensed::local`]).
+    #[inline(always)]
+    fn local_t(&self, g: &Group, qd: usize, t: &[f64; QMAX], x: &mut [f64]) {
+        for (j, c) in g.comps[..qd].iter().enumerate() {
             match *c {
                 Comp::Block(b) => g.v.axpy(t[j], x, b),
                 Comp::Var(e) => x[e] += t[j],
@@ -757,7 +759,7 @@ impl Condensed {
     #[inline(always)]
     fn g_group(&self, qd: usize, g: &Group, r0: usize, x: &[f64], out: &mut [f64]) {
         let mut q = [0.0; QMAX];
-        self.local(g, x, &mut q);
+        self.local(g, qd, x, &mut q);
         let q = &q[..qd];
         let mut row = r0;
         for lc in &g.cones {
@@ -781,7 +783,7 @@ impl Condensed {
                 row += 1;
             }
         }
-        self.local_t(g, &t, out);
+        self.local_t(g, qd, &t, out);
     }
 
     /// The program's variables at the layout's iterate `zb` (`f = F̂ / (g σ̄)`, `s = 1`, slacks 0):
@@ -905,7 +907,7 @@ impl ConeProgram for Condensed {
         for j in 0..qd {
             t[j] = -g.cones[0].cm[j];
         }
-        self.local_t(g, &t, out);
+        self.local_t(g, qd, &t, out);
     }
     /// The separation rows' slacks `e` where their dual residual vanishes: with no quadratic
     /// term on `e`, that residual is `q_e − a₀ z_row − a₁ z_e` (`a₀`, `a₁` the scaled

@@ -41,13 +41,27 @@ pub enum KktError {
 }
 
 /// Buffers of [`Kkt::factor`] kept between the factorisations of one solve: the normal matrix,
-/// the scratch space of [`ConeProgram::normal_matrix`], and the factors' storage.
+/// the scratch space of [`ConeProgram::normal_matrix`], the factors' storage, and the solves'
+/// scratch.
 #[derive(Debug, Default)]
 pub struct KktBuffers {
     hm: Vec<f64>,
     work: Vec<f64>,
     l: Vec<f64>,
     y: Vec<f64>,
+    sc: SolveScratch,
+}
+
+/// The vectors of [`Kkt::solve`]: the residual `(e_x, e_y)`, its correction `(c_x, c_y)`, `−Δy`,
+/// and the Schur complement's right-hand side `t`.
+#[derive(Debug, Default)]
+struct SolveScratch {
+    ex: Vec<f64>,
+    ey: Vec<f64>,
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    neg_dy: Vec<f64>,
+    t: Vec<f64>,
 }
 
 /// A factored Newton system.
@@ -71,6 +85,7 @@ pub struct Kkt {
     s: Vec<f64>,
     s_inv_diag: Vec<f64>,
     s_first: Vec<usize>,
+    sc: SolveScratch,
 }
 
 /// The orthant entries of `d` (one per row of an orthant) at the rows `rows` (increasing) of the
@@ -172,6 +187,17 @@ impl Kkt {
             buf.y = y;
             return Err(KktError::Equalities);
         }
+        let mut sc = std::mem::take(&mut buf.sc);
+        for (v, len) in [
+            (&mut sc.ex, n),
+            (&mut sc.ey, m),
+            (&mut sc.cx, n),
+            (&mut sc.cy, m),
+            (&mut sc.neg_dy, m),
+            (&mut sc.t, k),
+        ] {
+            v.resize(len, 0.0);
+        }
         Ok(Self {
             n,
             m,
@@ -186,6 +212,7 @@ impl Kkt {
             s,
             s_inv_diag,
             s_first,
+            sc,
         })
     }
 
@@ -194,15 +221,23 @@ impl Kkt {
         buf.hm = self.hm;
         buf.l = self.l;
         buf.y = self.y;
+        buf.sc = self.sc;
     }
 
     /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined (at most twice) while the residual
     /// exceeds [`REFINE_TOL`] relative to the right-hand side.
-    pub fn solve<P: ConeProgram>(&self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
-        self.solve_once(rx, ry, dx, dy);
+    pub fn solve<P: ConeProgram>(&mut self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
+        let mut sc = std::mem::take(&mut self.sc);
+        self.solve_once(rx, ry, dx, dy, &mut sc.t);
         let (n, m) = (self.n, self.m);
-        let (mut ex, mut ey) = (vec![0.0; n], vec![0.0; m]);
-        let (mut cx, mut cy) = (vec![0.0; n], vec![0.0; m]);
+        let SolveScratch {
+            ex,
+            ey,
+            cx,
+            cy,
+            neg_dy,
+            t,
+        } = &mut sc;
         let scale = max_abs(rx).max(max_abs(ry));
         for _ in 0..2 {
             // Residual of [H Aᵀ; A 0] [dx; dy] = [r_x; r_y].
@@ -210,21 +245,23 @@ impl Kkt {
                 ex[r] = rx[r] - dense::dot(&self.hm[r * n..(r + 1) * n], dx);
             }
             for col in self.u.chunks_exact(n) {
-                let t = dense::dot(col, dx);
+                let tc = dense::dot(col, dx);
                 for (e, c) in ex.iter_mut().zip(col) {
-                    *e -= t * c;
+                    *e -= tc * c;
                 }
             }
-            let neg_dy: Vec<f64> = dy.iter().map(|v| -v).collect();
-            prog.at_mul(&neg_dy, &mut ex);
-            prog.a_mul(dx, &mut ey);
+            for (o, v) in neg_dy.iter_mut().zip(dy.iter()) {
+                *o = -v;
+            }
+            prog.at_mul(neg_dy, ex);
+            prog.a_mul(dx, ey);
             for (e, r) in ey.iter_mut().zip(ry) {
                 *e = r - *e;
             }
-            if max_abs(&ex).max(max_abs(&ey)) <= REFINE_TOL * scale {
+            if max_abs(ex).max(max_abs(ey)) <= REFINE_TOL * scale {
                 break;
             }
-            self.solve_once(&ex, &ey, &mut cx, &mut cy);
+            self.solve_once(ex, ey, cx, cy, t);
             for j in 0..n {
                 dx[j] += cx[j];
             }
@@ -232,33 +269,28 @@ impl Kkt {
                 dy[j] += cy[j];
             }
         }
+        self.sc = sc;
     }
 
     /// One solve with the factorisation (module doc).
-    fn solve_once(&self, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
+    fn solve_once(&self, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64], t: &mut [f64]) {
         let (n, p, k) = (self.n, self.p, self.p + self.m);
         let u = &mut dx[..n];
         u.copy_from_slice(rx);
         dense::forward(&self.l, n, &self.l_inv_diag, &self.l_first, u);
         if k > 0 {
             // (Δv, Δy) = S⁻¹ (Yᵀ u − (0, r_y)), S⁻¹ = L_S⁻ᵀ L_S⁻¹.
-            let mut t: Vec<f64> = (0..k)
-                .map(|a| {
-                    let (lo, hi) = self.y_span[a];
-                    let yu = if lo < hi {
-                        dense::dot(&self.y[a * n + lo..a * n + hi], &u[lo..hi])
-                    } else {
-                        0.0
-                    };
-                    if a < p {
-                        yu
-                    } else {
-                        yu - ry[a - p]
-                    }
-                })
-                .collect();
-            dense::forward(&self.s, k, &self.s_inv_diag, &self.s_first, &mut t);
-            dense::backward(&self.s, k, &self.s_inv_diag, &self.s_first, &mut t);
+            for (a, ta) in t.iter_mut().enumerate() {
+                let (lo, hi) = self.y_span[a];
+                let yu = if lo < hi {
+                    dense::dot(&self.y[a * n + lo..a * n + hi], &u[lo..hi])
+                } else {
+                    0.0
+                };
+                *ta = if a < p { yu } else { yu - ry[a - p] };
+            }
+            dense::forward(&self.s, k, &self.s_inv_diag, &self.s_first, t);
+            dense::backward(&self.s, k, &self.s_inv_diag, &self.s_first, t);
             for (a, ta) in t.iter().enumerate() {
                 let (lo, hi) = self.y_span[a];
                 for (uj, yj) in u[lo..hi].iter_mut().zip(&self.y[a * n + lo..a * n + hi]) {

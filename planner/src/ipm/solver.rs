@@ -193,7 +193,7 @@ impl<P: ConeProgram> Newton<'_, P> {
     fn direction(
         &self,
         sc: &mut Scratch,
-        kkt: &Kkt,
+        kkt: &mut Kkt,
         w: &Scalings,
         lambda: &[f64],
         ds: &[f64],
@@ -277,7 +277,7 @@ impl<P: ConeProgram> Newton<'_, P> {
     fn reduced(
         &self,
         red: &mut Reduced,
-        kkt: &Kkt,
+        kkt: &mut Kkt,
         w: &Scalings,
         lambda: &[f64],
         ds: &[f64],
@@ -389,7 +389,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
     let mut gx = vec![0.0; m];
     // (A start `x0` replaces the point, so it goes without this one: one factorisation less.)
     if x0.is_none() {
-        let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
+        let Ok(mut kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
             return out;
         };
         let mut rhs = vec![0.0; n];
@@ -516,7 +516,20 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             .max(dres / st.tol_feas)
             .max((gap / st.tol_gap_abs).min(gap_rel / st.tol_gap_rel));
         if best.as_ref().is_none_or(|(m, _)| merit < *m) {
-            best = Some((merit, out.clone()));
+            match &mut best {
+                // Into the previous best's storage.
+                Some((m, b)) => {
+                    *m = merit;
+                    b.x.copy_from_slice(&out.x);
+                    b.y.copy_from_slice(&out.y);
+                    b.z.copy_from_slice(&out.z);
+                    b.s.copy_from_slice(&out.s);
+                    b.iterations = out.iterations;
+                    b.objective = out.objective;
+                    b.status = out.status;
+                }
+                None => best = Some((merit, out.clone())),
+            }
         } else if merit > 1e3 * best.as_ref().map_or(f64::INFINITY, |b| b.0) {
             return fallback(best, out, IpmStatus::InsufficientProgress);
         }
@@ -530,7 +543,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             // A run of orthants' blocks lie one after the other, as one orthant's would.
             wc.inverse(blocks.block_mut(run.first, run.cone));
         }
-        let Ok(kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
+        let Ok(mut kkt) = Kkt::factor(prog, &blocks, st.regularisation, &mut kbuf) else {
             return fallback(best, out, IpmStatus::NumericalError);
         };
         // Predictor.
@@ -541,7 +554,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         ds.iter_mut().for_each(|v| *v = -*v);
         newton.direction(
             &mut scratch,
-            &kkt,
+            &mut kkt,
             w,
             &lambda,
             &ds,
@@ -570,7 +583,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         }
         newton.direction(
             &mut scratch,
-            &kkt,
+            &mut kkt,
             w,
             &lambda,
             &ds,
