@@ -15,8 +15,40 @@ use clarabel::solver::SupportedConeT;
 /// clarabel stalls on it; 1e-5 keeps it strictly convex while moving `t_f` by less than 1e-6.
 pub(super) const PROXIMAL: f64 = 1e-5;
 
+/// Where [`constraints`] puts the rows of `A z + s = b` it generates, one after the other: a
+/// subproblem's sparse rows ([`Rows`]) or their residual at a point ([`Residual`]).
+trait RowSink {
+    /// Rows so far.
+    fn m(&self) -> usize;
+    /// Appends one row `Σ a_c z_c (+ s) = b` (zero coefficients left out).
+    fn row(&mut self, entries: &[(usize, f64)], b: f64);
+    /// Opens or extends a run of `m` rows of the cone `kind`.
+    fn cone(&mut self, kind: ConeKind, m: usize);
+    /// The next auxiliary column is `Σ w_j z_j` over `def`; called before a row uses it.
+    fn aux(&mut self, def: &[(usize, f64)]);
+}
+
+/// Appends `m` rows of the cone `kind` to `cones`, extending the last run where it is the same.
+fn push_cone(cones: &mut Vec<SupportedConeT<f64>>, kind: ConeKind, m: usize) {
+    use SupportedConeT::*;
+    match (kind, cones.last_mut()) {
+        (ConeKind::Zero, Some(ZeroConeT(n))) => *n += m,
+        (ConeKind::NonNeg, Some(NonnegativeConeT(n))) => *n += m,
+        (ConeKind::Zero, _) => cones.push(ZeroConeT(m)),
+        (ConeKind::NonNeg, _) => cones.push(NonnegativeConeT(m)),
+        (ConeKind::Soc, _) => cones.push(SecondOrderConeT(m)),
+    }
+}
+
+/// Room for the rows and entries of [`constraints`] (measured on paper10 at K = 20 and 40 and on
+/// generated scenarios: about 34 rows and 6 K + 58 entries per node, seven rows and 45 entries
+/// per point constraint), so that they are not copied as they grow.
+fn capacity(tr: &Transcription, lay: &Layout, ns: usize) -> (usize, usize) {
+    let (nk, pts) = (lay.na * lay.k, tr.extra.len() + ns);
+    (nk * 36 + 8 * pts, nk * (6 * lay.k + 64) + 64 * pts)
+}
+
 /// Sparse rows of `A z + s = b` grouped by cone, assembled once per subproblem.
-#[derive(Default)]
 struct Rows {
     r: Vec<usize>,
     c: Vec<usize>,
@@ -26,10 +58,21 @@ struct Rows {
 }
 
 impl Rows {
+    fn with_capacity((m, nnz): (usize, usize)) -> Self {
+        Self {
+            r: Vec::with_capacity(nnz),
+            c: Vec::with_capacity(nnz),
+            v: Vec::with_capacity(nnz),
+            b: Vec::with_capacity(m),
+            cones: Vec::new(),
+        }
+    }
+}
+
+impl RowSink for Rows {
     fn m(&self) -> usize {
         self.b.len()
     }
-    /// Appends one row `Σ a_c z_c (+ s) = b`.
     fn row(&mut self, entries: &[(usize, f64)], b: f64) {
         let r = self.b.len();
         for &(c, v) in entries {
@@ -41,16 +84,45 @@ impl Rows {
         }
         self.b.push(b);
     }
-    /// Opens or extends a run of `m` rows of the cone `kind`.
     fn cone(&mut self, kind: ConeKind, m: usize) {
-        use SupportedConeT::*;
-        match (kind, self.cones.last_mut()) {
-            (ConeKind::Zero, Some(ZeroConeT(n))) => *n += m,
-            (ConeKind::NonNeg, Some(NonnegativeConeT(n))) => *n += m,
-            (ConeKind::Zero, _) => self.cones.push(ZeroConeT(m)),
-            (ConeKind::NonNeg, _) => self.cones.push(NonnegativeConeT(m)),
-            (ConeKind::Soc, _) => self.cones.push(SecondOrderConeT(m)),
+        push_cone(&mut self.cones, kind, m);
+    }
+    fn aux(&mut self, _def: &[(usize, f64)]) {}
+}
+
+/// The residual `b − A z` of each row at `z` as the rows come (the auxiliary columns at their
+/// defining values): a check of a plan needs no matrix.
+struct Residual<'a> {
+    z: &'a [f64],
+    aux: Vec<f64>,
+    r: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl RowSink for Residual<'_> {
+    fn m(&self) -> usize {
+        self.r.len()
+    }
+    fn row(&mut self, entries: &[(usize, f64)], b: f64) {
+        let n = self.z.len();
+        let mut r = b;
+        for &(c, v) in entries {
+            if v != 0.0 {
+                let x = if c < n {
+                    self.z[c]
+                } else {
+                    self.aux.get(c - n).copied().unwrap_or(0.0)
+                };
+                r -= v * x;
+            }
         }
+        self.r.push(r);
+    }
+    fn cone(&mut self, kind: ConeKind, m: usize) {
+        push_cone(&mut self.cones, kind, m);
+    }
+    fn aux(&mut self, def: &[(usize, f64)]) {
+        self.aux.push(def.iter().map(|&(j, w)| w * self.z[j]).sum());
     }
 }
 
@@ -93,20 +165,11 @@ impl Subproblem {
     /// The auxiliary columns' values at the variables `z` (their defining rows met exactly).
     #[cfg(test)]
     pub(super) fn aux_values(&self, z: &[f64]) -> Vec<f64> {
-        aux_values(&self.aux, z)
+        self.aux
+            .iter()
+            .map(|d| d.iter().map(|&(j, w)| w * z[j]).sum())
+            .collect()
     }
-}
-
-/// The values of the auxiliary columns `aux` at the variables `z`.
-fn aux_values(aux: &[Vec<(usize, f64)>], z: &[f64]) -> Vec<f64> {
-    aux.iter().map(|d| d.iter().map(|&(j, w)| w * z[j]).sum()).collect()
-}
-
-/// The constraint rows of [`build`] in triplet form, and the auxiliary columns they use: what a
-/// residual needs ([`residual`]), without the sorting into columns that clarabel needs.
-struct Constraints {
-    rows: Rows,
-    aux: Vec<Vec<(usize, f64)>>,
 }
 
 /// The residual `b − A z` of the subproblem's rows at `z` (variables and slacks; the auxiliary
@@ -118,13 +181,14 @@ pub(super) fn residual(
     z: &[f64],
     seps: &[SepRow<'_>],
 ) -> (Vec<f64>, Vec<SupportedConeT<f64>>) {
-    let Constraints { rows, aux } = constraints(tr, lay, z, seps);
-    let zf: Vec<f64> = z.iter().copied().chain(aux_values(&aux, z)).collect();
-    let mut r = rows.b;
-    for ((&row, &col), &v) in rows.r.iter().zip(&rows.c).zip(&rows.v) {
-        r[row] -= v * zf.get(col).copied().unwrap_or(0.0);
-    }
-    (r, rows.cones)
+    let mut res = Residual {
+        z,
+        aux: Vec::new(),
+        r: Vec::with_capacity(capacity(tr, lay, seps.len()).0),
+        cones: Vec::new(),
+    };
+    constraints(tr, lay, z, seps, &mut res);
+    (res.r, res.cones)
 }
 
 pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>], penalty: f64) -> Subproblem {
@@ -133,7 +197,8 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
     let isig = lay.isig();
     let sig_ref = zb[isig].max(1e-6);
     let (na, kk) = (lay.na, lay.k);
-    let Constraints { rows: rw, aux } = constraints(tr, lay, zb, seps);
+    let mut rw = Rows::with_capacity(capacity(tr, lay, ns));
+    let aux = constraints(tr, lay, zb, seps, &mut rw);
     let n_all = n + ns + aux.len();
     // Objective: σ / σ_ref, slack penalty, and the control-rate term ρ Σ ((F̂_{k+1} − F̂_k) / (σ_ref g))².
     let mut q = vec![0.0; n_all];
@@ -178,7 +243,15 @@ pub(super) fn build(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow
 }
 
 /// The rows of the subproblem at `zb` (module doc, and [`build`]'s doc for the columns).
-fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]) -> Constraints {
+/// Returns the auxiliary columns' definitions (`Σ w_j z_j`, in the order of their columns after
+/// the variables and slacks).
+fn constraints<S: RowSink>(
+    tr: &Transcription,
+    lay: &Layout,
+    zb: &[f64],
+    seps: &[SepRow<'_>],
+    rw: &mut S,
+) -> Vec<Vec<(usize, f64)>> {
     let lim = &tr.limits;
     let (na, kk) = (lay.na, lay.k);
     let n = lay.n();
@@ -188,20 +261,6 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
     let sig_ref = zb[isig].max(1e-6);
     let d = &tr.lg.d;
     let w = &tr.lg.w;
-    // Room for the rows and entries (measured on paper10 at K = 20 and 40: about 34 rows and
-    // 6 K + 58 entries per node, five rows per point constraint), so that they are not copied
-    // as they grow.
-    let (m_est, nnz_est) = (
-        na * kk * 36 + 8 * (tr.extra.len() + ns),
-        na * kk * (6 * kk + 64) + 40 * (tr.extra.len() + ns),
-    );
-    let mut rw = Rows {
-        r: Vec::with_capacity(nnz_est),
-        c: Vec::with_capacity(nnz_est),
-        v: Vec::with_capacity(nnz_est),
-        b: Vec::with_capacity(m_est),
-        cones: Vec::new(),
-    };
     let mut e: Vec<(usize, f64)> = Vec::with_capacity(kk + 2);
     let end_basis = if tr.level_at_end {
         tr.lg.control_basis(1.0)
@@ -304,6 +363,7 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
             e.clear();
             e.push((nt + aux.len(), 1.0));
             e.extend(def.iter().map(|&(j, wgt)| (j, -wgt)));
+            rw.aux(&def);
             rw.row(&e, 0.0);
             aux.push(def);
         }
@@ -470,7 +530,7 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
     rw.cone(ConeKind::NonNeg, rw.m() - nn_start);
     // Second-order cones, `s = b − A z`.
     let s_ref = sig_ref.sqrt();
-    let speed_cone = |rw: &mut Rows, v: f64, wrow: &[(usize, f64)]| {
+    let speed_cone = |rw: &mut S, v: f64, wrow: &[(usize, f64)]| {
         // 2 y c ≥ W² with y = v² σ / (2c), c ≈ y at the reference: ‖(W, (y − c)/√2)‖ ≤ (y + c)/√2.
         let cc = v * s_ref / 2f64.sqrt();
         let a = v * v / (2.0 * cc * 2f64.sqrt());
@@ -480,7 +540,7 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
         rw.row(&[(isig, -a)], -cc / 2f64.sqrt());
         rw.cone(ConeKind::Soc, 3);
     };
-    let thrust_cone = |rw: &mut Rows, f: [Vec<(usize, f64)>; 3], t_max: f64| {
+    let thrust_cone = |rw: &mut S, f: [Vec<(usize, f64)>; 3], t_max: f64| {
         rw.row(&[(isig, -t_max)], 0.0);
         for fc in f {
             let neg: Vec<(usize, f64)> = fc.iter().map(|&(j, x)| (j, -x)).collect();
@@ -491,10 +551,10 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
     for i in 0..na {
         for k in 0..kk {
             for c in 0..3 {
-                speed_cone(&mut rw, lim.speed, &[(lay.iz(i, k, 3 + c), 1.0)]);
+                speed_cone(rw, lim.speed, &[(lay.iz(i, k, 3 + c), 1.0)]);
             }
             thrust_cone(
-                &mut rw,
+                rw,
                 [
                     vec![(lay.iz(i, k, 6), 1.0)],
                     vec![(lay.iz(i, k, 7), 1.0)],
@@ -504,7 +564,7 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
             );
         }
     }
-    let attitude_cone = |rw: &mut Rows, f: &[Vec<(usize, f64)>; 3], rho: f64| {
+    let attitude_cone = |rw: &mut S, f: &[Vec<(usize, f64)>; 3], rho: f64| {
         // ‖F̂_h‖ ≤ ρ (−F̂_z).
         let top: Vec<(usize, f64)> = f[2].iter().map(|&(j, x)| (j, rho * x)).collect();
         rw.row(&top, 0.0);
@@ -519,13 +579,13 @@ fn constraints(tr: &Transcription, lay: &Layout, zb: &[f64], seps: &[SepRow<'_>]
             PointCone::Speed { i, c, basis, v } => {
                 // W at the start is zero (rest), so only the LG nodes enter.
                 let wrow: Vec<(usize, f64)> = (1..basis.len()).map(|m| (lay.iz(i, m - 1, 3 + c), basis[m])).collect();
-                speed_cone(&mut rw, v, &wrow);
+                speed_cone(rw, v, &wrow);
             }
-            PointCone::Thrust { f, t_max } => thrust_cone(&mut rw, f, t_max),
-            PointCone::Attitude { f, rho } => attitude_cone(&mut rw, &f, rho),
+            PointCone::Thrust { f, t_max } => thrust_cone(rw, f, t_max),
+            PointCone::Attitude { f, rho } => attitude_cone(rw, &f, rho),
         }
     }
-    Constraints { rows: rw, aux }
+    aux
 }
 
 /// A second-order cone on the interpolants (or at a node), assembled after the linear rows.
