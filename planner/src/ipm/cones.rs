@@ -181,8 +181,8 @@ impl Scaling<'_> {
                 // β (2 v (vᵀu) − J u).
                 let vu: f64 = v.iter().zip(u).map(|(a, b)| a * b).sum();
                 out[0] = beta * (2.0 * v[0] * vu - u[0]);
-                for j in 1..u.len() {
-                    out[j] = beta * (2.0 * v[j] * vu + u[j]);
+                for ((o, vj), uj) in out[1..].iter_mut().zip(&v[1..]).zip(&u[1..]) {
+                    *o = beta * (2.0 * vj * vu + uj);
                 }
             }
         }
@@ -200,8 +200,8 @@ impl Scaling<'_> {
                 // (2 (Jv)((Jv)ᵀu) − J u) / β with Jv = (v0, −v1).
                 let jvu = v[0] * u[0] - v[1..].iter().zip(&u[1..]).map(|(a, b)| a * b).sum::<f64>();
                 out[0] = (2.0 * v[0] * jvu - u[0]) / beta;
-                for j in 1..u.len() {
-                    out[j] = (-2.0 * v[j] * jvu + u[j]) / beta;
+                for ((o, vj), uj) in out[1..].iter_mut().zip(&v[1..]).zip(&u[1..]) {
+                    *o = (-2.0 * vj * jvu + uj) / beta;
                 }
             }
         }

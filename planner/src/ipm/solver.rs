@@ -107,6 +107,13 @@ fn norm(a: &[f64]) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// `a += b`.
+fn add_to(a: &mut [f64], b: &[f64]) {
+    for (a, b) in a.iter_mut().zip(b) {
+        *a += b;
+    }
+}
+
 /// Per-cone slices of a vector of the cone rows.
 fn ranges(cones: &[Cone]) -> Vec<std::ops::Range<usize>> {
     let mut at = 0;
@@ -219,37 +226,30 @@ impl<P: ConeProgram> Newton<'_, P> {
             cz,
             cs,
         } = &mut sc.refi;
-        let (n, me, m) = (rx.len(), ry.len(), rz.len());
         // Residuals of P Δx + AᵀΔy + GᵀΔz = −r_x, AΔx = −r_y, GΔx + Δs = −r_z,
         // λ∘(WΔz + W⁻¹Δs) = d_s, as the right-hand sides of a correction.
         e1.iter_mut().for_each(|v| *v = 0.0);
         self.prog.p_mul(dx, e1);
         self.prog.at_mul(dy, e1);
         self.prog.gt_mul(dz, e1);
-        for j in 0..n {
-            e1[j] += rx[j];
-        }
+        add_to(e1, rx);
         e2.iter_mut().for_each(|v| *v = 0.0);
         self.prog.a_mul(dx, e2);
-        for j in 0..me {
-            e2[j] += ry[j];
-        }
+        add_to(e2, ry);
         e3.iter_mut().for_each(|v| *v = 0.0);
         self.prog.g_mul(dx, e3);
-        for j in 0..m {
-            e3[j] += dsl[j] + rz[j];
+        for ((e, s), r) in e3.iter_mut().zip(dsl.iter()).zip(rz) {
+            *e += s + r;
         }
         for run in &self.runs {
             let (c, r) = (&run.cone, run.rows.clone());
             let wc = w.get(run);
             wc.apply(&dz[r.clone()], &mut a[r.clone()]);
             wc.apply_inverse(&dsl[r.clone()], &mut b[r.clone()]);
-            for j in r.clone() {
-                a[j] += b[j];
-            }
+            add_to(&mut a[r.clone()], &b[r.clone()]);
             cones::product(*c, &lambda[r.clone()], &a[r.clone()], &mut e4[r.clone()]);
-            for j in r.clone() {
-                e4[j] = ds[j] - e4[j];
+            for (e, d) in e4[r.clone()].iter_mut().zip(&ds[r]) {
+                *e = d - *e;
             }
         }
         let scale = [rx, ry, rz, ds].iter().fold(0.0_f64, |a, v| a.max(max_abs(v)));
@@ -260,16 +260,10 @@ impl<P: ConeProgram> Newton<'_, P> {
             return;
         }
         self.reduced(&mut sc.red, kkt, w, lambda, e4, (e1, e2, e3), (cx, cy, cz, cs));
-        for j in 0..n {
-            dx[j] += cx[j];
-        }
-        for j in 0..me {
-            dy[j] += cy[j];
-        }
-        for j in 0..m {
-            dz[j] += cz[j];
-            dsl[j] += cs[j];
-        }
+        add_to(dx, cx);
+        add_to(dy, cy);
+        add_to(dz, cz);
+        add_to(dsl, cs);
     }
 
     /// The Newton direction by the reduced system (module doc).
@@ -295,14 +289,15 @@ impl<P: ConeProgram> Newton<'_, P> {
         for run in &self.runs {
             let r = run.rows.clone();
             let wc = w.get(run);
-            wc.apply_inverse(&rz[r.clone()], &mut tmp[r.clone()]);
-            for j in r.clone() {
-                tmp[j] += t[j];
+            let tmp = &mut tmp[r.clone()];
+            wc.apply_inverse(&rz[r.clone()], tmp);
+            for (a, b) in tmp.iter_mut().zip(&t[r.clone()]) {
+                *a += b;
             }
-            wc.apply_inverse(&tmp[r.clone()], &mut u[r.clone()]);
+            wc.apply_inverse(tmp, &mut u[r]);
         }
-        for j in 0..n {
-            rhs[j] = -rx[j];
+        for (o, r) in rhs[..n].iter_mut().zip(rx) {
+            *o = -r;
         }
         u.iter_mut().for_each(|x| *x = -*x);
         self.prog.gt_mul(u, rhs);
@@ -317,16 +312,18 @@ impl<P: ConeProgram> Newton<'_, P> {
         self.prog.g_mul(dx, gdx);
         for run in &self.runs {
             let r = run.rows.clone();
-            for j in r.clone() {
-                gdx[j] += rz[j];
-                dsl[j] = -gdx[j];
+            let gdx = &mut gdx[r.clone()];
+            for ((g, z), s) in gdx.iter_mut().zip(&rz[r.clone()]).zip(&mut dsl[r.clone()]) {
+                *g += z;
+                *s = -*g;
             }
             let wc = w.get(run);
-            wc.apply_inverse(&gdx[r.clone()], &mut tmp[r.clone()]);
-            for j in r.clone() {
-                tmp[j] += t[j];
+            let tmp = &mut tmp[r.clone()];
+            wc.apply_inverse(gdx, tmp);
+            for (a, b) in tmp.iter_mut().zip(&t[r.clone()]) {
+                *a += b;
             }
-            wc.apply_inverse(&tmp[r.clone()], &mut dz[r.clone()]);
+            wc.apply_inverse(tmp, &mut dz[r]);
         }
     }
 
@@ -478,8 +475,8 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         px.iter_mut().for_each(|v| *v = 0.0);
         prog.p_mul(&out.x, &mut px);
         let xpx = dot(&out.x, &px);
-        for j in 0..n {
-            rx[j] = px[j] + prog.q()[j];
+        for ((r, p), q) in rx.iter_mut().zip(&px).zip(prog.q()) {
+            *r = p + q;
         }
         prog.at_mul(&out.y, &mut rx);
         prog.gt_mul(&out.z, &mut rx);
@@ -488,8 +485,8 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             *r -= b;
         }
         prog.g_mul(&out.x, &mut rz);
-        for j in 0..m {
-            rz[j] += out.s[j] - prog.h()[j];
+        for ((r, s), h) in rz.iter_mut().zip(&out.s).zip(prog.h()) {
+            *r += s - h;
         }
         let gap = dot(&out.s, &out.z);
         let mu = gap / nu as f64;
@@ -596,15 +593,15 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
         if !(alpha > 1e-10) {
             return fallback(best, out, IpmStatus::InsufficientProgress);
         }
-        for j in 0..n {
-            out.x[j] += alpha * dx[j];
-        }
-        for j in 0..me {
-            out.y[j] += alpha * dy[j];
-        }
-        for j in 0..m {
-            out.z[j] += alpha * dz[j];
-            out.s[j] += alpha * dsl[j];
+        for (v, d) in [
+            (&mut out.x, &dx),
+            (&mut out.y, &dy),
+            (&mut out.z, &dz),
+            (&mut out.s, &dsl),
+        ] {
+            for (v, d) in v.iter_mut().zip(d.iter()) {
+                *v += alpha * d;
+            }
         }
     }
     out.iterations = st.max_iterations;
