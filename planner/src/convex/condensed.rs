@@ -96,6 +96,21 @@ impl Span {
     }
 }
 
+/// The runs `[from, to)` of nonzero entries of `row`, in order.
+fn nonzero_runs(row: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut j = 0;
+    std::iter::from_fn(move || {
+        while j < row.len() && row[j] == 0.0 {
+            j += 1;
+        }
+        let from = j;
+        while j < row.len() && row[j] != 0.0 {
+            j += 1;
+        }
+        (from < j).then_some((from, j))
+    })
+}
+
 /// Cones on one local quantity `q` (its components `comps`, with the group's one K-vector `v`).
 #[derive(Debug, Clone)]
 struct Group {
@@ -128,6 +143,8 @@ pub(super) struct Condensed {
     /// `P`'s nonzero runs `(row, from, to)`, by rows: an axis block's rows hold their block and
     /// σ's column, so that a product over the runs skips the other blocks.
     p_runs: Vec<(usize, usize, usize)>,
+    /// The equality rows' nonzero runs, as `p_runs`.
+    a_runs: Vec<(usize, usize, usize)>,
     q: Vec<f64>,
     /// Offset of each group's cones in the cone rows.
     row0: Vec<usize>,
@@ -252,6 +269,7 @@ impl Condensed {
             b_eq: Vec::new(),
             p: vec![0.0; n * n],
             p_runs: Vec::new(),
+            a_runs: Vec::new(),
             q: vec![0.0; n],
             row0: Vec::new(),
             grams: Vec::new(),
@@ -709,18 +727,10 @@ impl Condensed {
         }
         me.grams = grams(&me.groups, &me.coupling, k);
         for (i, row) in me.p.chunks_exact(n).enumerate() {
-            let mut j = 0;
-            while j < n {
-                if row[j] == 0.0 {
-                    j += 1;
-                    continue;
-                }
-                let from = j;
-                while j < n && row[j] != 0.0 {
-                    j += 1;
-                }
-                me.p_runs.push((i, from, j));
-            }
+            me.p_runs.extend(nonzero_runs(row).map(|(from, to)| (i, from, to)));
+        }
+        for (i, row) in me.a_eq.iter().enumerate() {
+            me.a_runs.extend(nonzero_runs(row).map(|(from, to)| (i, from, to)));
         }
         me.ct_len = me
             .groups
@@ -860,13 +870,20 @@ impl ConeProgram for Condensed {
         }
     }
     fn a_mul(&self, x: &[f64], out: &mut [f64]) {
-        for (o, row) in out.iter_mut().zip(&self.a_eq) {
-            *o = row.iter().zip(x).map(|(a, b)| a * b).sum();
+        // Over each row's runs in order, from the empty sum's −0: the dense row's sums.
+        let mut runs = self.a_runs.iter().peekable();
+        for (i, (o, row)) in out.iter_mut().zip(&self.a_eq).enumerate() {
+            let mut t = -0.0;
+            while let Some(&(_, from, to)) = runs.next_if(|r| r.0 == i) {
+                t = row[from..to].iter().zip(&x[from..to]).fold(t, |t, (a, b)| t + a * b);
+            }
+            *o = t;
         }
     }
     fn at_mul(&self, y: &[f64], out: &mut [f64]) {
-        for (row, yr) in self.a_eq.iter().zip(y) {
-            for (o, a) in out.iter_mut().zip(row) {
+        for &(i, from, to) in &self.a_runs {
+            let yr = y[i];
+            for (o, a) in out[from..to].iter_mut().zip(&self.a_eq[i][from..to]) {
                 *o += a * yr;
             }
         }
@@ -892,6 +909,11 @@ impl ConeProgram for Condensed {
     }
     fn low_rank_rows(&self) -> &[usize] {
         &self.low_rank
+    }
+    fn a_row(&self, r: usize, out: &mut [f64]) {
+        for (o, a) in out.iter_mut().zip(&self.a_eq[r]) {
+            *o += a;
+        }
     }
     fn g_row(&self, r: usize, out: &mut [f64]) {
         // The group whose rows hold `r` (`row0` increases); a row other than a low-rank one,

@@ -154,11 +154,8 @@ impl Kkt {
         y.clear();
         y.resize(k * n, 0.0);
         y[..p * n].copy_from_slice(&u);
-        let mut e = vec![0.0; m];
         for r in 0..m {
-            e.iter_mut().for_each(|x| *x = 0.0);
-            e[r] = 1.0;
-            prog.at_mul(&e, &mut y[(p + r) * n..(p + r + 1) * n]);
+            prog.a_row(r, &mut y[(p + r) * n..(p + r + 1) * n]);
         }
         let mut y_span = Vec::with_capacity(k);
         for row in y.chunks_exact_mut(n) {

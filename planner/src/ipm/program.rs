@@ -94,6 +94,13 @@ pub trait ConeProgram {
     fn g_row(&self, r: usize, out: &mut [f64]) {
         row_of_g(self, r, out)
     }
+    /// `out += aᵣ`, row `r` of `A` as a vector of the variables. The default: through
+    /// [`ConeProgram::at_mul`] with the unit vector `eᵣ`.
+    fn a_row(&self, r: usize, out: &mut [f64]) {
+        let mut e = vec![0.0; self.m_eq()];
+        e[r] = 1.0;
+        self.at_mul(&e, out);
+    }
     /// A warm start's point where the program knows better than the method's generic one
     /// ([`super::solve_from`]: `s = h − G x` pushed into the cones, `z = μ s⁻¹`): it may move `x`,
     /// `s` and `z`, keeping `s` and `z` inside the cones. The default leaves them.
