@@ -602,3 +602,76 @@ enum PointCone {
     /// Attitude `‖F̂_h‖ ≤ ρ (−F̂_z)` of the thrust vector with components `f`.
     Attitude { f: [Vec<(usize, f64)>; 3], rho: f64 },
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::convex::layout::from_transcription;
+    use crate::lg::LegendreGauss;
+
+    /// The residual sink against the sparse rows it replaced: on three airframes with refinement
+    /// points of every kind (thrust and attitude points use auxiliary columns), `residual` at a
+    /// point equals `b − A [z; aux(z)]` by the subproblem's CSC matrix to 1e-12 of the largest
+    /// term, with the same cones.
+    #[test]
+    fn the_residual_sink_matches_the_sparse_rows() {
+        let mut tr = Transcription::new(
+            LegendreGauss::new(10).unwrap(),
+            vec![[0.0, 0.0, 0.0], [30.0, 0.0, -5.0], [0.0, 40.0, -2.0]],
+            vec![[120.0, 40.0, -10.0], [-50.0, 60.0, -20.0], [80.0, -30.0, -6.0]],
+            crate::convex::tests::limits(),
+            5.0,
+            1e-2,
+        );
+        let tau = 0.5 * (tr.lg.tau[3] + tr.lg.tau[4]);
+        tr.add_points(vec![
+            PointConstraint::State {
+                i: 1,
+                comp: 3,
+                tau,
+                basis: tr.lg.state_basis(tau),
+                upper: true,
+                limit: 8.0,
+            },
+            PointConstraint::Control {
+                i: 0,
+                comp: 3,
+                tau,
+                basis: tr.lg.control_basis(tau),
+                upper: false,
+                limit: -15.0,
+            },
+            PointConstraint::Attitude {
+                i: 2,
+                tau: 0.1,
+                basis: tr.lg.control_basis(0.1),
+                yaw: Some(0.2),
+                margin: 0.0,
+            },
+        ]);
+        let lay = Layout {
+            na: tr.airframes(),
+            k: tr.lg.k,
+        };
+        let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+        let z = from_transcription(&tr, &x0, &lay);
+        let (r, cones) = residual(&tr, &lay, &z, &[]);
+        let sp = build(&tr, &lay, &z, &[], 10.0);
+        assert_eq!(cones, sp.cones);
+        assert!(!sp.aux.is_empty(), "the points use auxiliary columns");
+        let zf: Vec<f64> = z.iter().copied().chain(sp.aux_values(&z)).collect();
+        let mut reference = sp.b.clone();
+        let mut scale = sp.b.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        for (col, x) in zf.iter().enumerate() {
+            for k in sp.a.colptr[col]..sp.a.colptr[col + 1] {
+                let t = sp.a.nzval[k] * x;
+                reference[sp.a.rowval[k]] -= t;
+                scale = scale.max(t.abs());
+            }
+        }
+        assert_eq!(r.len(), reference.len());
+        for (i, (a, b)) in r.iter().zip(&reference).enumerate() {
+            assert!((a - b).abs() <= 1e-12 * scale, "row {i}: {a:e} against {b:e}");
+        }
+    }
+}

@@ -1234,7 +1234,8 @@ mod tests {
     /// orthant, a dense square for a second-order cone) over every row but the low-rank ones, with
     /// random blocks: one airframe with refinement points of every kind, and two airframes with
     /// node separation rows, to 1e-12 of the largest entry; the low-rank rows are the separation
-    /// rows between the airframes, and `g_row` gives each as `g_mul`'s columns do.
+    /// rows between the airframes, and `g_row` gives each as `g_mul`'s columns do; `a_row`, `a_mul`
+    /// and `at_mul` give the same equality rows.
     #[test]
     fn the_normal_matrix_matches_the_rows_it_sums() {
         let mut rng = crate::prng::SplitMix64::new(7);
@@ -1316,6 +1317,26 @@ mod tests {
                         (row[j] - g[r * n + j]).abs() <= 1e-14 * (1.0 + g[r * n + j].abs()),
                         "case {case}: row {r}"
                     );
+                }
+            }
+            // The equality rows: `a_row` against `a_mul`'s columns and `at_mul`'s unit products.
+            let me = prog.m_eq();
+            assert!(me > 0, "case {case}: the end point's equalities");
+            let mut acols = vec![vec![0.0; me]; n];
+            for (j, col) in acols.iter_mut().enumerate() {
+                let mut e = vec![0.0; n];
+                e[j] = 1.0;
+                prog.a_mul(&e, col);
+            }
+            for i in 0..me {
+                let (mut row, mut at) = (vec![0.0; n], vec![0.0; n]);
+                prog.a_row(i, &mut row);
+                let mut e = vec![0.0; me];
+                e[i] = 1.0;
+                prog.at_mul(&e, &mut at);
+                for j in 0..n {
+                    assert_eq!(row[j], acols[j][i], "case {case}: A[{i}, {j}]");
+                    assert_eq!(at[j], row[j], "case {case}: Aᵀ e_{i} at {j}");
                 }
             }
             let scale = reference.iter().fold(0.0_f64, |a, v| a.max(v.abs()));

@@ -127,7 +127,12 @@ impl Kkt {
         l.resize(n * n, 0.0);
         for r in [reg, 1e3 * reg, 1e6 * reg] {
             // The lower triangle: the factorisation neither reads nor writes the upper one.
-            for (lr, hr) in l.chunks_exact_mut(n).zip(hm.chunks_exact(n)).enumerate().map(|(i, (lr, hr))| (&mut lr[..=i], &hr[..=i])) {
+            for (lr, hr) in l
+                .chunks_exact_mut(n)
+                .zip(hm.chunks_exact(n))
+                .enumerate()
+                .map(|(i, (lr, hr))| (&mut lr[..=i], &hr[..=i]))
+            {
                 lr.copy_from_slice(hr);
             }
             for j in 0..n {
