@@ -122,8 +122,13 @@ impl RowSink for Residual<'_> {
         push_cone(&mut self.cones, kind, m);
     }
     fn aux(&mut self, def: &[(usize, f64)]) {
-        self.aux.push(def.iter().map(|&(j, w)| w * self.z[j]).sum());
+        self.aux.push(aux_value(def, self.z));
     }
+}
+
+/// An auxiliary column's value `Σ w_j z_j` at the variables `z` (its defining row met exactly).
+fn aux_value(def: &[(usize, f64)], z: &[f64]) -> f64 {
+    def.iter().map(|&(j, w)| w * z[j]).sum()
 }
 
 #[derive(Clone, Copy)]
@@ -165,10 +170,7 @@ impl Subproblem {
     /// The auxiliary columns' values at the variables `z` (their defining rows met exactly).
     #[cfg(test)]
     pub(super) fn aux_values(&self, z: &[f64]) -> Vec<f64> {
-        self.aux
-            .iter()
-            .map(|d| d.iter().map(|&(j, w)| w * z[j]).sum())
-            .collect()
+        self.aux.iter().map(|d| aux_value(d, z)).collect()
     }
 }
 
@@ -610,7 +612,7 @@ mod tests {
     use crate::lg::LegendreGauss;
 
     /// The residual sink against the sparse rows it replaced: on three airframes with refinement
-    /// points of every kind (thrust and attitude points use auxiliary columns), `residual` at a
+    /// points of every kind on each (control and attitude points use auxiliary columns), `residual` at a
     /// point equals `b − A [z; aux(z)]` by the subproblem's CSC matrix to 1e-12 of the largest
     /// term, with the same cones.
     #[test]
@@ -623,32 +625,10 @@ mod tests {
             5.0,
             1e-2,
         );
-        let tau = 0.5 * (tr.lg.tau[3] + tr.lg.tau[4]);
-        tr.add_points(vec![
-            PointConstraint::State {
-                i: 1,
-                comp: 3,
-                tau,
-                basis: tr.lg.state_basis(tau),
-                upper: true,
-                limit: 8.0,
-            },
-            PointConstraint::Control {
-                i: 0,
-                comp: 3,
-                tau,
-                basis: tr.lg.control_basis(tau),
-                upper: false,
-                limit: -15.0,
-            },
-            PointConstraint::Attitude {
-                i: 2,
-                tau: 0.1,
-                basis: tr.lg.control_basis(0.1),
-                yaw: Some(0.2),
-                margin: 0.0,
-            },
-        ]);
+        for i in 0..3 {
+            let points = crate::convex::tests::points_of_every_kind(&tr, i);
+            tr.add_points(points);
+        }
         let lay = Layout {
             na: tr.airframes(),
             k: tr.lg.k,

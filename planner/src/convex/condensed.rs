@@ -96,6 +96,24 @@ impl Span {
     }
 }
 
+/// Each row's product with `x` over its nonzero runs `(row, from, to)` (by rows, as
+/// [`nonzero_runs`] gives them), row by row from the first: in the dense row's order and from the
+/// empty sum's −0, so the sums are the dense row's.
+fn run_dots<'a>(
+    runs: &'a [(usize, usize, usize)],
+    row: impl Fn(usize) -> &'a [f64] + 'a,
+    x: &'a [f64],
+) -> impl Iterator<Item = f64> + 'a {
+    let mut runs = runs.iter().peekable();
+    (0..).map(move |i| {
+        let mut t = -0.0;
+        while let Some(&(_, from, to)) = runs.next_if(|r| r.0 == i) {
+            t = row(i)[from..to].iter().zip(&x[from..to]).fold(t, |t, (a, b)| t + a * b);
+        }
+        t
+    })
+}
+
 /// The runs `[from, to)` of nonzero entries of `row`, in order.
 fn nonzero_runs(row: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
     let mut j = 0;
@@ -855,28 +873,16 @@ impl ConeProgram for Condensed {
         &self.h
     }
     fn p_mul(&self, x: &[f64], out: &mut [f64]) {
-        // Row by row over its runs, in the order of the dense row: the same sums.
         let n = self.n;
-        let mut runs = self.p_runs.iter().peekable();
-        for (i, o) in out.iter_mut().enumerate() {
-            let mut t = 0.0;
-            while let Some(&(_, from, to)) = runs.next_if(|r| r.0 == i) {
-                t = self.p[i * n + from..i * n + to]
-                    .iter()
-                    .zip(&x[from..to])
-                    .fold(t, |t, (a, b)| t + a * b);
-            }
+        for (o, t) in out
+            .iter_mut()
+            .zip(run_dots(&self.p_runs, |i| &self.p[i * n..(i + 1) * n], x))
+        {
             *o += t;
         }
     }
     fn a_mul(&self, x: &[f64], out: &mut [f64]) {
-        // Over each row's runs in order, from the empty sum's −0: the dense row's sums.
-        let mut runs = self.a_runs.iter().peekable();
-        for (i, (o, row)) in out.iter_mut().zip(&self.a_eq).enumerate() {
-            let mut t = -0.0;
-            while let Some(&(_, from, to)) = runs.next_if(|r| r.0 == i) {
-                t = row[from..to].iter().zip(&x[from..to]).fold(t, |t, (a, b)| t + a * b);
-            }
+        for (o, t) in out.iter_mut().zip(run_dots(&self.a_runs, |i| &self.a_eq[i][..], x)) {
             *o = t;
         }
     }
@@ -1047,8 +1053,8 @@ impl ConeProgram for Condensed {
 
 /// A group's `M = Σ (V C)ᵀ (V C)` over its cones (`V` their blocks of `v`, from the `ci`-th),
 /// leaving out the first `from` rows of each (a separation row between airframes, the first row
-/// of its group's one cone, is the Newton system's low-rank update). The upper triangle is summed, the lower one mirrors it.
-/// Inlined so that a constant `qd` unrolls the loops.
+/// of its group's one cone, is the Newton system's low-rank update). The upper triangle is
+/// summed, the lower one mirrors it. Inlined so that a constant `qd` unrolls the loops.
 #[inline(always)]
 fn group_m(qd: usize, g: &Group, v: &ConeBlocks, ci: &mut usize, from: usize, ct: &mut [f64], m: &mut [f64]) {
     m.iter_mut().for_each(|x| *x = 0.0);
@@ -1173,47 +1179,8 @@ mod tests {
     /// One airframe with refinement points of every kind.
     fn refined_one() -> Transcription {
         let mut tr = one([0.0, 0.0, 0.0], [120.0, 40.0, -10.0], 0.0);
-        let tau = 0.5 * (tr.lg.tau[3] + tr.lg.tau[4]);
-        tr.add_points(vec![
-            PointConstraint::State {
-                i: 0,
-                comp: 3,
-                tau,
-                basis: tr.lg.state_basis(tau),
-                upper: true,
-                limit: 8.0,
-            },
-            PointConstraint::State {
-                i: 0,
-                comp: 2,
-                tau,
-                basis: tr.lg.state_basis(tau),
-                upper: true,
-                limit: -1.0,
-            },
-            PointConstraint::Control {
-                i: 0,
-                comp: 3,
-                tau,
-                basis: tr.lg.control_basis(tau),
-                upper: false,
-                limit: -15.0,
-            },
-            PointConstraint::Attitude {
-                i: 0,
-                tau,
-                basis: tr.lg.control_basis(tau),
-                yaw: None,
-                margin: 0.01,
-            },
-            PointConstraint::Attitude {
-                i: 0,
-                tau: 0.0,
-                basis: tr.lg.control_basis(0.0),
-                yaw: Some(0.2),
-                margin: 0.0,
-            },
-        ]);
+        let points = crate::convex::tests::points_of_every_kind(&tr, 0);
+        tr.add_points(points);
         tr
     }
 

@@ -7,7 +7,7 @@ use crate::model::G;
 use crate::nlp::Nlp;
 use crate::status::Status;
 use crate::transcription::Limits;
-use crate::transcription::Transcription;
+use crate::transcription::{PointConstraint, Transcription};
 
 /// The limits of the unit tests' small problems: the paper's, in a 300 m box.
 pub(crate) fn limits() -> Limits {
@@ -22,6 +22,52 @@ pub(crate) fn limits() -> Limits {
         tf_min: 1e-2,
         tf_max: 1000.0,
     }
+}
+
+/// Refinement points of every kind on airframe `i` of `tr`: a speed and an altitude bound, a
+/// thrust bound, an attitude point without and one with its yaw.
+pub(crate) fn points_of_every_kind(tr: &Transcription, i: usize) -> Vec<PointConstraint> {
+    let tau = 0.5 * (tr.lg.tau[3] + tr.lg.tau[4]);
+    vec![
+        PointConstraint::State {
+            i,
+            comp: 3,
+            tau,
+            basis: tr.lg.state_basis(tau),
+            upper: true,
+            limit: 8.0,
+        },
+        PointConstraint::State {
+            i,
+            comp: 2,
+            tau,
+            basis: tr.lg.state_basis(tau),
+            upper: true,
+            limit: -1.0,
+        },
+        PointConstraint::Control {
+            i,
+            comp: 3,
+            tau,
+            basis: tr.lg.control_basis(tau),
+            upper: false,
+            limit: -15.0,
+        },
+        PointConstraint::Attitude {
+            i,
+            tau,
+            basis: tr.lg.control_basis(tau),
+            yaw: None,
+            margin: 0.01,
+        },
+        PointConstraint::Attitude {
+            i,
+            tau: 0.0,
+            basis: tr.lg.control_basis(0.0),
+            yaw: Some(0.2),
+            margin: 0.0,
+        },
+    ]
 }
 
 /// Three airframes crossing at one point at equal altitude.

@@ -40,16 +40,13 @@ pub enum KktError {
     Equalities,
 }
 
-/// Buffers of [`Kkt::factor`] kept between the factorisations of one solve: the normal matrix,
-/// the scratch space of [`ConeProgram::normal_matrix`], the factors' storage, and the solves'
-/// scratch.
-#[derive(Debug, Default)]
+/// Buffers of [`Kkt::factor`] kept between the factorisations of one solve: the scratch space of
+/// [`ConeProgram::normal_matrix`], and the previous factorisation, whose storage the next one
+/// reuses.
+#[derive(Default)]
 pub struct KktBuffers {
-    hm: Vec<f64>,
     work: Vec<f64>,
-    l: Vec<f64>,
-    y: Vec<f64>,
-    sc: SolveScratch,
+    spare: Option<Kkt>,
 }
 
 /// The vectors of [`Kkt::solve`]: the residual `(e_x, e_y)`, its correction `(c_x, c_y)`, `−Δy`,
@@ -65,6 +62,7 @@ struct SolveScratch {
 }
 
 /// A factored Newton system.
+#[derive(Default)]
 pub struct Kkt {
     n: usize,
     /// Equalities, and low-rank columns of `U`.
@@ -90,10 +88,9 @@ pub struct Kkt {
 
 /// The orthant entries of `d` (one per row of an orthant) at the rows `rows` (increasing) of the
 /// program whose cones are `cones`.
-fn orthant_entries(cones: &[Cone], d: &ConeBlocks, rows: &[usize]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(rows.len());
+fn orthant_entries<'a>(cones: &'a [Cone], d: &'a ConeBlocks, rows: &'a [usize]) -> impl Iterator<Item = f64> + 'a {
     let (mut c, mut r0) = (0, 0);
-    for &r in rows {
+    rows.iter().map(move |&r| {
         while r >= r0 + cones[c].dim() {
             r0 += cones[c].dim();
             c += 1;
@@ -102,29 +99,44 @@ fn orthant_entries(cones: &[Cone], d: &ConeBlocks, rows: &[usize]) -> Vec<f64> {
             matches!(cones[c], Cone::NonNegative(_)),
             "a low-rank row lies in an orthant"
         );
-        out.push(d.block(c, cones[c])[r - r0]);
-    }
-    out
+        d.block(c, cones[c])[r - r0]
+    })
 }
 
 impl Kkt {
     /// Factors the system of `prog` with the cone blocks `d` (`W⁻²` per cone); `reg` is the
-    /// relative regularisation of `H`'s diagonal.
-    /// The buffers move from `buf` into the result; [`Kkt::recycle`] gives them back.
+    /// relative regularisation of `H`'s diagonal. The previous factorisation's storage moves from
+    /// `buf` into the result; [`Kkt::recycle`] gives it back.
     pub fn factor<P: ConeProgram>(prog: &P, d: &ConeBlocks, reg: f64, buf: &mut KktBuffers) -> Result<Self, KktError> {
         let (n, m) = (prog.n(), prog.m_eq());
-        let mut hm = std::mem::take(&mut buf.hm);
+        let p = prog.low_rank_rows().len();
+        let k = p + m;
+        let mut me = buf.spare.take().unwrap_or_default();
+        (me.n, me.m, me.p) = (n, m, p);
+        let Kkt {
+            hm,
+            l,
+            l_inv_diag,
+            l_first,
+            u,
+            y,
+            y_span,
+            s,
+            s_inv_diag,
+            s_first,
+            sc,
+            ..
+        } = &mut me;
         hm.resize(n * n, 0.0);
-        prog.normal_matrix(d, &mut hm, &mut buf.work);
+        prog.normal_matrix(d, hm, &mut buf.work);
         let dmax = (0..n).map(|j| hm[j * n + j].abs()).fold(0.0, f64::max).max(1e-300);
         // The smallest regularisation that factors: near the optimum `H`'s diagonal spans many
         // orders of magnitude, and a regularisation relative to its largest entry would swamp the
         // directions only `P` (the proximal term) holds.
-        let mut l = std::mem::take(&mut buf.l);
-        let mut l_inv_diag = vec![0.0; n];
-        let mut first = vec![0; n];
-        let mut factored = false;
         l.resize(n * n, 0.0);
+        l_inv_diag.resize(n, 0.0);
+        l_first.resize(n, 0);
+        let mut factored = false;
         for r in [reg, 1e3 * reg, 1e6 * reg] {
             // The lower triangle: the factorisation neither reads nor writes the upper one.
             for (lr, hr) in l
@@ -138,43 +150,44 @@ impl Kkt {
             for j in 0..n {
                 l[j * n + j] += r * dmax;
             }
-            if dense::cholesky(&mut l, n, &mut l_inv_diag, &mut first) {
+            if dense::cholesky(l, n, l_inv_diag, l_first) {
                 factored = true;
                 break;
             }
         }
         if !factored {
-            buf.hm = hm;
-            buf.l = l;
+            buf.spare = Some(me);
             return Err(KktError::NormalMatrix);
         }
         // The columns of C: U's (W⁻¹ᵣ gᵣ), then Aᵀ's (a_r = Aᵀ e_r).
         let low = prog.low_rank_rows();
-        let p = low.len();
-        let k = p + m;
-        let mut u = vec![0.0; p * n];
-        for ((t, &r), w) in low.iter().enumerate().zip(orthant_entries(prog.cones(), d, low)) {
-            let col = &mut u[t * n..(t + 1) * n];
+        u.clear();
+        u.resize(p * n, 0.0);
+        for ((col, &r), w) in u
+            .chunks_exact_mut(n)
+            .zip(low)
+            .zip(orthant_entries(prog.cones(), d, low))
+        {
             prog.g_row(r, col);
             col.iter_mut().for_each(|v| *v *= w);
         }
-        let mut y = std::mem::take(&mut buf.y);
         y.clear();
         y.resize(k * n, 0.0);
-        y[..p * n].copy_from_slice(&u);
+        y[..p * n].copy_from_slice(u);
         for r in 0..m {
             prog.a_row(r, &mut y[(p + r) * n..(p + r + 1) * n]);
         }
-        let mut y_span = Vec::with_capacity(k);
+        y_span.clear();
         for row in y.chunks_exact_mut(n) {
-            dense::forward(&l, n, &l_inv_diag, &first, row);
+            dense::forward(l, n, l_inv_diag, l_first, row);
             let lo = row.iter().position(|v| *v != 0.0).unwrap_or(n);
             let hi = row.iter().rposition(|v| *v != 0.0).map_or(lo, |h| h + 1);
             y_span.push((lo, hi));
         }
-        let mut s = vec![0.0; k * k];
-        let mut s_inv_diag = vec![0.0; k];
-        let mut s_first = vec![0; k];
+        s.clear();
+        s.resize(k * k, 0.0);
+        s_inv_diag.resize(k, 0.0);
+        s_first.resize(k, 0);
         for a in 0..k {
             for b in 0..=a {
                 let (lo, hi) = (y_span[a].0.max(y_span[b].0), y_span[a].1.min(y_span[b].1));
@@ -186,13 +199,10 @@ impl Kkt {
                 s[a * k + a] += 1.0;
             }
         }
-        if k > 0 && !dense::cholesky(&mut s, k, &mut s_inv_diag, &mut s_first) {
-            buf.hm = hm;
-            buf.l = l;
-            buf.y = y;
+        if k > 0 && !dense::cholesky(s, k, s_inv_diag, s_first) {
+            buf.spare = Some(me);
             return Err(KktError::Equalities);
         }
-        let mut sc = std::mem::take(&mut buf.sc);
         for (v, len) in [
             (&mut sc.ex, n),
             (&mut sc.ey, m),
@@ -203,30 +213,12 @@ impl Kkt {
         ] {
             v.resize(len, 0.0);
         }
-        Ok(Self {
-            n,
-            m,
-            p,
-            hm,
-            l,
-            l_inv_diag,
-            l_first: first,
-            u,
-            y,
-            y_span,
-            s,
-            s_inv_diag,
-            s_first,
-            sc,
-        })
+        Ok(me)
     }
 
-    /// Gives the buffers back to `buf` for the next factorisation.
+    /// Gives the storage back to `buf` for the next factorisation.
     pub fn recycle(self, buf: &mut KktBuffers) {
-        buf.hm = self.hm;
-        buf.l = self.l;
-        buf.y = self.y;
-        buf.sc = self.sc;
+        buf.spare = Some(self);
     }
 
     /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined (at most twice) while the residual

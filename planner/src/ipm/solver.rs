@@ -233,10 +233,8 @@ impl<P: ConeProgram> Newton<'_, P> {
         self.prog.at_mul(dy, e1);
         self.prog.gt_mul(dz, e1);
         add_to(e1, rx);
-        e2.iter_mut().for_each(|v| *v = 0.0);
         self.prog.a_mul(dx, e2);
         add_to(e2, ry);
-        e3.iter_mut().for_each(|v| *v = 0.0);
         self.prog.g_mul(dx, e3);
         for ((e, s), r) in e3.iter_mut().zip(dsl.iter()).zip(rz) {
             *e += s + r;
@@ -308,7 +306,6 @@ impl<P: ConeProgram> Newton<'_, P> {
         // Δz = W⁻¹ (W⁻¹ (G Δx + r_z) + t), and Δs = −r_z − G Δx (equal to W (t − W Δz), but
         // keeps the primal residual consistent where W is ill-conditioned near the optimum).
         let gdx = u;
-        gdx.iter_mut().for_each(|v| *v = 0.0);
         self.prog.g_mul(dx, gdx);
         for run in &self.runs {
             let r = run.rows.clone();
