@@ -32,7 +32,12 @@ pub struct ConvexSettings {
     /// Converged when the relative change of `σ` in one step is below this (1e-6 is about 5e-7 of
     /// `t_f`): where two airframes keep contact the iteration converges only linearly, each step
     /// sliding the pair a little along its linearised row, and a tighter tolerance buys
-    /// subproblems, not `t_f` (docs/planner.md) ...
+    /// subproblems, not `t_f` (docs/planner.md). In a provisional round (`provisional`) our
+    /// interior-point method solves a subproblem to this duality gap, absolute and relative to
+    /// its objective (σ / σ̄ ≈ 1 and small terms), for the same reason: a closer optimum moves σ
+    /// by less than the test resolves. A strict round's subproblems go to the method's default
+    /// 1e-8, as the dense check's control points between the nodes need the optimum itself to
+    /// settle (docs/planner.md, issue 18 stop 32) ...
     pub tol_obj: f64,
     /// ... and no position moved more than this (m).
     pub tol_step_m: f64,
@@ -231,7 +236,20 @@ impl<'a> Iteration<'a> {
             let mut out = None;
             if let Some(prog) = &one {
                 let warm = prog.start(zb, lay);
-                let sol = ipm::solve_from(prog, &ipm::Settings::default(), Some(&warm));
+                // A provisional round's subproblem to the gap at which the iteration judges σ
+                // (`tol_obj`), a strict one's to the default; both feasible to the default.
+                let gap = if s.provisional {
+                    s.tol_obj
+                } else {
+                    ipm::Settings::default().tol_gap_rel
+                };
+
+                let st = ipm::Settings {
+                    tol_gap_abs: gap,
+                    tol_gap_rel: gap,
+                    ..ipm::Settings::default()
+                };
+                let sol = ipm::solve_from(prog, &st, Some(&warm));
                 if matches!(sol.status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
                     let (z, slack) = prog.to_layout(&sol.x, lay);
                     out = Some(Ok(SubOut {
