@@ -44,6 +44,16 @@
 //! check the pieces against the set by sampling the Euler angles.
 
 use crate::model::ThrustAxis;
+use smallvec::{smallvec, SmallVec};
+
+/// The yaw intervals of [`AttitudeSet::yaws`]: at most two per multiple of π the bound reaches,
+/// ten for any bound of at most 2π, inline (the dense grid asks for them at every sample).
+pub type YawIntervals = SmallVec<[[f64; 2]; 10]>;
+
+/// The linear rows of a piece of the attitude set ([`AttitudeSet::rows`], six at most) or of the
+/// square at a yaw ([`AttitudeSet::square_at`], four), inline (every node of every subproblem
+/// asks for them).
+pub type PieceRows = SmallVec<[[f64; 3]; 6]>;
 
 /// A convex piece of the attitude set (module doc).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -166,10 +176,10 @@ impl AttitudeSet {
 
     /// The linear rows `a·F ≤ 0` of `piece`, and the radius `ρ` of its second-order cone
     /// `‖F_h‖ ≤ ρ (−F_z)` if it has one.
-    pub fn rows(&self, piece: Piece) -> (Vec<[f64; 3]>, Option<f64>) {
+    pub fn rows(&self, piece: Piece) -> (PieceRows, Option<f64>) {
         // |n·p| ≤ c with p = F_h / F_z and F_z < 0: ±n·F_h + c F_z ≤ 0.
         let slab_rows = |mirror: f64| {
-            let mut rows = Vec::with_capacity(6);
+            let mut rows = PieceRows::new();
             for (n, c) in self.slash {
                 let n = [mirror * n[0], n[1]];
                 rows.push([n[0], n[1], c]);
@@ -181,7 +191,7 @@ impl AttitudeSet {
             Piece::Slash => (slab_rows(1.0), Some(self.rho_c)),
             Piece::Backslash => (slab_rows(-1.0), Some(self.rho_c)),
             Piece::Square => (
-                vec![
+                smallvec![
                     [1.0, 0.0, self.t],
                     [-1.0, 0.0, self.t],
                     [0.0, 1.0, self.t],
@@ -194,10 +204,10 @@ impl AttitudeSet {
 
     /// The rows `a·F ≤ 0` of the square `|φ|, |θ| ≤ atan(t)`-inner set at yaw `psi`: the square
     /// `|q|∞ ≤ t` of the direction turned back by the yaw, `q = Rot(−ψ) p` (inside `Rot(ψ) S0`).
-    pub fn square_at(&self, psi: f64) -> Vec<[f64; 3]> {
+    pub fn square_at(&self, psi: f64) -> PieceRows {
         let (sp, cp) = psi.sin_cos();
         let t = self.t;
-        vec![[cp, sp, t], [-cp, -sp, t], [-sp, cp, t], [sp, -cp, t]]
+        smallvec![[cp, sp, t], [-cp, -sp, t], [-sp, cp, t], [sp, -cp, t]]
     }
 
     /// Whether the thrust vector `f` lies in `piece` (to a relative tolerance).
@@ -256,31 +266,31 @@ impl AttitudeSet {
     /// The yaws `|ψ| ≤ yaw` at which the direction of the specific thrust `f` (m/s²) has
     /// `|φ|, |θ| ≤ tilt`, as disjoint closed intervals in increasing order (empty if `f` is outside
     /// the set; every yaw below [`NO_THRUST_M_S2`]).
-    pub fn yaws(&self, f: [f64; 3]) -> Vec<[f64; 2]> {
+    pub fn yaws(&self, f: [f64; 3]) -> YawIntervals {
         let (pi, t) = (std::f64::consts::PI, self.t);
         if norm(f) < NO_THRUST_M_S2 {
-            return vec![[-self.yaw, self.yaw]];
+            return smallvec![[-self.yaw, self.yaw]];
         }
         if !(f[2] < 0.0) {
-            return Vec::new();
+            return YawIntervals::new();
         }
         let p = [f[0] / f[2], f[1] / f[2]];
         let rho2 = p[0] * p[0] + p[1] * p[1];
         if rho2 <= t * t * (1.0 + TOL) {
             // Inside the disc of radius t: every yaw.
-            return vec![[-self.yaw, self.yaw]];
+            return smallvec![[-self.yaw, self.yaw]];
         }
         let hi = (t * t / rho2).min(1.0);
         let lo = ((1.0 - t * t / rho2) / (1.0 + t * t)).max(0.0);
         if lo > hi + TOL {
-            return Vec::new();
+            return YawIntervals::new();
         }
         // |cos γ| ∈ [√lo, √hi] ⇔ the distance of γ to the nearest multiple of π is in [g1, g2];
         // widened by the tolerance, so that a direction on the boundary keeps its yaw.
         let g1 = (hi.sqrt().min(1.0).acos() - YAW_TOL).max(0.0);
         let g2 = lo.min(hi).sqrt().min(1.0).acos() + YAW_TOL;
         let beta = p[1].atan2(p[0]);
-        let mut out: Vec<[f64; 2]> = Vec::new();
+        let mut out = YawIntervals::new();
         for m in -2..=2 {
             let base = beta - m as f64 * pi;
             // γ ∈ [mπ + g1, mπ + g2] or [mπ − g2, mπ − g1], ψ = β − γ.
@@ -294,7 +304,7 @@ impl AttitudeSet {
             }
         }
         out.sort_by(|a, b| a[0].total_cmp(&b[0]));
-        let mut merged: Vec<[f64; 2]> = Vec::new();
+        let mut merged = YawIntervals::new();
         for iv in out {
             match merged.last_mut() {
                 Some(last) if iv[0] <= last[1] + 1e-12 => last[1] = last[1].max(iv[1]),

@@ -18,7 +18,7 @@
 //! until every sample is realised or the rows admit no yaws (then the dense check names what is
 //! left).
 
-use crate::attitude::AttitudeSet;
+use crate::attitude::{AttitudeSet, YawIntervals};
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 /// A point between the nodes the yaw interpolant must realise: the control basis there (eq. 14)
@@ -84,7 +84,7 @@ pub fn assign_near(
     let ivs = node_intervals(set, forces, anchor)?;
     let mut psi = least_squares(set, &ivs, e17, anchor)?;
     // Each sample's yaw intervals, the same on every pass below.
-    let cands: Vec<Vec<[f64; 2]>> = samples.iter().map(|smp| set.yaws(smp.force)).collect();
+    let cands: Vec<YawIntervals> = samples.iter().map(|smp| set.yaws(smp.force)).collect();
     // Rows for the samples the interpolant misses, added until it misses none (or no yaws exist).
     let mut rows: Vec<(usize, [f64; 2])> = Vec::new();
     for _ in 0..20 {

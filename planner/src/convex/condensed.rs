@@ -304,6 +304,11 @@ impl Condensed {
         };
         let att = AttitudeSet::new(lim.tilt, lim.yaw);
         let s_ref = sig_ref.sqrt();
+        // Per airframe and node seven groups, a point at most one, σ's bounds and the separation
+        // rows; per airframe up to fourteen equalities.
+        me.groups.reserve(na * (7 * k + tr.extra.len()) + 1 + ns);
+        me.a_eq.reserve(14 * na);
+        me.b_eq.reserve(14 * na);
         let w = &tr.lg.w;
         let wsum: f64 = w.iter().sum();
         for i in 0..na {
@@ -389,7 +394,7 @@ impl Condensed {
             // The thrust and attitude cones of a thrust vector with weights `b` over the nodes,
             // on q = (b·f_x, b·f_y, b·f_z, s).
             let thrust_attitude =
-                |b: &[f64], t_max: Option<f64>, rows: Vec<[f64; 3]>, disc: Option<f64>, margin: f64| {
+                |b: &[f64], t_max: Option<f64>, rows: crate::attitude::PieceRows, disc: Option<f64>, margin: f64| {
                     let mut cones = Vec::new();
                     if let Some(t_max) = t_max {
                         // (t_max σ, F̂): σ = cs q3, F̂ = cf q0..2.
@@ -554,7 +559,7 @@ impl Condensed {
                         limit,
                         ..
                     } if *a == i => {
-                        let g = thrust_attitude(basis, Some(limit.abs()), Vec::new(), None, 0.0);
+                        let g = thrust_attitude(basis, Some(limit.abs()), Default::default(), None, 0.0);
                         at_tau(&mut me.groups, &mut by_tau, *tau, g);
                     }
                     PointConstraint::Attitude {
@@ -657,19 +662,21 @@ impl Condensed {
                 me.q[i] += h * (beta - target) * ai;
             }
         };
+        // One buffer for every term's coefficients (`K` entries and σ's).
+        let mut alpha: Vec<(usize, f64)> = Vec::with_capacity(k + 1);
         for i in 0..na {
             for kk in 0..k {
                 let b = node_basis(kk);
                 for c in 0..3 {
                     let (v, sc, c0) = me.position_map(i, &b, c);
-                    let mut alpha: Vec<(usize, f64)> =
-                        v.iter().enumerate().map(|(j, x)| (me.ix(i, c, j), *x)).collect();
+                    alpha.clear();
+                    alpha.extend(v.iter().enumerate().map(|(j, x)| (me.ix(i, c, j), *x)));
                     alpha.push((is, sc));
                     let h = 2.0 * delta / col[lay.iz(i, kk, c)].powi(2);
                     add_sq(&mut me, &alpha, c0, zb[lay.iz(i, kk, c)], h);
                     let (v, sc) = me.velocity_map(&b, c);
-                    let mut alpha: Vec<(usize, f64)> =
-                        v.iter().enumerate().map(|(j, x)| (me.ix(i, c, j), *x)).collect();
+                    alpha.clear();
+                    alpha.extend(v.iter().enumerate().map(|(j, x)| (me.ix(i, c, j), *x)));
                     alpha.push((is, sc));
                     let h = 2.0 * delta / col[lay.iz(i, kk, 3 + c)].powi(2);
                     add_sq(&mut me, &alpha, 0.0, zb[lay.iz(i, kk, 3 + c)], h);
@@ -729,6 +736,10 @@ impl Condensed {
             }
         }
         // The cone rows' order and right-hand side.
+        let ncones: usize = me.groups.iter().map(|g| g.cones.len()).sum();
+        me.row0.reserve(me.groups.len());
+        me.cones.reserve(ncones);
+        me.h.reserve(me.groups.iter().flat_map(|g| g.cones.iter().map(|lc| lc.c.len())).sum());
         let mut at = 0;
         for g in &me.groups {
             me.row0.push(at);
