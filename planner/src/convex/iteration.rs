@@ -243,7 +243,6 @@ impl<'a> Iteration<'a> {
                 } else {
                     ipm::Settings::default().tol_gap_rel
                 };
-
                 let st = ipm::Settings {
                     tol_gap_abs: gap,
                     tol_gap_rel: gap,
