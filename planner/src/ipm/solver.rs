@@ -17,6 +17,14 @@ use super::cones::{self, Cone, Run, Scalings};
 use super::kkt::{max_abs, Kkt, KktBuffers, REFINE_TOL};
 use super::program::{ConeBlocks, ConeProgram};
 
+/// The complementarity `μ` below which the corrector's direction is refined
+/// ([`Newton::direction`]): `W`'s condition grows as `μ` falls (its entries spread as `s / z`),
+/// and above this the refinement, which costs a residual of the whole Newton system (`G x`,
+/// `Gᵀ z` and the cones' products), changed no iteration count and no `t_f` over 24 paper10
+/// cases, whose programs start at `μ` = 1e-2 (their rows scaled to a largest coefficient of one,
+/// the objective near one); from 1e-8 down it did (docs/planner.md, issue 18 stop 32).
+pub const REFINE_MU: f64 = 1e-6;
+
 /// Settings of the method.
 #[derive(Debug, Clone, Copy)]
 pub struct Settings {
@@ -195,7 +203,7 @@ impl<P: ConeProgram> Newton<'_, P> {
     /// [`REFINE_TOL`] relative to the right-hand side: the elimination of `Δz` applies
     /// `W⁻¹` twice, which loses accuracy where `W` is ill-conditioned near the optimum. The
     /// predictor's direction only sets the step to the boundary and the centring, and goes
-    /// unrefined; the corrector's, the step taken, is refined.
+    /// unrefined; the corrector's, the step taken, is refined once `μ` is below [`REFINE_MU`].
     #[allow(clippy::too_many_arguments)]
     fn direction(
         &self,
@@ -583,7 +591,7 @@ pub fn solve_from<P: ConeProgram>(prog: &P, st: &Settings, x0: Option<&[f64]>) -
             &ds,
             (&rx, &ry, &rz),
             (&mut dx, &mut dy, &mut dz, &mut dsl),
-            true,
+            mu < REFINE_MU,
         );
         kkt.recycle(&mut kbuf);
         let alpha = (st.step_fraction * newton.step(&out.s, &dsl, &out.z, &dz)).min(1.0);
