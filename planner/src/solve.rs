@@ -36,9 +36,9 @@ pub enum Rounds {
     /// Apart where no separation row couples them, each with a time scale of its own (exact by
     /// the stretching argument of the rounds' holds), merged at the largest; a part of up to three
     /// airframes by [`crate::ipm`] and larger ones by clarabel
-    /// ([`crate::convex::ConvexSettings::separable`]). The default: on paper10 it takes 0.13 s
-    /// where coupled rounds take 0.84 s (RRT guess; docs/planner.md), and the 120-case sweep
-    /// converges safe with either.
+    /// ([`crate::convex::ConvexSettings::separable`]). The default: on paper10 about six times
+    /// faster than coupled rounds (docs/planner.md), and the 120-case sweep converges safe with
+    /// either.
     #[default]
     Separable,
     /// Every airframe of a round in one subproblem, one time scale, by clarabel.
