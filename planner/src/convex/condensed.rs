@@ -394,7 +394,7 @@ impl Condensed {
             // The thrust and attitude cones of a thrust vector with weights `b` over the nodes,
             // on q = (b·f_x, b·f_y, b·f_z, s).
             let thrust_attitude =
-                |b: &[f64], t_max: Option<f64>, rows: crate::attitude::PieceRows, disc: Option<f64>, margin: f64| {
+                |b: &[f64], t_max: Option<f64>, facets: &[[f64; 3]], disc: Option<f64>, margin: f64| {
                     let mut cones = Vec::new();
                     if let Some(t_max) = t_max {
                         // (t_max σ, F̂): σ = cs q3, F̂ = cf q0..2.
@@ -421,15 +421,15 @@ impl Condensed {
                             ],
                         });
                     }
-                    if !rows.is_empty() {
-                        let mut cm = Vec::with_capacity(4 * rows.len());
-                        for a in &rows {
+                    if !facets.is_empty() {
+                        let mut cm = Vec::with_capacity(4 * facets.len());
+                        for a in facets {
                             // −a·F̂ ≥ 0, the offset less the margin.
                             cm.extend_from_slice(&[-a[0] * cf, -a[1] * cf, -(a[2] - margin) * cf, 0.0]);
                         }
                         cones.push(LocalCone {
-                            cone: Cone::NonNegative(rows.len()),
-                            c: vec![0.0; rows.len()],
+                            cone: Cone::NonNegative(facets.len()),
+                            c: vec![0.0; facets.len()],
                             cm,
                         });
                     }
@@ -489,7 +489,7 @@ impl Condensed {
                 let (rows, disc) = att.rows(att.select(f));
                 let mut cb = vec![0.0; k];
                 cb[kk] = 1.0;
-                let mut g = thrust_attitude(&cb, Some(lim.thrust_min.abs()), rows, disc, 0.0);
+                let mut g = thrust_attitude(&cb, Some(lim.thrust_min.abs()), &rows, disc, 0.0);
                 if lim.thrust_max < 0.0 {
                     // ‖F̂‖ ≥ |T_max| σ linearised: n̂·F̂ − |T_max| σ ≥ 0 (an inner half-space).
                     let nb = norm(f).max(1e-9);
@@ -559,7 +559,7 @@ impl Condensed {
                         limit,
                         ..
                     } if *a == i => {
-                        let g = thrust_attitude(basis, Some(limit.abs()), Default::default(), None, 0.0);
+                        let g = thrust_attitude(basis, Some(limit.abs()), &[], None, 0.0);
                         at_tau(&mut me.groups, &mut by_tau, *tau, g);
                     }
                     PointConstraint::Attitude {
@@ -577,7 +577,7 @@ impl Condensed {
                             Some(psi) => (att.square_at(*psi), None),
                             None => att.rows(att.select([fb[0], fb[1], fb[2]])),
                         };
-                        let g = thrust_attitude(basis, None, rows, disc, *margin);
+                        let g = thrust_attitude(basis, None, &rows, disc, *margin);
                         at_tau(&mut me.groups, &mut by_tau, *tau, g);
                     }
                     _ => {}
@@ -736,10 +736,6 @@ impl Condensed {
             }
         }
         // The cone rows' order and right-hand side.
-        let ncones: usize = me.groups.iter().map(|g| g.cones.len()).sum();
-        me.row0.reserve(me.groups.len());
-        me.cones.reserve(ncones);
-        me.h.reserve(me.groups.iter().flat_map(|g| g.cones.iter().map(|lc| lc.c.len())).sum());
         let mut at = 0;
         for g in &me.groups {
             me.row0.push(at);

@@ -72,6 +72,21 @@ pub struct ConvexSettings {
     pub part_threads: usize,
 }
 
+impl ConvexSettings {
+    /// The settings of our interior-point method for these subproblems: in a provisional round to
+    /// the gap at which the iteration judges σ (`tol_obj`), in a strict one to the method's
+    /// default; feasible to the default either way.
+    fn ipm(&self) -> ipm::Settings {
+        let d = ipm::Settings::default();
+        let gap = if self.provisional { self.tol_obj } else { d.tol_gap_rel };
+        ipm::Settings {
+            tol_gap_abs: gap,
+            tol_gap_rel: gap,
+            ..d
+        }
+    }
+}
+
 impl Default for ConvexSettings {
     fn default() -> Self {
         Self {
@@ -236,19 +251,7 @@ impl<'a> Iteration<'a> {
             let mut out = None;
             if let Some(prog) = &one {
                 let warm = prog.start(zb, lay);
-                // A provisional round's subproblem to the gap at which the iteration judges σ
-                // (`tol_obj`), a strict one's to the default; both feasible to the default.
-                let gap = if s.provisional {
-                    s.tol_obj
-                } else {
-                    ipm::Settings::default().tol_gap_rel
-                };
-                let st = ipm::Settings {
-                    tol_gap_abs: gap,
-                    tol_gap_rel: gap,
-                    ..ipm::Settings::default()
-                };
-                let sol = ipm::solve_from(prog, &st, Some(&warm));
+                let sol = ipm::solve_from(prog, &s.ipm(), Some(&warm));
                 if matches!(sol.status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
                     let (z, slack) = prog.to_layout(&sol.x, lay);
                     out = Some(Ok(SubOut {
