@@ -96,12 +96,22 @@ fn cholesky_with(
 /// first nonzero columns ([`cholesky`]'s). The entries before `b`'s first nonzero stay zero
 /// and are skipped (a column of `Aᵀ` is nonzero on one airframe's variables only).
 pub fn forward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64]) {
+    forward_skipping(l, n, inv_diag, first, b, false)
+}
+
+/// [`forward`], and with `skip` every later row whose own entry is zero and whose envelope starts
+/// after the last nonzero solved so far is skipped too (its entry stays zero): a column of `Aᵀ`
+/// or a separation row is nonzero on one or two airframes' variables and `σ`, and of a coupled
+/// program's block-diagonal factor only those blocks and the rows after them that reach back
+/// are solved. (Without `skip` the loop has no test: on a short, dense `b` it costs more than it
+/// skips.)
+pub fn forward_skipping(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64], skip: bool) {
     #[cfg(target_arch = "x86_64")]
     if fma::available() {
         // SAFETY: as in `dot`.
-        return unsafe { fma::forward(l, n, inv_diag, first, b) };
+        return unsafe { fma::forward(l, n, inv_diag, first, b, skip) };
     }
-    forward_with(l, n, inv_diag, first, b, dot_portable)
+    forward_with(l, n, inv_diag, first, b, skip, dot_portable)
 }
 
 /// [`forward`] with the dot product `dot`.
@@ -112,12 +122,27 @@ fn forward_with(
     inv_diag: &[f64],
     first: &[usize],
     b: &mut [f64],
+    skip: bool,
     dot: impl Fn(&[f64], &[f64]) -> f64,
 ) {
     let start = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
+    if !skip {
+        for i in start..n {
+            let f = first[i].max(start);
+            b[i] = (b[i] - dot(&l[i * n + f..i * n + i], &b[f..i])) * inv_diag[i];
+        }
+        return;
+    }
+    let mut last = start;
     for i in start..n {
+        if b[i] == 0.0 && first[i] > last {
+            continue;
+        }
         let f = first[i].max(start);
         b[i] = (b[i] - dot(&l[i * n + f..i * n + i], &b[f..i])) * inv_diag[i];
+        if b[i] != 0.0 {
+            last = i;
+        }
     }
 }
 
@@ -183,9 +208,9 @@ mod fma {
 
     /// [`super::forward`] on these kernels.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn forward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64]) {
+    pub unsafe fn forward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64], skip: bool) {
         // SAFETY: as in `cholesky`.
-        super::forward_with(l, n, inv_diag, first, b, |x, y| unsafe { dot(x, y) })
+        super::forward_with(l, n, inv_diag, first, b, skip, |x, y| unsafe { dot(x, y) })
     }
 }
 
@@ -274,7 +299,7 @@ mod tests {
             let b: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
             let (mut x1, mut x2) = (b.clone(), b.clone());
             forward(&l1, n, &inv1, &first, &mut x1);
-            forward_with(&l2, n, &inv2, &first, &mut x2, dot_portable);
+            forward_with(&l2, n, &inv2, &first, &mut x2, false, dot_portable);
             for i in 0..n {
                 assert!((x1[i] - x2[i]).abs() <= 1e-10 * (1.0 + x2[i].abs()), "n {n}: y[{i}]");
             }
@@ -324,6 +349,22 @@ mod tests {
             let r: f64 = (0..n).map(|j| a[i * n + j] * x[j]).sum::<f64>() - b[i];
             assert!(r.abs() < 1e-10, "residual {r} in row {i}");
         }
+        // A right-hand side on the middle block alone (the forward solve skips the last block's
+        // rows): `L⁻¹ b` is nalgebra's, zero on the first and last blocks, nonzero on the last row.
+        let mut b = vec![0.0; n];
+        for v in &mut b[size..2 * size] {
+            *v = rng.uniform(-1.0, 1.0);
+        }
+        let mut x = b.clone();
+        forward_skipping(&l, n, &inv, &first, &mut x, true);
+        let xr = lr
+            .solve_lower_triangular(&DVector::from_column_slice(&b))
+            .expect("nonsingular");
+        for i in 0..n {
+            assert!((x[i] - xr[i]).abs() < 1e-12 * (1.0 + xr[i].abs()), "L⁻¹ b at {i}");
+        }
+        assert!(x[..size].iter().chain(&x[2 * size..n - 1]).all(|v| *v == 0.0));
+        assert!(x[n - 1] != 0.0);
     }
 
     /// A matrix that is not positive definite is refused: a negative pivot (an indefinite

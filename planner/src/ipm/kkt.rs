@@ -12,7 +12,9 @@
 //! diagonal, only as much as it needs) and one of `S = Yᵀ Y + diag(I, 0)` with `Y = L⁻¹ C`:
 //! with `u = L⁻¹ r_x`, `(Δv, Δy) = S⁻¹ (Yᵀ u − (0, r_y))` and `Δx = L⁻ᵀ (u − Y (Δv, Δy))`. Both
 //! are dense ([`super::dense`]), on the envelope of `H_D` (block-diagonal over the airframes of a
-//! coupled program but for `σ` and the slacks, which come last). Up to two steps of iterative
+//! coupled program but for `σ` and the slacks, which come last); `Y`'s rows are kept as the runs
+//! where they are nonzero (a column of `C` concerns one or two airframes, and `σ`), so that `S`
+//! costs the overlaps of those alone and not the square of the airframes. Up to two steps of iterative
 //! refinement against the unregularised `H` recover the accuracy that an ill-conditioned `H`
 //! (near the optimum, `W⁻²` spans many orders of magnitude) and the regularisation lose, where
 //! they lost it.
@@ -76,9 +78,11 @@ pub struct Kkt {
     l_first: Vec<usize>,
     /// `U`'s columns as rows (`p × n`).
     u: Vec<f64>,
-    /// `Y = L⁻¹ C` by columns: row `k` holds `L⁻¹ c_k` (`(p + m) × n`), nonzero in `y_span[k]`.
+    /// `Y = L⁻¹ C` by columns: row `k` holds `L⁻¹ c_k` (`(p + m) × n`), nonzero in its runs
+    /// `y_runs[y_run_at[k]..y_run_at[k + 1]]` ([`runs`]).
     y: Vec<f64>,
-    y_span: Vec<(usize, usize)>,
+    y_runs: Vec<(usize, usize)>,
+    y_run_at: Vec<usize>,
     /// The Cholesky factor `L_S` of `S` (`(p + m)²`, lower), `1 / diagonal`, first nonzeros.
     s: Vec<f64>,
     s_inv_diag: Vec<f64>,
@@ -103,6 +107,55 @@ fn orthant_entries<'a>(cones: &'a [Cone], d: &'a ConeBlocks, rows: &'a [usize]) 
     })
 }
 
+/// Zeros between two nonzero entries below which they stay in one run of [`runs`] (a dot
+/// product over a few zeros costs less than a run's bookkeeping).
+const RUN_GAP: usize = 8;
+
+/// Variables from which `Y`'s rows are solved skipping the rows they do not reach and kept as
+/// [`runs`]: the programs of one or two airframes (61 and 125 variables at K = 20) have short,
+/// nearly dense rows, where the bookkeeping costs more than it skips (1 % of paper10's
+/// instructions); a coupled program's rows span many airframes' blocks of zeros.
+const RUNS_FROM: usize = 160;
+
+/// The runs `[from, to)` of `row` that hold its nonzero entries, in order, with gaps of fewer
+/// than [`RUN_GAP`] zeros inside them: a row of `Y` is nonzero on the blocks of the airframes
+/// its column concerns and on `σ` and a slack after them, so `S`'s entries and the solves'
+/// products run over those alone.
+fn runs(row: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut j = 0;
+    std::iter::from_fn(move || {
+        let from = j + row[j..].iter().position(|v| *v != 0.0)?;
+        let (mut to, mut at) = (from + 1, from + 1);
+        while at < row.len() && at < to + RUN_GAP {
+            if row[at] != 0.0 {
+                to = at + 1;
+            }
+            at += 1;
+        }
+        j = to;
+        Some((from, to))
+    })
+}
+
+/// The intersections of two increasing lists of disjoint runs.
+fn overlaps<'a>(a: &'a [(usize, usize)], b: &'a [(usize, usize)]) -> impl Iterator<Item = (usize, usize)> + 'a {
+    let (mut i, mut j) = (0, 0);
+    std::iter::from_fn(move || {
+        while i < a.len() && j < b.len() {
+            let (lo, hi) = (a[i].0.max(b[j].0), a[i].1.min(b[j].1));
+            if a[i].1 <= b[j].1 {
+                i += 1;
+            } else {
+                j += 1;
+            }
+            if lo < hi {
+                return Some((lo, hi));
+            }
+        }
+        None
+    })
+}
+
 impl Kkt {
     /// Factors the system of `prog` with the cone blocks `d` (`W⁻²` per cone); `reg` is the
     /// relative regularisation of `H`'s diagonal. The previous factorisation's storage moves from
@@ -120,7 +173,8 @@ impl Kkt {
             l_first,
             u,
             y,
-            y_span,
+            y_runs,
+            y_run_at,
             s,
             s_inv_diag,
             s_first,
@@ -177,23 +231,41 @@ impl Kkt {
         for r in 0..m {
             prog.a_row(r, &mut y[(p + r) * n..(p + r + 1) * n]);
         }
-        y_span.clear();
+        y_runs.clear();
+        y_run_at.clear();
+        let sparse = n >= RUNS_FROM;
         for row in y.chunks_exact_mut(n) {
-            dense::forward(l, n, l_inv_diag, l_first, row);
-            let lo = row.iter().position(|v| *v != 0.0).unwrap_or(n);
-            let hi = row.iter().rposition(|v| *v != 0.0).map_or(lo, |h| h + 1);
-            y_span.push((lo, hi));
+            dense::forward_skipping(l, n, l_inv_diag, l_first, row, sparse);
+            y_run_at.push(y_runs.len());
+            if sparse {
+                y_runs.extend(runs(row));
+            } else if let Some(lo) = row.iter().position(|v| *v != 0.0) {
+                let hi = row.iter().rposition(|v| *v != 0.0).map_or(lo, |h| h + 1);
+                y_runs.push((lo, hi));
+            }
         }
+        y_run_at.push(y_runs.len());
         s.clear();
         s.resize(k * k, 0.0);
         s_inv_diag.resize(k, 0.0);
         s_first.resize(k, 0);
         for a in 0..k {
+            let ra = &y_runs[y_run_at[a]..y_run_at[a + 1]];
             for b in 0..=a {
-                let (lo, hi) = (y_span[a].0.max(y_span[b].0), y_span[a].1.min(y_span[b].1));
-                if lo < hi {
-                    s[a * k + b] = dense::dot(&y[a * n + lo..a * n + hi], &y[b * n + lo..b * n + hi]);
-                }
+                let rb = &y_runs[y_run_at[b]..y_run_at[b + 1]];
+                let (ya, yb) = (&y[a * n..(a + 1) * n], &y[b * n..(b + 1) * n]);
+                s[a * k + b] = match (ra, rb) {
+                    // One run each (rows of one airframe's program): no intersection to walk.
+                    (&[(la, ha)], &[(lb, hb)]) => {
+                        let (lo, hi) = (la.max(lb), ha.min(hb));
+                        if lo < hi {
+                            dense::dot(&ya[lo..hi], &yb[lo..hi])
+                        } else {
+                            0.0
+                        }
+                    }
+                    _ => overlaps(ra, rb).fold(0.0, |t, (lo, hi)| t + dense::dot(&ya[lo..hi], &yb[lo..hi])),
+                };
             }
             if a < p {
                 s[a * k + a] += 1.0;
@@ -269,6 +341,11 @@ impl Kkt {
         self.sc = sc;
     }
 
+    /// The nonzero runs of `Y`'s row `a`.
+    fn runs_of(&self, a: usize) -> &[(usize, usize)] {
+        &self.y_runs[self.y_run_at[a]..self.y_run_at[a + 1]]
+    }
+
     /// One solve with the factorisation (module doc).
     fn solve_once(&self, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64], t: &mut [f64]) {
         let (n, p, k) = (self.n, self.p, self.p + self.m);
@@ -278,24 +355,49 @@ impl Kkt {
         if k > 0 {
             // (Δv, Δy) = S⁻¹ (Yᵀ u − (0, r_y)), S⁻¹ = L_S⁻ᵀ L_S⁻¹.
             for (a, ta) in t.iter_mut().enumerate() {
-                let (lo, hi) = self.y_span[a];
-                let yu = if lo < hi {
-                    dense::dot(&self.y[a * n + lo..a * n + hi], &u[lo..hi])
-                } else {
-                    0.0
-                };
+                let ya = &self.y[a * n..(a + 1) * n];
+                let yu = self
+                    .runs_of(a)
+                    .iter()
+                    .fold(0.0, |t, &(lo, hi)| t + dense::dot(&ya[lo..hi], &u[lo..hi]));
                 *ta = if a < p { yu } else { yu - ry[a - p] };
             }
             dense::forward(&self.s, k, &self.s_inv_diag, &self.s_first, t);
             dense::backward(&self.s, k, &self.s_inv_diag, &self.s_first, t);
             for (a, ta) in t.iter().enumerate() {
-                let (lo, hi) = self.y_span[a];
-                for (uj, yj) in u[lo..hi].iter_mut().zip(&self.y[a * n + lo..a * n + hi]) {
-                    *uj -= ta * yj;
+                for &(lo, hi) in self.runs_of(a) {
+                    for (uj, yj) in u[lo..hi].iter_mut().zip(&self.y[a * n + lo..a * n + hi]) {
+                        *uj -= ta * yj;
+                    }
                 }
             }
             dy.copy_from_slice(&t[p..]);
         }
         dense::backward(&self.l, n, &self.l_inv_diag, &self.l_first, u);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs cover every nonzero entry, merge across gaps shorter than `RUN_GAP` and not across
+    /// longer ones; their overlaps are exactly the entries both lists cover.
+    #[test]
+    fn runs_cover_the_nonzeros_and_overlaps_intersect_them() {
+        let mut row = vec![0.0; 60];
+        for j in [3, 4, 9, 30, 31, 59] {
+            row[j] = 1.0;
+        }
+        let r: Vec<_> = runs(&row).collect();
+        assert_eq!(r, [(3, 10), (30, 32), (59, 60)]);
+        assert_eq!(runs(&[0.0; 5]).count(), 0);
+        let other = [(0, 4), (8, 31), (40, 60)];
+        let o: Vec<_> = overlaps(&r, &other).collect();
+        assert_eq!(o, [(3, 4), (8, 10), (30, 31), (59, 60)]);
+        for j in 0..60 {
+            let inside = |l: &[(usize, usize)]| l.iter().any(|&(a, b)| a <= j && j < b);
+            assert_eq!(inside(&o), inside(&r) && inside(&other), "entry {j}");
+        }
     }
 }
