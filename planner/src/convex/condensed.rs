@@ -137,6 +137,15 @@ struct Group {
     cones: Vec<LocalCone>,
 }
 
+/// The order of the Schur complement that [`crate::ipm::kkt`] factors densely for the subproblem
+/// of `na` airframes of `tr` with the separation rows `seps`, without building it: its equalities
+/// (eleven per airframe, three more for a level end) and its separation rows between two
+/// airframes (`m_eq() + low_rank_rows().len()` of the [`Condensed`] program).
+pub(super) fn schur_order(tr: &Transcription, na: usize, seps: &[SepRow<'_>]) -> usize {
+    let eq = if tr.level_at_end { 14 } else { 11 };
+    na * eq + seps.iter().filter(|r| matches!(r.j, Partner::Airframe(_))).count()
+}
+
 /// The subproblem in the condensed variables (module doc).
 pub(super) struct Condensed {
     k: usize,
@@ -1191,6 +1200,24 @@ mod tests {
         tr
     }
 
+    /// Six airframes from a circle to its opposite points, at altitudes 1 m apart: every pair's
+    /// node rows make a coupled program of 364 variables, whose Newton system keeps `Y`'s rows
+    /// as runs ([`crate::ipm::kkt`]).
+    fn crossing_six() -> Transcription {
+        let at = |i: usize, r: f64| {
+            let a = i as f64 * std::f64::consts::PI / 3.0;
+            [r * a.cos(), r * a.sin(), -10.0 - i as f64]
+        };
+        Transcription::new(
+            LegendreGauss::new(11).unwrap(),
+            (0..6).map(|i| at(i, 40.0)).collect(),
+            (0..6).map(|i| at(i, -40.0)).collect(),
+            crate::convex::tests::limits(),
+            5.0,
+            0.0,
+        )
+    }
+
     /// Two airframes crossing: separation rows between them.
     fn crossing_two() -> Transcription {
         Transcription::new(
@@ -1213,7 +1240,8 @@ mod tests {
     #[test]
     fn the_normal_matrix_matches_the_rows_it_sums() {
         let mut rng = crate::prng::SplitMix64::new(7);
-        for (case, tr) in [refined_one(), crossing_two()].iter().enumerate() {
+        let level_end = one([0.0, 0.0, 0.0], [80.0, -30.0, 5.0], 1.0);
+        for (case, tr) in [refined_one(), crossing_two(), level_end].iter().enumerate() {
             let lay = Layout {
                 na: tr.airframes(),
                 k: tr.lg.k,
@@ -1283,6 +1311,11 @@ mod tests {
             // Those rows are the separation rows between airframes, and `g_row` gives them.
             let between = seps.iter().filter(|r| matches!(r.j, Partner::Airframe(_))).count();
             assert_eq!(prog.low_rank_rows().len(), between, "case {case}");
+            assert_eq!(
+                schur_order(tr, lay.na, &seps),
+                prog.m_eq() + between,
+                "case {case}: the Schur complement's order"
+            );
             for &r in prog.low_rank_rows() {
                 let mut row = vec![0.0; n];
                 prog.g_row(r, &mut row);
@@ -1432,8 +1465,9 @@ mod tests {
     /// constraint of the sparse subproblem to 1e-6 (in the units of its scaled rows); at the
     /// straight-line guess, with refinement points of every kind and a keep-out, for a flight
     /// plan's rate term and level end, for two airframes crossing (separation rows between
-    /// them), and for three crossing at one point (every node pair's row: the size of part the
-    /// separable rounds give our method, `ConvexSettings::ipm_max_airframes`). Positions and velocities are not compared one by one: where
+    /// them), for three crossing at one point (every node pair's row: the size of part the
+    /// separable rounds give our method, `ConvexSettings::ipm_max_airframes`) and for six
+    /// (a larger coupled part, `ConvexSettings::ipm_max_schur`). Positions and velocities are not compared one by one: where
     /// no constraint binds only the weak proximal term (1e-5) fixes them, so a gap of 1e-8 leaves
     /// them free to about 3 % of their scale, in either solver.
     #[test]
@@ -1444,6 +1478,7 @@ mod tests {
         cases.push(refined_one());
         cases.push(crossing_two());
         cases.push(crate::convex::tests::crossing());
+        cases.push(crossing_six());
         for (case, tr) in cases.iter().enumerate() {
             let lay = Layout {
                 na: tr.airframes(),
@@ -1465,6 +1500,11 @@ mod tests {
                     .collect(),
                 4 => [(0, 1), (0, 2), (1, 2)]
                     .into_iter()
+                    .flat_map(|(i, j)| (0..tr.lg.k).map(move |k| (i, j, k)))
+                    .map(|(i, j, k)| SepRow::linearised(tr, &zb, &lay, i, j, Where::Node(k)).0)
+                    .collect(),
+                5 => (0..6)
+                    .flat_map(|i| (i + 1..6).map(move |j| (i, j)))
                     .flat_map(|(i, j)| (0..tr.lg.k).map(move |k| (i, j, k)))
                     .map(|(i, j, k)| SepRow::linearised(tr, &zb, &lay, i, j, Where::Node(k)).0)
                     .collect(),

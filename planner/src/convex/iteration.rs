@@ -8,7 +8,7 @@
 //! drives this iteration). The iteration itself never starts another.
 
 use super::assembly::{build, PROXIMAL};
-use super::condensed::Condensed;
+use super::condensed::{schur_order, Condensed};
 use super::feasibility::infeasibility_report;
 use super::layout::{column_scale, distance, from_transcription, to_transcription, Layout, Where, NZ};
 use super::separation::{Keepout, SepRow};
@@ -59,26 +59,39 @@ pub struct ConvexSettings {
     /// Solve the airframes of a round apart where no separation row couples them at its start,
     /// each part with a time scale of its own, merged at the largest ([`super::rounds`]); and
     /// solve a subproblem of at most `ipm_max_airframes` airframes by [`crate::ipm`] in the
-    /// condensed variables ([`super::condensed`]), clarabel where that does not end solved. Three
-    /// by default: paper10's first round couples three airframes, whose dense normal matrix of
-    /// 181 variables our method factors in fewer instructions than clarabel's sparse one (its
-    /// density grows with the airframes: forty in one take a hundred times longer).
+    /// condensed variables ([`super::condensed`]), or of more with few rows between them
+    /// (`ipm_max_schur`), clarabel where that does not end solved. Three by default: paper10's
+    /// first round couples three airframes, whose normal matrix of 181 variables our method
+    /// factors in fewer instructions than clarabel's sparse one.
     /// Off in these settings' default, the coupled iteration the convex tests check; `planner
     /// solve` turns it on unless told `--rounds coupled` ([`crate::Rounds`]).
     pub separable: bool,
-    /// See `separable` (0: clarabel for every subproblem).
+    /// See `separable` (0 here and in `ipm_max_schur`: clarabel for every subproblem).
     pub ipm_max_airframes: usize,
+    /// A subproblem of more airframes than `ipm_max_airframes` goes to [`crate::ipm`] too where
+    /// its Newton system's Schur complement, which that method factors densely, has at most this
+    /// order ([`super::condensed::schur_order`]: eleven equalities per airframe and the
+    /// separation rows between them). 200 by default: on 524 coupled subproblems of the sweep and
+    /// of paper10 and generated scenarios, solved both ways, our method took a median 0.26-0.97
+    /// of clarabel's time up to about that order and 1.15-5.8 beyond it (docs/planner.md).
+    pub ipm_max_schur: usize,
     /// Threads that solve the parts of a separable round (1: one after the other).
     pub part_threads: usize,
 }
 
 impl ConvexSettings {
-    /// The settings of our interior-point method for these subproblems: in a provisional round to
-    /// the gap at which the iteration judges σ (`tol_obj`), in a strict one to the method's
-    /// default; feasible to the default either way.
-    fn ipm(&self) -> ipm::Settings {
+    /// The settings of our interior-point method for a subproblem of `na` airframes: in a
+    /// provisional round and of at most `ipm_max_airframes` to the gap at which the iteration
+    /// judges σ (`tol_obj`), otherwise to the method's default (a larger part's control points
+    /// between the nodes need its optimum to settle, as clarabel gave it: docs/planner.md, stop
+    /// 33); feasible to the default either way.
+    fn ipm(&self, na: usize) -> ipm::Settings {
         let d = ipm::Settings::default();
-        let gap = if self.provisional { self.tol_obj } else { d.tol_gap_rel };
+        let gap = if self.provisional && na <= self.ipm_max_airframes {
+            self.tol_obj
+        } else {
+            d.tol_gap_rel
+        };
         ipm::Settings {
             tol_gap_abs: gap,
             tol_gap_rel: gap,
@@ -100,6 +113,7 @@ impl Default for ConvexSettings {
             repair_max_fraction: 0.5,
             separable: false,
             ipm_max_airframes: 3,
+            ipm_max_schur: 200,
             part_threads: 1,
         }
     }
@@ -241,17 +255,18 @@ impl<'a> Iteration<'a> {
                 }
             }
             seps.extend(self.keepouts.iter().map(|ko| SepRow::keepout(tr, zb, lay, ko)));
-            // With `separable`, the subproblem of a few airframes goes to our interior-point method
-            // in the condensed variables (its dense normal matrix grows as the cube of the
-            // airframes); clarabel solves it where that does not end solved, and every other one.
-            let one = (s.separable && lay.na <= s.ipm_max_airframes)
-                .then(|| Condensed::new(tr, lay, zb, &seps, self.penalty));
+            // With `separable`, the subproblem of a few airframes, or of more with few rows between
+            // them, goes to our interior-point method in the condensed variables; clarabel solves
+            // it where that does not end solved, and every other one.
+            let ours =
+                s.separable && (lay.na <= s.ipm_max_airframes || schur_order(tr, lay.na, &seps) <= s.ipm_max_schur);
+            let one = ours.then(|| Condensed::new(tr, lay, zb, &seps, self.penalty));
             self.eval_s += t_eval.elapsed().as_secs_f64();
             let t_qp = Instant::now();
             let mut out = None;
             if let Some(prog) = &one {
                 let warm = prog.start(zb, lay);
-                let sol = ipm::solve_from(prog, &s.ipm(), Some(&warm));
+                let sol = ipm::solve_from(prog, &s.ipm(lay.na), Some(&warm));
                 if matches!(sol.status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
                     let (z, slack) = prog.to_layout(&sol.x, lay);
                     out = Some(Ok(SubOut {

@@ -197,6 +197,7 @@ fn separable_rounds_match_the_coupled_iteration_where_nothing_couples() {
         let st = ConvexSettings {
             separable: true,
             ipm_max_airframes,
+            ipm_max_schur: 0,
             part_threads,
             ..ConvexSettings::default()
         };

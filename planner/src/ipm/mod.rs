@@ -1,5 +1,6 @@
-//! An interior-point method of our own for the small cone programs of one to three airframes
-//! (the convex method's subproblems when a round solves airframes apart).
+//! An interior-point method of our own for the small cone programs of one to three airframes,
+//! or of more with few rows between them (the convex method's subproblems when a round solves
+//! airframes apart).
 //!
 //! `min ½ xᵀ P x + qᵀ x` s.t. `A x = b`, `G x + s = h`, `s ∈ K`, with `K` a product of
 //! nonnegative orthants and second-order cones: the problem clarabel solves, with the same
