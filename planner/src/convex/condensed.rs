@@ -1234,7 +1234,8 @@ mod tests {
     /// formed column by column from `p_mul` and `g_mul` (`V_c` the cone's block: a diagonal for an
     /// orthant, a dense square for a second-order cone) over every row but the low-rank ones, with
     /// random blocks: one airframe with refinement points of every kind, and two airframes with
-    /// node separation rows, to 1e-12 of the largest entry; the low-rank rows are the separation
+    /// node separation rows and a keep-out, and one with a level end, to 1e-12 of the largest
+    /// entry; the low-rank rows are the separation
     /// rows between the airframes, and `g_row` gives each as `g_mul`'s columns do; `a_row`, `a_mul`
     /// and `at_mul` give the same equality rows.
     #[test]
@@ -1248,11 +1249,20 @@ mod tests {
             };
             let x0 = crate::guess::straight(tr, 10.0, 8.0);
             let zb = from_transcription(tr, &x0, &lay);
-            let seps: Vec<SepRow<'_>> = (0..lay.na)
+            let ko = crate::convex::Keepout {
+                i: 0,
+                node: Some(3),
+                basis: Vec::new(),
+                p: [25.0, 10.0, -4.0],
+            };
+            let mut seps: Vec<SepRow<'_>> = (0..lay.na)
                 .flat_map(|i| (i + 1..lay.na).map(move |j| (i, j)))
                 .flat_map(|(i, j)| (0..lay.k).map(move |k| (i, j, k)))
                 .map(|(i, j, k)| SepRow::linearised(tr, &zb, &lay, i, j, Where::Node(k)).0)
                 .collect();
+            if case == 1 {
+                seps.push(SepRow::keepout(tr, &zb, &lay, &ko));
+            }
             let prog = Condensed::new(tr, &lay, &zb, &seps, 10.0);
             let (n, cones) = (prog.n(), prog.cones());
             let mut blocks = ConeBlocks::for_cones(cones);
@@ -1309,7 +1319,8 @@ mod tests {
                 row0 += d;
             }
             // Those rows are the separation rows between airframes, and `g_row` gives them.
-            let between = seps.iter().filter(|r| matches!(r.j, Partner::Airframe(_))).count();
+            // Every pair's node rows, not the keep-out.
+            let between = lay.na * (lay.na - 1) / 2 * lay.k;
             assert_eq!(prog.low_rank_rows().len(), between, "case {case}");
             assert_eq!(
                 schur_order(tr, lay.na, &seps),
@@ -1459,15 +1470,15 @@ mod tests {
         );
     }
 
-    /// One airframe's subproblem, condensed and solved by our method, against the sparse
+    /// The subproblem of one airframe or of a few, condensed and solved by our method, against the sparse
     /// subproblem solved by clarabel: σ to 1e-8 relative, the sparse subproblem's objective at
     /// both solutions to 1e-8, and our solution, mapped back to the sparse layout, within every
     /// constraint of the sparse subproblem to 1e-6 (in the units of its scaled rows); at the
     /// straight-line guess, with refinement points of every kind and a keep-out, for a flight
     /// plan's rate term and level end, for two airframes crossing (separation rows between
     /// them), for three crossing at one point (every node pair's row: the size of part the
-    /// separable rounds give our method, `ConvexSettings::ipm_max_airframes`) and for six
-    /// (a larger coupled part, `ConvexSettings::ipm_max_schur`). Positions and velocities are not compared one by one: where
+    /// separable rounds give our method, `ConvexSettings::ipm_max_airframes`) and for six (a
+    /// larger coupled part, whose Newton system keeps `Y`'s rows as runs, `ipm::kkt`). Positions and velocities are not compared one by one: where
     /// no constraint binds only the weak proximal term (1e-5) fixes them, so a gap of 1e-8 leaves
     /// them free to about 3 % of their scale, in either solver.
     #[test]

@@ -33,7 +33,8 @@ pub struct ConvexSettings {
     /// `t_f`): where two airframes keep contact the iteration converges only linearly, each step
     /// sliding the pair a little along its linearised row, and a tighter tolerance buys
     /// subproblems, not `t_f` (docs/planner.md). In a provisional round (`provisional`) our
-    /// interior-point method solves a subproblem to this duality gap, absolute and relative to
+    /// interior-point method solves a subproblem of at most `ipm_max_airframes` airframes to
+    /// this duality gap (a larger one to 1e-8, [`ConvexSettings::ipm`]), absolute and relative to
     /// its objective (σ / σ̄ ≈ 1 and small terms), for the same reason: a closer optimum moves σ
     /// by less than the test resolves. A strict round's subproblems go to the method's default
     /// 1e-8, as the dense check's control points between the nodes need the optimum itself to
@@ -70,8 +71,8 @@ pub struct ConvexSettings {
     pub ipm_max_airframes: usize,
     /// A subproblem of more airframes than `ipm_max_airframes` goes to [`crate::ipm`] too where
     /// its Newton system's Schur complement, which that method factors densely, has at most this
-    /// order ([`super::condensed::schur_order`]: eleven equalities per airframe and the
-    /// separation rows between them). 200 by default: on 524 coupled subproblems of the sweep and
+    /// order ([`super::condensed::schur_order`]: eleven equalities per airframe, fourteen with a
+    /// level end, and the separation rows between them). 200 by default: on 524 coupled subproblems of the sweep and
     /// of paper10 and generated scenarios, solved both ways, our method took a median 0.26-0.97
     /// of clarabel's time up to about that order and 1.15-5.8 beyond it (docs/planner.md).
     pub ipm_max_schur: usize,

@@ -63,8 +63,9 @@
 //!
 //! # Modules, by role
 //! [`layout`] (the variables and their map to the transcription's), [`separation`] (the linearised
-//! rows), [`assembly`] (one subproblem), [`condensed`] (one airframe's subproblem in fewer variables,
-//! for [`crate::ipm`]), [`scaling`], [`subproblem`] (clarabel, or [`crate::ipm`] for up to three airframes or few rows between more), [`feasibility`]
+//! rows), [`assembly`] (one subproblem), [`condensed`] (the subproblem of one airframe or of a few
+//! coupled ones in fewer variables, for [`crate::ipm`]), [`scaling`], [`subproblem`] (clarabel),
+//! [`feasibility`]
 //! (node-constraint check, infeasibility report), [`iteration`] (the sequence of subproblems) and
 //! [`rounds`] (partial rounds and repairs, and the driver of the iteration).
 

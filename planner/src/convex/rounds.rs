@@ -36,8 +36,8 @@ use crate::status::Status;
 use crate::transcription::{Limits, PointConstraint, Transcription};
 
 /// Largest node-constraint violation ([`max_node_violation`]) a merged round may have; the rounds
-/// over all airframes end at 1e-8 to 5e-7, and a provisional round's parts, solved to the gap of
-/// `tol_obj` ([`ConvexSettings::tol_obj`]), stop as soon as they are feasible to the method's
+/// over all airframes end at 1e-8 to 5e-7, and a provisional round's parts of up to three
+/// airframes, solved to the gap of `tol_obj` ([`ConvexSettings::tol_obj`]), stop as soon as they are feasible to the method's
 /// tolerance, a little over 1e-6 in the merge on paper10 at K = 10 (docs/planner.md, issue 18
 /// stop 32).
 const HELD_TOL: f64 = 3e-6;

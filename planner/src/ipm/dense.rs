@@ -114,7 +114,7 @@ pub fn forward_skipping(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], 
     forward_with(l, n, inv_diag, first, b, skip, dot_portable)
 }
 
-/// [`forward`] with the dot product `dot`.
+/// [`forward_skipping`] with the dot product `dot`.
 #[inline(always)]
 fn forward_with(
     l: &[f64],
@@ -206,7 +206,7 @@ mod fma {
         super::cholesky_with(a, n, inv_diag, first, |x, y| unsafe { dot(x, y) })
     }
 
-    /// [`super::forward`] on these kernels.
+    /// [`super::forward_skipping`] on these kernels.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn forward(l: &[f64], n: usize, inv_diag: &[f64], first: &[usize], b: &mut [f64], skip: bool) {
         // SAFETY: as in `cholesky`.

@@ -112,15 +112,16 @@ fn orthant_entries<'a>(cones: &'a [Cone], d: &'a ConeBlocks, rows: &'a [usize]) 
 const RUN_GAP: usize = 8;
 
 /// Variables from which `Y`'s rows are solved skipping the rows they do not reach and kept as
-/// [`runs`]: the programs of one or two airframes (61 and 125 variables at K = 20) have short,
+/// [`runs`]: the programs of one or two airframes at K = 20 (61 and 125 variables) have short,
 /// nearly dense rows, where the bookkeeping costs more than it skips (1 % of paper10's
 /// instructions); a coupled program's rows span many airframes' blocks of zeros.
 const RUNS_FROM: usize = 160;
 
 /// The runs `[from, to)` of `row` that hold its nonzero entries, in order, with gaps of fewer
 /// than [`RUN_GAP`] zeros inside them: a row of `Y` is nonzero on the blocks of the airframes
-/// its column concerns and on `σ` and a slack after them, so `S`'s entries and the solves'
-/// products run over those alone.
+/// its column concerns, on `σ` and its own slack after them and on the keep-outs' slacks (whose
+/// rows in `H_D` reach back to `σ`), so `S`'s entries and the solves' products run over those
+/// alone.
 fn runs(row: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
     let mut j = 0;
     std::iter::from_fn(move || {
@@ -359,7 +360,7 @@ impl Kkt {
                 let yu = self
                     .runs_of(a)
                     .iter()
-                    .fold(0.0, |t, &(lo, hi)| t + dense::dot(&ya[lo..hi], &u[lo..hi]));
+                    .fold(0.0, |acc, &(lo, hi)| acc + dense::dot(&ya[lo..hi], &u[lo..hi]));
                 *ta = if a < p { yu } else { yu - ry[a - p] };
             }
             dense::forward(&self.s, k, &self.s_inv_diag, &self.s_first, t);
