@@ -34,8 +34,8 @@ pub(super) fn infeasibility_report(tr: &Transcription) -> Vec<String> {
                 let tf = 2.0 * o.z[lay.isig()].max(0.0).sqrt();
                 if tf > tf_max {
                     out.push(format!(
-                        "airframe {i} alone needs t_f ≥ {tf:.3} s under these limits (ψ held at 0, tilt square \
-                         of the convex method), but solver.tf_max_s = {tf_max}"
+                        "airframe {i} alone needs t_f ≥ {tf:.3} s under these limits (the convex method's \
+                         program at the nodes: the paper's attitude set, ψ free), but solver.tf_max_s = {tf_max}"
                     ));
                 }
             }
