@@ -28,6 +28,7 @@ use super::assembly::PROXIMAL;
 use super::layout::{column_scale, Layout, Where};
 use super::separation::{Partner, SepRow};
 use crate::attitude::AttitudeSet;
+use crate::ipm::dense::nonzero_runs;
 use crate::ipm::{row_of_g, Cone, ConeBlocks, ConeProgram};
 use crate::model::G;
 use crate::transcription::{norm, PointConstraint, Transcription};
@@ -97,7 +98,7 @@ impl Span {
 }
 
 /// Each row's product with `x` over its nonzero runs `(row, from, to)` (by rows, as
-/// [`nonzero_runs`] gives them), row by row from the first: in the dense row's order and from the
+/// [`nonzero_runs`] gives them with a gap of 1), row by row from the first: in the dense row's order and from the
 /// empty sum's −0, so the sums are the dense row's.
 fn run_dots<'a>(
     runs: &'a [(usize, usize, usize)],
@@ -114,21 +115,6 @@ fn run_dots<'a>(
     })
 }
 
-/// The runs `[from, to)` of nonzero entries of `row`, in order.
-fn nonzero_runs(row: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
-    let mut j = 0;
-    std::iter::from_fn(move || {
-        while j < row.len() && row[j] == 0.0 {
-            j += 1;
-        }
-        let from = j;
-        while j < row.len() && row[j] != 0.0 {
-            j += 1;
-        }
-        (from < j).then_some((from, j))
-    })
-}
-
 /// Cones on one local quantity `q` (its components `comps`, with the group's one K-vector `v`).
 #[derive(Debug, Clone)]
 struct Group {
@@ -137,13 +123,22 @@ struct Group {
     cones: Vec<LocalCone>,
 }
 
+/// The equalities [`Condensed::new`] writes per airframe: the end point (six), the position
+/// collocated at the start (three), the initial attitude (two) and a level end (three).
+fn equalities_per_airframe(tr: &Transcription) -> usize {
+    if tr.level_at_end {
+        14
+    } else {
+        11
+    }
+}
+
 /// The order of the Schur complement that [`crate::ipm::kkt`] factors densely for the subproblem
 /// of `na` airframes of `tr` with the separation rows `seps`, without building it: its equalities
-/// (eleven per airframe, three more for a level end) and its separation rows between two
-/// airframes (`m_eq() + low_rank_rows().len()` of the [`Condensed`] program).
+/// and its separation rows between two airframes (`m_eq() + low_rank_rows().len()` of the
+/// [`Condensed`] program).
 pub(super) fn schur_order(tr: &Transcription, na: usize, seps: &[SepRow<'_>]) -> usize {
-    let eq = if tr.level_at_end { 14 } else { 11 };
-    na * eq + seps.iter().filter(|r| matches!(r.j, Partner::Airframe(_))).count()
+    na * equalities_per_airframe(tr) + seps.iter().filter(|r| matches!(r.j, Partner::Airframe(_))).count()
 }
 
 /// The subproblem in the condensed variables (module doc).
@@ -314,10 +309,10 @@ impl Condensed {
         let att = AttitudeSet::new(lim.tilt, lim.yaw);
         let s_ref = sig_ref.sqrt();
         // Per airframe and node seven groups, a point at most one, σ's bounds and the separation
-        // rows; per airframe up to fourteen equalities.
+        // rows.
         me.groups.reserve(na * (7 * k + tr.extra.len()) + 1 + ns);
-        me.a_eq.reserve(14 * na);
-        me.b_eq.reserve(14 * na);
+        me.a_eq.reserve(na * equalities_per_airframe(tr));
+        me.b_eq.reserve(na * equalities_per_airframe(tr));
         let w = &tr.lg.w;
         let wsum: f64 = w.iter().sum();
         for i in 0..na {
@@ -754,6 +749,7 @@ impl Condensed {
                 at += lc.cone.dim();
             }
         }
+        debug_assert_eq!(me.a_eq.len(), na * equalities_per_airframe(tr));
         me.coupling = vec![false; me.groups.len()];
         for g in coupling_groups {
             me.coupling[g] = true;
@@ -761,10 +757,10 @@ impl Condensed {
         }
         me.grams = grams(&me.groups, &me.coupling, k);
         for (i, row) in me.p.chunks_exact(n).enumerate() {
-            me.p_runs.extend(nonzero_runs(row).map(|(from, to)| (i, from, to)));
+            me.p_runs.extend(nonzero_runs(row, 1).map(|(from, to)| (i, from, to)));
         }
         for (i, row) in me.a_eq.iter().enumerate() {
-            me.a_runs.extend(nonzero_runs(row).map(|(from, to)| (i, from, to)));
+            me.a_runs.extend(nonzero_runs(row, 1).map(|(from, to)| (i, from, to)));
         }
         me.ct_len = me
             .groups

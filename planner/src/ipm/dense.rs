@@ -42,6 +42,30 @@ fn dot_portable(a: &[f64], b: &[f64]) -> f64 {
     (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
+/// The runs `[from, to)` of `row` that hold its nonzero entries, in order, each starting and
+/// ending on a nonzero, with gaps of fewer than `gap` zeros kept inside a run: `gap` 1 gives the
+/// maximal runs of consecutive nonzeros, `row.len()` the one span from the first to the last.
+pub fn nonzero_runs(row: &[f64], gap: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+    let mut j = 0;
+    std::iter::from_fn(move || {
+        let from = j + row[j..].iter().position(|v| *v != 0.0)?;
+        if from + gap >= row.len() {
+            // Every later nonzero joins this run: its end is the last nonzero.
+            j = row.iter().rposition(|v| *v != 0.0).unwrap_or(from) + 1;
+            return Some((from, j));
+        }
+        let (mut to, mut at) = (from + 1, from + 1);
+        while at < row.len() && at < to + gap {
+            if row[at] != 0.0 {
+                to = at + 1;
+            }
+            at += 1;
+        }
+        j = to;
+        Some((from, to))
+    })
+}
+
 /// Factors the symmetric `n × n` matrix in `a` (row-major; its lower triangle is read) in place
 /// into its lower Cholesky factor `L` (`a = L Lᵀ`), row by row
 /// (`L_ij = (a_ij − L_i,<j · L_j,<j) / L_jj`, dot products of contiguous row prefixes), and

@@ -79,7 +79,10 @@ pub struct Kkt {
     /// `U`'s columns as rows (`p × n`).
     u: Vec<f64>,
     /// `Y = L⁻¹ C` by columns: row `k` holds `L⁻¹ c_k` (`(p + m) × n`), nonzero in its runs
-    /// `y_runs[y_run_at[k]..y_run_at[k + 1]]` ([`runs`]).
+    /// `y_runs[y_run_at[k]..y_run_at[k + 1]]`: a row of `Y` is nonzero on the blocks of the
+    /// airframes its column concerns, on `σ` and its own slack after them and on the keep-outs'
+    /// slacks (whose rows in `H_D` reach back to `σ`), so `S`'s entries and the solves' products
+    /// run over those alone.
     y: Vec<f64>,
     y_runs: Vec<(usize, usize)>,
     y_run_at: Vec<usize>,
@@ -107,36 +110,15 @@ fn orthant_entries<'a>(cones: &'a [Cone], d: &'a ConeBlocks, rows: &'a [usize]) 
     })
 }
 
-/// Zeros between two nonzero entries below which they stay in one run of [`runs`] (a dot
-/// product over a few zeros costs less than a run's bookkeeping).
+/// Zeros between two nonzero entries below which they stay in one run of `Y`'s row
+/// ([`dense::nonzero_runs`]; a dot product over a few zeros costs less than a run's bookkeeping).
 const RUN_GAP: usize = 8;
 
 /// Variables from which `Y`'s rows are solved skipping the rows they do not reach and kept as
-/// [`runs`]: the programs of one or two airframes at K = 20 (61 and 125 variables) have short,
+/// runs of nonzeros (below, as one span from the first nonzero to the last): the programs of one or two airframes at K = 20 (61 and 125 variables) have short,
 /// nearly dense rows, where the bookkeeping costs more than it skips (1 % of paper10's
 /// instructions); a coupled program's rows span many airframes' blocks of zeros.
 const RUNS_FROM: usize = 160;
-
-/// The runs `[from, to)` of `row` that hold its nonzero entries, in order, with gaps of fewer
-/// than [`RUN_GAP`] zeros inside them: a row of `Y` is nonzero on the blocks of the airframes
-/// its column concerns, on `σ` and its own slack after them and on the keep-outs' slacks (whose
-/// rows in `H_D` reach back to `σ`), so `S`'s entries and the solves' products run over those
-/// alone.
-fn runs(row: &[f64]) -> impl Iterator<Item = (usize, usize)> + '_ {
-    let mut j = 0;
-    std::iter::from_fn(move || {
-        let from = j + row[j..].iter().position(|v| *v != 0.0)?;
-        let (mut to, mut at) = (from + 1, from + 1);
-        while at < row.len() && at < to + RUN_GAP {
-            if row[at] != 0.0 {
-                to = at + 1;
-            }
-            at += 1;
-        }
-        j = to;
-        Some((from, to))
-    })
-}
 
 /// The intersections of two increasing lists of disjoint runs.
 fn overlaps<'a>(a: &'a [(usize, usize)], b: &'a [(usize, usize)]) -> impl Iterator<Item = (usize, usize)> + 'a {
@@ -235,15 +217,11 @@ impl Kkt {
         y_runs.clear();
         y_run_at.clear();
         let sparse = n >= RUNS_FROM;
+        let gap = if sparse { RUN_GAP } else { n };
         for row in y.chunks_exact_mut(n) {
             dense::forward_skipping(l, n, l_inv_diag, l_first, row, sparse);
             y_run_at.push(y_runs.len());
-            if sparse {
-                y_runs.extend(runs(row));
-            } else if let Some(lo) = row.iter().position(|v| *v != 0.0) {
-                let hi = row.iter().rposition(|v| *v != 0.0).map_or(lo, |h| h + 1);
-                y_runs.push((lo, hi));
-            }
+            y_runs.extend(dense::nonzero_runs(row, gap));
         }
         y_run_at.push(y_runs.len());
         s.clear();
@@ -255,18 +233,7 @@ impl Kkt {
             for b in 0..=a {
                 let rb = &y_runs[y_run_at[b]..y_run_at[b + 1]];
                 let (ya, yb) = (&y[a * n..(a + 1) * n], &y[b * n..(b + 1) * n]);
-                s[a * k + b] = match (ra, rb) {
-                    // One run each (rows of one airframe's program): no intersection to walk.
-                    (&[(la, ha)], &[(lb, hb)]) => {
-                        let (lo, hi) = (la.max(lb), ha.min(hb));
-                        if lo < hi {
-                            dense::dot(&ya[lo..hi], &yb[lo..hi])
-                        } else {
-                            0.0
-                        }
-                    }
-                    _ => overlaps(ra, rb).fold(0.0, |t, (lo, hi)| t + dense::dot(&ya[lo..hi], &yb[lo..hi])),
-                };
+                s[a * k + b] = overlaps(ra, rb).fold(0.0, |t, (lo, hi)| t + dense::dot(&ya[lo..hi], &yb[lo..hi]));
             }
             if a < p {
                 s[a * k + a] += 1.0;
@@ -383,16 +350,20 @@ mod tests {
     use super::*;
 
     /// Runs cover every nonzero entry, merge across gaps shorter than `RUN_GAP` and not across
-    /// longer ones; their overlaps are exactly the entries both lists cover.
+    /// longer ones (with a gap of 1, only adjacent entries; with the row's length, one span);
+    /// their overlaps are exactly the entries both lists cover.
     #[test]
     fn runs_cover_the_nonzeros_and_overlaps_intersect_them() {
         let mut row = vec![0.0; 60];
         for j in [3, 4, 9, 30, 31, 59] {
             row[j] = 1.0;
         }
-        let r: Vec<_> = runs(&row).collect();
+        let r: Vec<_> = dense::nonzero_runs(&row, RUN_GAP).collect();
         assert_eq!(r, [(3, 10), (30, 32), (59, 60)]);
-        assert_eq!(runs(&[0.0; 5]).count(), 0);
+        let exact: Vec<_> = dense::nonzero_runs(&row, 1).collect();
+        assert_eq!(exact, [(3, 5), (9, 10), (30, 32), (59, 60)]);
+        assert_eq!(dense::nonzero_runs(&row, 60).collect::<Vec<_>>(), [(3, 60)]);
+        assert_eq!(dense::nonzero_runs(&[0.0; 5], RUN_GAP).count(), 0);
         let other = [(0, 4), (8, 31), (40, 60)];
         let o: Vec<_> = overlaps(&r, &other).collect();
         assert_eq!(o, [(3, 4), (8, 10), (30, 31), (59, 60)]);
