@@ -98,6 +98,26 @@ impl Barycentric {
         (p, d)
     }
 
+    /// Values at `x` of the interpolants through `(nodes[j], f[j])` and `(nodes[j], g[j])`, each
+    /// the same, bit for bit, as [`Barycentric::eval`] gives it; the terms `w_j/(x − x_j)` are
+    /// computed once for both (a position and a velocity at one time: half the divisions).
+    pub fn eval_pair<const D: usize>(&self, x: f64, f: &[[f64; D]], g: &[[f64; D]]) -> ([f64; D], [f64; D]) {
+        if let Some(i) = self.node_at(x) {
+            return (f[i], g[i]);
+        }
+        let (mut nf, mut ng) = ([0.0; D], [0.0; D]);
+        let mut den = 0.0;
+        for j in 0..self.x.len() {
+            let c = self.w[j] / (x - self.x[j]);
+            den += c;
+            for m in 0..D {
+                nf[m] += c * f[j][m];
+                ng[m] += c * g[j][m];
+            }
+        }
+        (nf.map(|v| v / den), ng.map(|v| v / den))
+    }
+
     /// Value at `x` of the interpolant through `(nodes[j], f[j])`.
     pub fn eval<const D: usize>(&self, x: f64, f: &[[f64; D]]) -> [f64; D] {
         if let Some(i) = self.node_at(x) {
@@ -123,6 +143,20 @@ impl Barycentric {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `eval_pair` gives each of its two interpolants bit for bit as `eval` does, between the
+    /// nodes and on them.
+    #[test]
+    fn a_pair_evaluates_as_each_alone() {
+        let x: Vec<f64> = (0..9).map(|k| -(std::f64::consts::PI * k as f64 / 8.0).cos()).collect();
+        let b = Barycentric::new(&x).unwrap();
+        let f: Vec<[f64; 3]> = x.iter().map(|&t| [t.sin(), t * t - 0.3, (2.0 * t).exp()]).collect();
+        let g: Vec<[f64; 3]> = x.iter().map(|&t| [t.cos(), 1.0 / (2.0 + t), t.powi(5)]).collect();
+        for t in (0..=400).map(|i| -1.0 + i as f64 / 200.0).chain(x.iter().copied()) {
+            let (pf, pg) = b.eval_pair(t, &f, &g);
+            assert_eq!((pf, pg), (b.eval(t, &f), b.eval(t, &g)), "at {t}");
+        }
+    }
 
     /// A polynomial of degree n-1 through n nodes is reproduced exactly, with its derivative.
     #[test]

@@ -274,10 +274,7 @@ impl Trajectory {
 
     /// Position and velocity of the state polynomials at `x ∈ (−1, 1)`.
     fn state_at(&self, x: f64) -> ([f64; 3], [f64; 3]) {
-        (
-            self.state.eval(x, &self.data.p_ned_m),
-            self.state.eval(x, &self.data.v_ned_m_s),
-        )
+        self.state.eval_pair(x, &self.data.p_ned_m, &self.data.v_ned_m_s)
     }
 
     fn tau(&self, t_s: f64) -> f64 {

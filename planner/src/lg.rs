@@ -47,17 +47,25 @@ pub fn barycentric_weights(nodes: &[f64]) -> Vec<f64> {
 
 /// Values `L_j(τ)` of the Lagrange basis through `nodes` (barycentric weights `bw`) at `τ`.
 pub fn lagrange_basis(nodes: &[f64], bw: &[f64], tau: f64) -> Vec<f64> {
+    let mut l = vec![0.0; nodes.len()];
+    lagrange_basis_into(nodes, bw, tau, &mut l);
+    l
+}
+
+/// [`lagrange_basis`] into `out` (`nodes.len()` entries), allocating nothing: the dense check's
+/// local searches evaluate it 42 times per search, thousands of times per check.
+pub fn lagrange_basis_into(nodes: &[f64], bw: &[f64], tau: f64, out: &mut [f64]) {
     if let Some(i) = nodes.iter().position(|&x| x == tau) {
-        let mut l = vec![0.0; nodes.len()];
-        l[i] = 1.0;
-        return l;
+        out.iter_mut().for_each(|v| *v = 0.0);
+        out[i] = 1.0;
+        return;
     }
-    // The barycentric terms, then normalised in place (one allocation: the dense check evaluates
-    // this some 14 000 times per check).
-    let mut c: Vec<f64> = nodes.iter().zip(bw).map(|(&x, &w)| w / (tau - x)).collect();
-    let s: f64 = c.iter().sum();
-    c.iter_mut().for_each(|v| *v /= s);
-    c
+    // The barycentric terms, then normalised in place.
+    for ((o, &x), &w) in out.iter_mut().zip(nodes).zip(bw) {
+        *o = w / (tau - x);
+    }
+    let s: f64 = out.iter().sum();
+    out.iter_mut().for_each(|v| *v /= s);
 }
 
 /// The Legendre-Gauss collocation data for K points.
@@ -163,6 +171,11 @@ impl LegendreGauss {
     /// Control basis over the K LG points at `τ` (eq. 14); at τ = -1 it extrapolates (E17).
     pub fn control_basis(&self, tau: f64) -> Vec<f64> {
         lagrange_basis(&self.tau, &self.control_bw, tau)
+    }
+
+    /// [`LegendreGauss::control_basis`] into `out` (K entries), allocating nothing.
+    pub fn control_basis_into(&self, tau: f64, out: &mut [f64]) {
+        lagrange_basis_into(&self.tau, &self.control_bw, tau, out)
     }
 
     /// Physical time of `τ` on `[t0, tf]` (inverse of eq. 11).

@@ -17,7 +17,7 @@
 //! reported apart; the Euler-angle NLP's control excess is reported, not refined.
 
 use crate::attitude::{thrust_vector, AttitudeSet};
-use crate::transcription::{Limits, PointConstraint, Transcription};
+use crate::transcription::{norm, Limits, PointConstraint, Transcription};
 use ipc_types::Trajectory;
 
 /// What the dense grid shows.
@@ -403,36 +403,65 @@ struct Recovered {
     u: [f64; 4],
 }
 
+/// The interpolated thrust vector and yaw at `tau`, its control basis on the stack (for K ≤ 64):
+/// a local search evaluates it 42 times, a check thousands of times.
+fn interpolate_at(tr: &Transcription, forces: &[[f64; 3]], yaws: &[f64], tau: f64) -> ([f64; 3], f64) {
+    let mut b = smallvec::SmallVec::<[f64; 64]>::from_elem(0.0, tr.lg.k);
+    tr.lg.control_basis_into(tau, &mut b);
+    interpolate(&b, forces, yaws)
+}
+
+/// The interpolated thrust vector and yaw of the point whose control basis is `b`.
+fn interpolate(b: &[f64], forces: &[[f64; 3]], yaws: &[f64]) -> ([f64; 3], f64) {
+    let mut f = [0.0; 3];
+    let mut psi = 0.0;
+    for (k, w) in b.iter().enumerate() {
+        for c in 0..3 {
+            f[c] += w * forces[k][c];
+        }
+        psi += w * yaws[k];
+    }
+    (f, psi)
+}
+
+/// Excess over the thrust bounds of the thrust `t` (m/s²; which one: true for the upper `T ≤ T_max`).
+fn thrust_excess(t: f64, limits: &Limits) -> (f64, bool) {
+    if t > limits.thrust_max {
+        (t - limits.thrust_max, true)
+    } else {
+        (limits.thrust_min - t, false)
+    }
+}
+
 impl Recovered {
     fn at(tr: &Transcription, forces: &[[f64; 3]], yaws: &[f64], tau: f64) -> Self {
-        Self::with_basis(&tr.lg.control_basis(tau), forces, yaws)
-    }
-
-    /// At the point whose control basis is `b`.
-    fn with_basis(b: &[f64], forces: &[[f64; 3]], yaws: &[f64]) -> Self {
-        let mut f = [0.0; 3];
-        let mut psi = 0.0;
-        for (k, w) in b.iter().enumerate() {
-            for c in 0..3 {
-                f[c] += w * forces[k][c];
-            }
-            psi += w * yaws[k];
-        }
+        let (f, psi) = interpolate_at(tr, forces, yaws, tau);
         Self {
             f,
             u: AttitudeSet::controls(f, psi),
         }
     }
 
+    /// At the point whose control basis is `b`.
+    fn with_basis(b: &[f64], forces: &[[f64; 3]], yaws: &[f64]) -> Self {
+        let (f, psi) = interpolate(b, forces, yaws);
+        Self {
+            f,
+            u: AttitudeSet::controls(f, psi),
+        }
+    }
+
+    /// The thrust excess at `tau` alone (as [`Recovered::excess`] gives it), without the attitude's
+    /// trigonometry: what a local search over the thrust needs.
+    fn thrust_excess_at(tr: &Transcription, forces: &[[f64; 3]], yaws: &[f64], limits: &Limits, tau: f64) -> f64 {
+        let (f, _) = interpolate_at(tr, forces, yaws, tau);
+        thrust_excess(-norm(f), limits).0
+    }
+
     /// Excess over the thrust bounds (m/s²; which one: true for the upper `T ≤ T_max`) and over
     /// the attitude bounds (rad).
     fn excess(&self, limits: &Limits) -> ((f64, bool), f64) {
-        let t = self.u[3];
-        let thrust = if t > limits.thrust_max {
-            (t - limits.thrust_max, true)
-        } else {
-            (limits.thrust_min - t, false)
-        };
+        let thrust = thrust_excess(self.u[3], limits);
         let tilt = self.u[0].abs().max(self.u[1].abs()) - limits.tilt;
         (thrust, tilt.max(self.u[2].abs() - limits.yaw))
     }
@@ -537,11 +566,10 @@ fn control_check_one(
                 continue;
             }
             let excess = |x: f64| {
-                let ((thrust, _), att) = Recovered::at(tr, &forces, &yaws, x).excess(limits);
                 if kind == 0 {
-                    thrust
+                    Recovered::thrust_excess_at(tr, &forces, &yaws, limits, x)
                 } else {
-                    att
+                    Recovered::at(tr, &forces, &yaws, x).excess(limits).1
                 }
             };
             let (tau, m) = golden_min(lo, hi, |x| -excess(x));
@@ -597,6 +625,37 @@ fn control_check_one(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The local search's thrust-only excess is the full recovery's, bit for bit, at random
+    /// points of a random plan (K = 20), the LG points included; and on the stack or the heap
+    /// (K = 70 > 64) the interpolated thrust vector is the one of the allocated basis.
+    #[test]
+    fn the_thrust_alone_is_the_recovered_thrust() {
+        let mut rng = crate::prng::SplitMix64::new(11);
+        let limits = crate::convex::tests::limits();
+        for k in [20, 70] {
+            let tr = Transcription::new(
+                crate::lg::LegendreGauss::new(k).unwrap(),
+                vec![[0.0; 3]],
+                vec![[10.0, 0.0, 0.0]],
+                limits,
+                5.0,
+                0.0,
+            );
+            let forces: Vec<[f64; 3]> = (0..k)
+                .map(|_| [rng.uniform(-8.0, 8.0), rng.uniform(-8.0, 8.0), rng.uniform(-21.0, -2.0)])
+                .collect();
+            let yaws: Vec<f64> = (0..k).map(|_| rng.uniform(-0.4, 0.4)).collect();
+            let taus = (0..200).map(|_| rng.uniform(tr.lg.tau[0], tr.lg.tau[k - 1]));
+            for tau in taus.chain(tr.lg.tau.iter().copied()) {
+                let r = Recovered::at(&tr, &forces, &yaws, tau);
+                let full = Recovered::with_basis(&tr.lg.control_basis(tau), &forces, &yaws);
+                assert_eq!((r.f, r.u), (full.f, full.u), "K {k}, tau {tau}");
+                let alone = Recovered::thrust_excess_at(&tr, &forces, &yaws, &limits, tau);
+                assert_eq!(alone, r.excess(&limits).0 .0, "K {k}, tau {tau}");
+            }
+        }
+    }
 
     /// The golden-section search against known minima in a bracket of two grid spacings (0.01):
     /// a quadratic to 1e-10 in the argument (the bracket's width after its steps); the same with
