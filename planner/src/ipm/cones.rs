@@ -207,6 +207,25 @@ impl Scaling<'_> {
         }
     }
 
+    /// `out = W⁻¹ (W⁻¹ u + t)`, as two [`Scaling::apply_inverse`] with the sum between them give
+    /// it, bit for bit, in one pass over an orthant (`tmp`: scratch of `u`'s length).
+    pub fn apply_inverse_twice(&self, u: &[f64], t: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+        match self {
+            Scaling::NonNegative { w_inv, .. } => {
+                for (((o, u), t), wi) in out.iter_mut().zip(u).zip(t).zip(*w_inv) {
+                    *o = (u * wi + t) * wi;
+                }
+            }
+            Scaling::SecondOrder { .. } => {
+                self.apply_inverse(u, tmp);
+                for (a, b) in tmp.iter_mut().zip(t) {
+                    *a += b;
+                }
+                self.apply_inverse(tmp, out);
+            }
+        }
+    }
+
     /// `W⁻¹`: its diagonal (`d` entries) for an orthant, dense row-major `d × d` (symmetric) for a
     /// second-order cone.
     pub fn inverse(&self, out: &mut [f64]) {
@@ -358,6 +377,43 @@ mod tests {
                     let mz: f64 = (0..n).map(|c| m[r * n + c] * z[c]).sum();
                     assert!((mz - t[r]).abs() < 1e-8 * (1.0 + t[r].abs()));
                 }
+            }
+        }
+    }
+
+    /// `apply_inverse_twice` is the two applications with the sum between them, bit for bit, on
+    /// random orthants and second-order cones.
+    #[test]
+    fn the_fused_double_inverse_is_the_two_applications() {
+        let mut rng = SplitMix64::new(13);
+        for cone in [Cone::NonNegative(5), Cone::SecondOrder(3), Cone::SecondOrder(4)] {
+            let n = cone.dim();
+            for _ in 0..100 {
+                let (s, z) = match cone {
+                    Cone::NonNegative(_) => {
+                        let pos = |rng: &mut SplitMix64| (0..n).map(|_| rng.uniform(0.01, 3.0)).collect::<Vec<f64>>();
+                        (pos(&mut rng), pos(&mut rng))
+                    }
+                    Cone::SecondOrder(_) => (interior(&mut rng, n), interior(&mut rng, n)),
+                };
+                let mut sc = Scalings::for_cones(&[cone]);
+                let run = Run {
+                    cone,
+                    first: 0,
+                    rows: 0..n,
+                };
+                sc.update(std::slice::from_ref(&run), &s, &z);
+                let w = sc.get(&run);
+                let (u, t): (Vec<f64>, Vec<f64>) =
+                    (0..n).map(|_| (rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0))).unzip();
+                let (mut a, mut b, mut tmp, mut fused) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+                w.apply_inverse(&u, &mut a);
+                for (x, y) in a.iter_mut().zip(&t) {
+                    *x += y;
+                }
+                w.apply_inverse(&a, &mut b);
+                w.apply_inverse_twice(&u, &t, &mut tmp, &mut fused);
+                assert_eq!(fused, b, "{cone:?}");
             }
         }
     }

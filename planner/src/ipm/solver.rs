@@ -294,13 +294,8 @@ impl<P: ConeProgram> Newton<'_, P> {
         }
         for run in &self.runs {
             let r = run.rows.clone();
-            let wc = w.get(run);
-            let tmp = &mut tmp[r.clone()];
-            wc.apply_inverse(&rz[r.clone()], tmp);
-            for (a, b) in tmp.iter_mut().zip(&t[r.clone()]) {
-                *a += b;
-            }
-            wc.apply_inverse(tmp, &mut u[r]);
+            w.get(run)
+                .apply_inverse_twice(&rz[r.clone()], &t[r.clone()], &mut tmp[r.clone()], &mut u[r]);
         }
         for (o, r) in rhs[..n].iter_mut().zip(rx) {
             *o = -r;
@@ -322,13 +317,8 @@ impl<P: ConeProgram> Newton<'_, P> {
                 *g += z;
                 *s = -*g;
             }
-            let wc = w.get(run);
-            let tmp = &mut tmp[r.clone()];
-            wc.apply_inverse(gdx, tmp);
-            for (a, b) in tmp.iter_mut().zip(&t[r.clone()]) {
-                *a += b;
-            }
-            wc.apply_inverse(tmp, &mut dz[r]);
+            w.get(run)
+                .apply_inverse_twice(gdx, &t[r.clone()], &mut tmp[r.clone()], &mut dz[r]);
         }
     }
 
