@@ -28,7 +28,9 @@ use super::assembly::PROXIMAL;
 use super::layout::{column_scale, Layout, Where};
 use super::separation::{Partner, SepRow};
 use crate::attitude::AttitudeSet;
+use crate::ipm::arrow::{ArrowMatrix, ArrowShape};
 use crate::ipm::dense::nonzero_runs;
+use crate::ipm::program::{Dense, NormalTarget};
 use crate::ipm::{row_of_g, Cone, ConeBlocks, ConeProgram};
 use crate::model::G;
 use crate::transcription::{norm, PointConstraint, Transcription};
@@ -162,6 +164,8 @@ pub(super) struct Condensed {
     a_eq: Vec<Vec<f64>>,
     b_eq: Vec<f64>,
     p: Vec<f64>,
+    /// `P` as a block arrow instead, where the Newton system takes one (`arrow`; `p` is then empty).
+    p_arrow: ArrowMatrix,
     /// `P`'s nonzero runs `(row, from, to)`, by rows: an axis block's rows hold their block and
     /// σ's column, so that a product over the runs skips the other blocks.
     p_runs: Vec<(usize, usize, usize)>,
@@ -183,7 +187,16 @@ pub(super) struct Condensed {
     /// apart.
     low_rank: Vec<usize>,
     coupling: Vec<bool>,
+    /// Whether the Newton system takes the normal matrix as a block arrow ([`crate::ipm::arrow`]):
+    /// a program of [`ARROW_FROM`] airframes or more without keep-outs (a keep-out's slack
+    /// couples its airframe's block to `σ`'s row after it).
+    arrow: bool,
 }
+
+/// Airframes from which a coupled program's Newton system is a block arrow: below, the dense
+/// system of [`crate::ipm::kkt`] (its storage grows as the square of the variables, the arrow's
+/// as the airframes).
+pub(super) const ARROW_FROM: usize = 4;
 
 /// The terms `Σ_g w_g v_g v_gᵀ` of the normal matrix on one pair of axis blocks `(ba, bb)`,
 /// `ba ≤ bb`, as one product `(diag(w) V)ᵀ V` of the stacked `v_g` (rows of `V`): a matrix
@@ -205,6 +218,12 @@ impl Condensed {
     #[inline]
     fn ix(&self, i: usize, c: usize, k: usize) -> usize {
         (3 * i + c) * self.k + k
+    }
+
+    /// Whether the program of `na` airframes with the separation rows `seps` has a block-arrow
+    /// normal matrix: from [`ARROW_FROM`] airframes, without keep-outs.
+    pub(super) fn has_arrow(na: usize, seps: &[SepRow<'_>]) -> bool {
+        na >= ARROW_FROM && seps.iter().all(|r| matches!(r.j, Partner::Airframe(_)))
     }
 
     /// Index of `s`.
@@ -289,7 +308,8 @@ impl Condensed {
             h: Vec::new(),
             a_eq: Vec::new(),
             b_eq: Vec::new(),
-            p: vec![0.0; n * n],
+            p: Vec::new(),
+            p_arrow: ArrowMatrix::default(),
             p_runs: Vec::new(),
             a_runs: Vec::new(),
             q: vec![0.0; n],
@@ -299,7 +319,19 @@ impl Condensed {
             vtw_len: 0,
             low_rank: Vec::new(),
             coupling: Vec::new(),
+            arrow: Self::has_arrow(lay.na, seps),
         };
+        if me.arrow {
+            me.p_arrow.reset(
+                ArrowShape {
+                    blocks: na,
+                    size: 3 * k,
+                },
+                n,
+            );
+        } else {
+            me.p = vec![0.0; n * n];
+        }
         let is = me.is();
         let node_basis = |kk: usize| {
             let mut b = vec![0.0; k + 1];
@@ -661,7 +693,11 @@ impl Condensed {
         let add_sq = |me: &mut Self, alpha: &[(usize, f64)], beta: f64, target: f64, h: f64| {
             for &(i, ai) in alpha {
                 for &(j, aj) in alpha {
-                    me.p[i * n + j] += h * ai * aj;
+                    if me.arrow {
+                        me.p_arrow.add(i, j, h * ai * aj);
+                    } else {
+                        me.p[i * n + j] += h * ai * aj;
+                    }
                 }
                 me.q[i] += h * (beta - target) * ai;
             }
@@ -756,7 +792,7 @@ impl Condensed {
             me.low_rank.push(me.row0[g]);
         }
         me.grams = grams(&me.groups, &me.coupling, k);
-        for (i, row) in me.p.chunks_exact(n).enumerate() {
+        for (i, row) in me.p.chunks_exact(n.max(1)).enumerate() {
             me.p_runs.extend(nonzero_runs(row, 1).map(|(from, to)| (i, from, to)));
         }
         for (i, row) in me.a_eq.iter().enumerate() {
@@ -885,6 +921,9 @@ impl ConeProgram for Condensed {
         &self.h
     }
     fn p_mul(&self, x: &[f64], out: &mut [f64]) {
+        if self.arrow {
+            return self.p_arrow.mul_add(x, out);
+        }
         let n = self.n;
         for (o, t) in out
             .iter_mut()
@@ -979,8 +1018,26 @@ impl ConeProgram for Condensed {
 
     fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], work: &mut Vec<f64>) {
         let n = self.n;
-        let k = self.k;
         hm.copy_from_slice(&self.p);
+        self.normal_into(v, &mut Dense { hm, n }, work);
+    }
+    fn arrow(&self) -> Option<ArrowShape> {
+        self.arrow.then_some(ArrowShape {
+            blocks: self.na,
+            size: 3 * self.k,
+        })
+    }
+    fn normal_arrow(&self, v: &ConeBlocks, out: &mut ArrowMatrix, work: &mut Vec<f64>) {
+        out.copy_values_from(&self.p_arrow);
+        self.normal_into(v, out, work);
+    }
+}
+
+impl Condensed {
+    /// [`ConeProgram::normal_matrix`]'s terms but `P` into `hm` (which holds `P`), dense or a
+    /// block arrow.
+    fn normal_into<T: NormalTarget>(&self, v: &ConeBlocks, hm: &mut T, work: &mut Vec<f64>) {
+        let k = self.k;
         const QQ: usize = QMAX * QMAX;
         // `work`: the groups' M (QQ entries each), one cone's V C, the scaled Vᵀ of the largest
         // Gram product, and a K × K block.
@@ -1014,17 +1071,17 @@ impl ConeProgram for Condensed {
                         (Comp::Block(ba), Comp::Block(bb)) => {
                             if let [v] = g.v.vals[..] {
                                 let lo = g.v.lo;
-                                hm[(ba + lo) * n + bb + lo] += w * v * v;
+                                hm.add(ba + lo, bb + lo, w * v * v);
                             }
                         }
                         (Comp::Block(ba), Comp::Var(eb)) => {
                             let lo = g.v.lo;
                             for (i, vi) in g.v.vals.iter().enumerate() {
-                                hm[(ba + lo + i) * n + eb] += w * vi;
+                                hm.add(ba + lo + i, eb, w * vi);
                             }
                         }
-                        (Comp::Var(ea), Comp::Block(bb)) => g.v.axpy(w, hm, ea * n + bb),
-                        (Comp::Var(ea), Comp::Var(eb)) => hm[ea * n + eb] += w,
+                        (Comp::Var(ea), Comp::Block(bb)) => hm.add_row(ea, bb + g.v.lo, w, &g.v.vals),
+                        (Comp::Var(ea), Comp::Var(eb)) => hm.add(ea, eb, w),
                     }
                 }
             }
@@ -1049,13 +1106,13 @@ impl ConeProgram for Condensed {
             blk.gemm(1.0, &vtw, &v, 0.0);
             for i in 0..k {
                 for j in 0..k {
-                    hm[(gr.ba + i) * n + gr.bb + j] += blk[(i, j)];
+                    hm.add(gr.ba + i, gr.bb + j, blk[(i, j)]);
                 }
             }
             if gr.ba != gr.bb {
                 for i in 0..k {
                     for j in 0..k {
-                        hm[(gr.bb + i) * n + gr.ba + j] += blk[(i, j)];
+                        hm.add(gr.bb + i, gr.ba + j, blk[(i, j)]);
                     }
                 }
             }
@@ -1200,18 +1257,185 @@ mod tests {
     /// node rows make a coupled program of 364 variables, whose Newton system keeps `Y`'s rows
     /// as runs ([`crate::ipm::kkt`]).
     fn crossing_six() -> Transcription {
+        crossing_ring(6)
+    }
+
+    /// `na` airframes on a ring of 40 m, each flying to the opposite point: every pair crosses.
+    fn crossing_ring(na: usize) -> Transcription {
         let at = |i: usize, r: f64| {
-            let a = i as f64 * std::f64::consts::PI / 3.0;
+            let a = i as f64 * 2.0 * std::f64::consts::PI / na as f64;
             [r * a.cos(), r * a.sin(), -10.0 - i as f64]
         };
         Transcription::new(
             LegendreGauss::new(11).unwrap(),
-            (0..6).map(|i| at(i, 40.0)).collect(),
-            (0..6).map(|i| at(i, -40.0)).collect(),
+            (0..na).map(|i| at(i, 40.0)).collect(),
+            (0..na).map(|i| at(i, -40.0)).collect(),
             crate::convex::tests::limits(),
             5.0,
             0.0,
         )
+    }
+
+    /// A program seen without its block-arrow shape: the dense Newton system of `ipm::kkt`.
+    struct Dense<'a>(&'a Condensed);
+
+    impl ConeProgram for Dense<'_> {
+        fn n(&self) -> usize {
+            self.0.n()
+        }
+        fn m_eq(&self) -> usize {
+            self.0.m_eq()
+        }
+        fn cones(&self) -> &[Cone] {
+            self.0.cones()
+        }
+        fn q(&self) -> &[f64] {
+            self.0.q()
+        }
+        fn b(&self) -> &[f64] {
+            self.0.b()
+        }
+        fn h(&self) -> &[f64] {
+            self.0.h()
+        }
+        fn p_mul(&self, x: &[f64], out: &mut [f64]) {
+            self.0.p_mul(x, out)
+        }
+        fn a_mul(&self, x: &[f64], out: &mut [f64]) {
+            self.0.a_mul(x, out)
+        }
+        fn at_mul(&self, y: &[f64], out: &mut [f64]) {
+            self.0.at_mul(y, out)
+        }
+        fn g_mul(&self, x: &[f64], out: &mut [f64]) {
+            self.0.g_mul(x, out)
+        }
+        fn gt_mul(&self, z: &[f64], out: &mut [f64]) {
+            self.0.gt_mul(z, out)
+        }
+        fn normal_matrix(&self, v: &ConeBlocks, hm: &mut [f64], work: &mut Vec<f64>) {
+            // `P` as the arrow holds it, dense.
+            let n = self.0.n;
+            hm.iter_mut().for_each(|x| *x = 0.0);
+            for j in 0..n {
+                let mut e = vec![0.0; n];
+                e[j] = 1.0;
+                let mut col = vec![0.0; n];
+                self.0.p_mul(&e, &mut col);
+                for (r, c) in col.iter().enumerate() {
+                    hm[r * n + j] = *c;
+                }
+            }
+            self.0.normal_into(v, &mut super::Dense { hm, n }, work);
+        }
+        fn low_rank_rows(&self) -> &[usize] {
+            self.0.low_rank_rows()
+        }
+        fn g_row(&self, r: usize, out: &mut [f64]) {
+            self.0.g_row(r, out)
+        }
+        fn a_row(&self, r: usize, out: &mut [f64]) {
+            self.0.a_row(r, out)
+        }
+    }
+
+    /// The block-arrow Newton system against the dense one on the same programs: 6 airframes at
+    /// K = 11 with every pair's rows (S of order 231, factored densely) and 8 (order 396, `S₀` by
+    /// QDLDL and σ's term by Sherman-Morrison), no keep-outs. The arrow's normal matrix holds the
+    /// dense one's entries exactly and nothing outside its shape, and the solves of random
+    /// right-hand sides agree to 1e-9 (relative to the largest entry); the whole interior-point
+    /// solve on the 8-airframe program agrees with clarabel's on the sparse one in σ to 1e-8.
+    #[test]
+    fn the_arrow_newton_system_matches_the_dense_one() {
+        let mut rng = crate::prng::SplitMix64::new(19);
+        for na in [6, 8] {
+            let tr = crossing_ring(na);
+            let lay = Layout { na, k: tr.lg.k };
+            let x0 = crate::guess::straight(&tr, 10.0, 8.0);
+            let zb = from_transcription(&tr, &x0, &lay);
+            let seps: Vec<SepRow<'_>> = (0..na)
+                .flat_map(|i| (i + 1..na).map(move |j| (i, j)))
+                .flat_map(|(i, j)| (0..lay.k).map(move |k| (i, j, k)))
+                .map(|(i, j, k)| SepRow::linearised(&tr, &zb, &lay, i, j, Where::Node(k)).0)
+                .collect();
+            let prog = Condensed::new(&tr, &lay, &zb, &seps, 10.0);
+            let shape = prog.arrow().expect("no keep-outs: an arrow");
+            let (n, cones) = (prog.n(), prog.cones());
+            // W⁻¹ blocks: positive diagonals (symmetric positive definite for either cone).
+            let mut blocks = ConeBlocks::for_cones(cones);
+            for (ci, c) in cones.iter().enumerate() {
+                let d = c.dim();
+                let b = blocks.block_mut(ci, *c);
+                match c {
+                    Cone::NonNegative(_) => b.iter_mut().for_each(|v| *v = rng.uniform(0.1, 3.0)),
+                    Cone::SecondOrder(_) => (0..d).for_each(|a| b[a * d + a] = rng.uniform(0.1, 3.0)),
+                }
+            }
+            let dense = Dense(&prog);
+            let mut hm = vec![0.0; n * n];
+            dense.normal_matrix(&blocks, &mut hm, &mut Vec::new());
+            let mut am = ArrowMatrix::default();
+            am.reset(shape, n);
+            prog.normal_arrow(&blocks, &mut am, &mut Vec::new());
+            assert_eq!(am.outside, 0.0, "{na} airframes: entries outside the arrow");
+            let (bs, is) = (shape.size, shape.sigma());
+            for r in 0..n {
+                for c in 0..n {
+                    let a = if r < is && c < is {
+                        if r / bs == c / bs {
+                            am.b[(r / bs) * bs * bs + (r % bs) * bs + c % bs]
+                        } else {
+                            0.0
+                        }
+                    } else if r == is {
+                        am.sig[c]
+                    } else if c == is {
+                        am.sig[r]
+                    } else if r == c {
+                        am.diag[r - is - 1]
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(a, hm[r * n + c], "{na} airframes: H[{r}][{c}]");
+                }
+            }
+            let mut buf = crate::ipm::kkt::KktBuffers::default();
+            let mut buf_d = crate::ipm::kkt::KktBuffers::default();
+            let mut ka = crate::ipm::kkt::Kkt::factor(&prog, &blocks, 1e-16, &mut buf).expect("the arrow factors");
+            let mut kd = crate::ipm::kkt::Kkt::factor(&dense, &blocks, 1e-16, &mut buf_d).expect("the dense factors");
+            let m = prog.m_eq();
+            for _ in 0..3 {
+                let rx: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let ry: Vec<f64> = (0..m).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let (mut xa, mut ya, mut xd, mut yd) = (vec![0.0; n], vec![0.0; m], vec![0.0; n], vec![0.0; m]);
+                ka.solve(&prog, &rx, &ry, &mut xa, &mut ya);
+                kd.solve(&dense, &rx, &ry, &mut xd, &mut yd);
+                let scale = xd.iter().chain(&yd).fold(0.0_f64, |a, v| a.max(v.abs()));
+                for (a, d) in xa.iter().chain(&ya).zip(xd.iter().chain(&yd)) {
+                    assert!(
+                        (a - d).abs() <= 1e-9 * scale,
+                        "{na} airframes: {a} against {d} (scale {scale})"
+                    );
+                }
+            }
+            if na == 8 {
+                let sp = build(&tr, &lay, &zb, &seps, 10.0);
+                let col = sp.full_scale(&column_scale(&tr, &lay, zb[lay.isig()], lay.n() + seps.len()));
+                let Ok(reference) = solve_scaled(&scaled(&sp, &col), &col, lay.n(), true) else {
+                    panic!("clarabel failed")
+                };
+                let sol = solve(&prog, &Settings::default());
+                assert_eq!(sol.status, IpmStatus::Solved);
+                let z = prog.to_layout(&sol.x, &lay).0;
+                let isig = lay.isig();
+                assert!(
+                    (z[isig] - reference.z[isig]).abs() < 1e-8 * reference.z[isig],
+                    "σ {} against {}",
+                    z[isig],
+                    reference.z[isig]
+                );
+            }
+        }
     }
 
     /// Two airframes crossing: separation rows between them.

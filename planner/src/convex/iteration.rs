@@ -67,7 +67,8 @@ pub struct ConvexSettings {
     /// Off in these settings' default, the coupled iteration the convex tests check; `planner
     /// solve` turns it on unless told `--rounds coupled` ([`crate::Rounds`]).
     pub separable: bool,
-    /// See `separable` (0 here and in `ipm_max_schur`: clarabel for every subproblem).
+    /// See `separable` (0 here and in `ipm_max_schur`, and `ipm_arrow` off: clarabel for every
+    /// subproblem).
     pub ipm_max_airframes: usize,
     /// A subproblem of more airframes than `ipm_max_airframes` goes to [`crate::ipm`] too where
     /// its Newton system's Schur complement, which that method factors densely, has at most this
@@ -76,6 +77,11 @@ pub struct ConvexSettings {
     /// of paper10 and generated scenarios, solved both ways, our method took a median 0.26-0.97
     /// of clarabel's time up to about that order and 1.15-5.8 beyond it (docs/planner.md).
     pub ipm_max_schur: usize,
+    /// A subproblem beyond `ipm_max_schur` goes to [`crate::ipm`] too where its Newton system is
+    /// a block arrow ([`crate::ipm::arrow`]: at least [`super::condensed::ARROW_FROM`] airframes
+    /// and no keep-outs), from a cold start: generated N = 40's first subproblem (40 airframes,
+    /// 574 separation rows) in 0.61 s against clarabel's 0.73 s (docs/planner.md, stop 34).
+    pub ipm_arrow: bool,
     /// Threads that solve the parts of a separable round (1: one after the other).
     pub part_threads: usize,
 }
@@ -115,6 +121,7 @@ impl Default for ConvexSettings {
             separable: false,
             ipm_max_airframes: 3,
             ipm_max_schur: 200,
+            ipm_arrow: true,
             part_threads: 1,
         }
     }
@@ -259,15 +266,21 @@ impl<'a> Iteration<'a> {
             // With `separable`, the subproblem of a few airframes, or of more with few rows between
             // them, goes to our interior-point method in the condensed variables; clarabel solves
             // it where that does not end solved, and every other one.
-            let ours =
-                s.separable && (lay.na <= s.ipm_max_airframes || schur_order(tr, lay.na, &seps) <= s.ipm_max_schur);
+            // And, with `ipm_arrow`, one of many airframes and many rows whose Newton system is a
+            // block arrow (no keep-outs), from a cold start.
+            let small = lay.na <= s.ipm_max_airframes || schur_order(tr, lay.na, &seps) <= s.ipm_max_schur;
+            let large = !small && s.ipm_arrow && Condensed::has_arrow(lay.na, &seps);
+            let ours = s.separable && (small || large);
             let one = ours.then(|| Condensed::new(tr, lay, zb, &seps, self.penalty));
             self.eval_s += t_eval.elapsed().as_secs_f64();
             let t_qp = Instant::now();
             let mut out = None;
             if let Some(prog) = &one {
                 let warm = prog.start(zb, lay);
-                let sol = ipm::solve_from(prog, &s.ipm(lay.na), Some(&warm));
+                // From the iterate, but a large part cold: at N = 40's first subproblem the
+                // iterate's crowded pairs left the first dozen steps short (38 iterations from it,
+                // 32 cold; docs/planner.md, stop 34).
+                let sol = ipm::solve_from(prog, &s.ipm(lay.na), (!large).then_some(&warm));
                 if matches!(sol.status, IpmStatus::Solved | IpmStatus::AlmostSolved) {
                     let (z, slack) = prog.to_layout(&sol.x, lay);
                     out = Some(Ok(SubOut {

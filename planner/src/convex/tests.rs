@@ -198,6 +198,7 @@ fn separable_rounds_match_the_coupled_iteration_where_nothing_couples() {
             separable: true,
             ipm_max_airframes,
             ipm_max_schur: 0,
+            ipm_arrow: ipm_max_airframes > 0,
             part_threads,
             ..ConvexSettings::default()
         };

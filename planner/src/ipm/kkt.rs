@@ -17,8 +17,11 @@
 //! costs the overlaps of those alone and not the square of the airframes. Up to two steps of iterative
 //! refinement against the unregularised `H` recover the accuracy that an ill-conditioned `H`
 //! (near the optimum, `W⁻²` spans many orders of magnitude) and the regularisation lose, where
-//! they lost it.
+//! they lost it. A program whose normal matrix is a block arrow ([`ConeProgram::arrow`]) is
+//! factored by [`super::arrow`] instead, whose storage grows with the airframes, not with the
+//! square of the variables.
 
+use super::arrow::{ArrowError, ArrowKkt};
 use super::cones::Cone;
 use super::dense;
 use super::program::{ConeBlocks, ConeProgram};
@@ -91,11 +94,19 @@ pub struct Kkt {
     s_inv_diag: Vec<f64>,
     s_first: Vec<usize>,
     sc: SolveScratch,
+    /// The block-arrow system of a program that has the shape ([`ConeProgram::arrow`]), in place
+    /// of the dense one; its storage kept between factorisations like the rest.
+    arrow: Option<Box<ArrowKkt>>,
+    use_arrow: bool,
 }
 
 /// The orthant entries of `d` (one per row of an orthant) at the rows `rows` (increasing) of the
 /// program whose cones are `cones`.
-fn orthant_entries<'a>(cones: &'a [Cone], d: &'a ConeBlocks, rows: &'a [usize]) -> impl Iterator<Item = f64> + 'a {
+pub(super) fn orthant_entries<'a>(
+    cones: &'a [Cone],
+    d: &'a ConeBlocks,
+    rows: &'a [usize],
+) -> impl Iterator<Item = f64> + 'a {
     let (mut c, mut r0) = (0, 0);
     rows.iter().map(move |&r| {
         while r >= r0 + cones[c].dim() {
@@ -149,6 +160,24 @@ impl Kkt {
         let k = p + m;
         let mut me = buf.spare.take().unwrap_or_default();
         (me.n, me.m, me.p) = (n, m, p);
+        me.use_arrow = false;
+        if let Some(shape) = prog.arrow() {
+            let ak = me.arrow.get_or_insert_with(Default::default);
+            let out = ak.factor(prog, shape, d, reg, &mut buf.work);
+            return match out {
+                Ok(()) => {
+                    me.use_arrow = true;
+                    Ok(me)
+                }
+                Err(e) => {
+                    buf.spare = Some(me);
+                    Err(match e {
+                        ArrowError::NotAnArrow | ArrowError::NormalMatrix => KktError::NormalMatrix,
+                        ArrowError::Equalities => KktError::Equalities,
+                    })
+                }
+            };
+        }
         let Kkt {
             hm,
             l,
@@ -264,6 +293,10 @@ impl Kkt {
     /// Solves for `(Δx, Δy)` given `(r_x, r_y)`, refined (at most twice) while the residual
     /// exceeds [`REFINE_TOL`] relative to the right-hand side.
     pub fn solve<P: ConeProgram>(&mut self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
+        if self.use_arrow {
+            let ak = self.arrow.as_mut().expect("factored as an arrow");
+            return ak.solve(prog, rx, ry, dx, dy, REFINE_TOL);
+        }
         let mut sc = std::mem::take(&mut self.sc);
         self.solve_once(rx, ry, dx, dy, &mut sc.t);
         let (n, m) = (self.n, self.m);

@@ -1,6 +1,6 @@
-//! An interior-point method of our own for the small cone programs of one to three airframes,
-//! or of more with few rows between them (the convex method's subproblems when a round solves
-//! airframes apart).
+//! An interior-point method of our own for the cone programs of one to three airframes, of more
+//! with few rows between them, and of many whose Newton system is a block arrow (the convex
+//! method's subproblems when a round solves airframes apart).
 //!
 //! `min ½ xᵀ P x + qᵀ x` s.t. `A x = b`, `G x + s = h`, `s ∈ K`, with `K` a product of
 //! nonnegative orthants and second-order cones: the problem clarabel solves, with the same
@@ -15,8 +15,10 @@
 //! Roles, one file each: [`cones`] (the cones' algebra and Nesterov-Todd scaling), [`dense`] (the
 //! dense Cholesky factor and triangular solves), [`program`]
 //! (the problem as a trait, and a general sparse implementation), [`kkt`] (the reduced Newton
-//! system), [`solver`] (the predictor-corrector iteration and its [`IpmStatus`]).
+//! system), [`arrow`] (the same system where the normal matrix is a block arrow: many airframes'
+//! coupled subproblem), [`solver`] (the predictor-corrector iteration and its [`IpmStatus`]).
 
+pub mod arrow;
 pub mod cones;
 pub mod dense;
 pub mod kkt;

@@ -4,7 +4,44 @@
 //! `min ½ xᵀ P x + qᵀ x` s.t. `A x = b`, `G x + s = h`, `s ∈ K` (`K` the product of
 //! [`Cone`]s in row order of `G`).
 
+use super::arrow::{ArrowMatrix, ArrowShape};
 use super::cones::Cone;
+
+/// Where a program writes its normal matrix: the dense `n × n` rows of [`Dense`] or the block
+/// arrow of [`ArrowMatrix`]. Entries are added one by one, both triangles.
+pub trait NormalTarget {
+    /// Adds `v` at `(r, c)`.
+    fn add(&mut self, r: usize, c: usize, v: f64);
+    /// Adds `w · vals` along row `r` from column `c0`.
+    fn add_row(&mut self, r: usize, c0: usize, w: f64, vals: &[f64]) {
+        for (i, a) in vals.iter().enumerate() {
+            self.add(r, c0 + i, w * a);
+        }
+    }
+}
+
+/// The dense normal matrix, row-major `n × n`.
+pub struct Dense<'a> {
+    /// The entries.
+    pub hm: &'a mut [f64],
+    /// Its order.
+    pub n: usize,
+}
+
+impl NormalTarget for Dense<'_> {
+    #[inline(always)]
+    fn add(&mut self, r: usize, c: usize, v: f64) {
+        self.hm[r * self.n + c] += v;
+    }
+
+    #[inline(always)]
+    fn add_row(&mut self, r: usize, c0: usize, w: f64, vals: &[f64]) {
+        let at = r * self.n + c0;
+        for (o, a) in self.hm[at..at + vals.len()].iter_mut().zip(vals) {
+            *o += w * a;
+        }
+    }
+}
 
 /// One matrix per cone, in cone order: its diagonal (`d` entries) for an orthant, the dense
 /// row-major `d × d` block for a second-order cone.
@@ -100,6 +137,18 @@ pub trait ConeProgram {
         let mut e = vec![0.0; self.m_eq()];
         e[r] = 1.0;
         self.at_mul(&e, out);
+    }
+    /// The block-arrow shape of the normal matrix ([`super::arrow`]) where the program has it and
+    /// would rather be factored that way: `None` (the default) keeps the dense Newton system of
+    /// [`super::kkt`].
+    fn arrow(&self) -> Option<ArrowShape> {
+        None
+    }
+    /// The normal matrix of [`ConeProgram::normal_matrix`] into the block-arrow storage `out`
+    /// (reset to the program's [`ConeProgram::arrow`] shape). The default, for a program without
+    /// the shape, marks everything outside it.
+    fn normal_arrow(&self, _v: &ConeBlocks, out: &mut ArrowMatrix, _work: &mut Vec<f64>) {
+        out.outside = f64::INFINITY;
     }
     /// A warm start's point where the program knows better than the method's generic one
     /// ([`super::solve_from`]: `s = h − G x` pushed into the cones, `z = μ s⁻¹`): it may move `x`,
