@@ -61,7 +61,8 @@ pub struct ConvexSettings {
     /// each part with a time scale of its own, merged at the largest ([`super::rounds`]); and
     /// solve a subproblem of at most `ipm_max_airframes` airframes by [`crate::ipm`] in the
     /// condensed variables ([`super::condensed`]), or of more with few rows between them
-    /// (`ipm_max_schur`), clarabel where that does not end solved. Three by default: paper10's
+    /// (`ipm_max_schur`), or of many without keep-outs (`ipm_arrow`), clarabel where that does not
+    /// end solved. Three by default: paper10's
     /// first round couples three airframes, whose normal matrix of 181 variables our method
     /// factors in fewer instructions than clarabel's sparse one.
     /// Off in these settings' default, the coupled iteration the convex tests check; `planner

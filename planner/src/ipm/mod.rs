@@ -4,8 +4,8 @@
 //!
 //! `min ½ xᵀ P x + qᵀ x` s.t. `A x = b`, `G x + s = h`, `s ∈ K`, with `K` a product of
 //! nonnegative orthants and second-order cones: the problem clarabel solves, with the same
-//! notation (and clarabel stays the solver of larger coupled subproblems and the fallback of this
-//! one). Why our own: clarabel factors a sparse KKT matrix of a few thousand rows, while a
+//! notation (and clarabel stays the solver of the coupled subproblems this one does not take,
+//! many airframes with keep-outs, the reference, and the fallback of this one). Why our own: clarabel factors a sparse KKT matrix of a few thousand rows, while a
 //! single airframe's program, with its positions and velocities eliminated, has 61 variables at
 //! K = 20 and a handful of equalities, so its Newton system is a dense 61 × 61 normal matrix
 //! whose structure (per-axis blocks, node-local cones) its [`ConeProgram`] exploits; a few
