@@ -87,7 +87,7 @@ enum Cmd {
         /// How the convex method solves a round's airframes: `separable`, apart where no separation
         /// row couples them (each with a time scale of its own, merged at the largest; a part of up
         /// to three airframes, of more with at most 200 equalities and separation rows between
-        /// them, or of four or more without keep-outs, by the planner's own interior-point method);
+        /// them, or of four or more, by the planner's own interior-point method);
         /// `coupled`, all in one
         /// subproblem by clarabel (the plans differ at the airframes that do not set t_f).
         #[arg(long, value_enum, default_value = "separable")]

@@ -35,7 +35,7 @@ pub const PROVISIONAL_FLIGHT_ROUNDS: usize = 5;
 pub enum Rounds {
     /// Apart where no separation row couples them, each with a time scale of its own (exact by
     /// the stretching argument of the rounds' holds), merged at the largest; a part of up to three
-    /// airframes, of more with few rows between them, or of four or more without keep-outs (a
+    /// airframes, of more with few rows between them, or of four or more (a
     /// block-arrow Newton system), by [`crate::ipm`] and the others by clarabel
     /// ([`crate::convex::ConvexSettings::separable`]). The default: on paper10 about six times
     /// faster than coupled rounds (docs/planner.md), and the 120-case sweep converges safe with

@@ -188,8 +188,7 @@ pub(super) struct Condensed {
     low_rank: Vec<usize>,
     coupling: Vec<bool>,
     /// Whether the Newton system takes the normal matrix as a block arrow ([`crate::ipm::arrow`]):
-    /// a program of [`ARROW_FROM`] airframes or more without keep-outs (a keep-out's slack
-    /// couples its airframe's block to `σ`'s row after it).
+    /// a program of [`ARROW_FROM`] airframes or more.
     arrow: bool,
 }
 
@@ -220,10 +219,11 @@ impl Condensed {
         (3 * i + c) * self.k + k
     }
 
-    /// Whether the program of `na` airframes with the separation rows `seps` has a block-arrow
-    /// normal matrix: from [`ARROW_FROM`] airframes, without keep-outs.
-    pub(super) fn has_arrow(na: usize, seps: &[SepRow<'_>]) -> bool {
-        na >= ARROW_FROM && seps.iter().all(|r| matches!(r.j, Partner::Airframe(_)))
+    /// Whether the program of `na` airframes has a block-arrow normal matrix that the Newton
+    /// system takes as one: from [`ARROW_FROM`] airframes (a keep-out's slack is a variable
+    /// attached to its airframe's block, [`ArrowMatrix::att`]).
+    pub(super) fn has_arrow(na: usize) -> bool {
+        na >= ARROW_FROM
     }
 
     /// Index of `s`.
@@ -319,7 +319,7 @@ impl Condensed {
             vtw_len: 0,
             low_rank: Vec::new(),
             coupling: Vec::new(),
-            arrow: Self::has_arrow(lay.na, seps),
+            arrow: Self::has_arrow(lay.na),
         };
         if me.arrow {
             me.p_arrow.reset(
@@ -1341,25 +1341,39 @@ mod tests {
 
     /// The block-arrow Newton system against the dense one on the same programs: 6 airframes at
     /// K = 11 with every pair's rows (S of order 231, factored densely) and 8 (order 396, `S₀` by
-    /// QDLDL and σ's term by Sherman-Morrison), no keep-outs. The arrow's normal matrix holds the
-    /// dense one's entries exactly and nothing outside its shape, and the solves of random
-    /// right-hand sides agree to 1e-9 (relative to the largest entry); the whole interior-point
-    /// solve on the 8-airframe program agrees with clarabel's on the sparse one in σ to 1e-8.
+    /// QDLDL and σ's term by Sherman-Morrison), each without and with three keep-outs (attached
+    /// variables). The arrow's normal matrix holds the dense one's entries exactly and nothing
+    /// outside its shape, the keep-outs' slacks are its attached variables, and the solves of
+    /// random right-hand sides agree to 1e-9 (relative to the largest entry); the whole
+    /// interior-point solve on the 8-airframe programs agrees with clarabel's on the sparse one in
+    /// σ to 1e-8.
     #[test]
     fn the_arrow_newton_system_matches_the_dense_one() {
         let mut rng = crate::prng::SplitMix64::new(19);
-        for na in [6, 8] {
+        // Keep-outs (a partial round's) near three of the airframes, at nodes and between them.
+        let kos: Vec<crate::convex::Keepout> = (0..3)
+            .map(|i| crate::convex::Keepout {
+                i,
+                node: Some(2 + i),
+                basis: Vec::new(),
+                p: [10.0 * i as f64, 5.0, -8.0],
+            })
+            .collect();
+        for (na, with_keepouts) in [(6, false), (8, false), (6, true), (8, true)] {
             let tr = crossing_ring(na);
             let lay = Layout { na, k: tr.lg.k };
             let x0 = crate::guess::straight(&tr, 10.0, 8.0);
             let zb = from_transcription(&tr, &x0, &lay);
-            let seps: Vec<SepRow<'_>> = (0..na)
+            let mut seps: Vec<SepRow<'_>> = (0..na)
                 .flat_map(|i| (i + 1..na).map(move |j| (i, j)))
                 .flat_map(|(i, j)| (0..lay.k).map(move |k| (i, j, k)))
                 .map(|(i, j, k)| SepRow::linearised(&tr, &zb, &lay, i, j, Where::Node(k)).0)
                 .collect();
+            if with_keepouts {
+                seps.extend(kos.iter().map(|ko| SepRow::keepout(&tr, &zb, &lay, ko)));
+            }
             let prog = Condensed::new(&tr, &lay, &zb, &seps, 10.0);
-            let shape = prog.arrow().expect("no keep-outs: an arrow");
+            let shape = prog.arrow().expect("an arrow");
             let (n, cones) = (prog.n(), prog.cones());
             // W⁻¹ blocks: positive diagonals (symmetric positive definite for either cone).
             let mut blocks = ConeBlocks::for_cones(cones);
@@ -1393,6 +1407,12 @@ mod tests {
                         am.sig[r]
                     } else if r == c {
                         am.diag[r - is - 1]
+                    } else if r > is && c < is || r < is && c > is {
+                        let (t, v) = if r > is { (r - is - 1, c) } else { (c - is - 1, r) };
+                        match am.att[t] {
+                            Some((b, off)) if b == v / bs => am.att_vals[off + v % bs],
+                            _ => 0.0,
+                        }
                     } else {
                         0.0
                     };
@@ -1418,6 +1438,11 @@ mod tests {
                     );
                 }
             }
+            assert_eq!(
+                am.att.iter().filter(|a| a.is_some()).count(),
+                if with_keepouts { kos.len() } else { 0 },
+                "{na} airframes: the keep-outs' slacks are the attached variables"
+            );
             if na == 8 {
                 let sp = build(&tr, &lay, &zb, &seps, 10.0);
                 let col = sp.full_scale(&column_scale(&tr, &lay, zb[lay.isig()], lay.n() + seps.len()));

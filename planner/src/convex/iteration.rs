@@ -61,7 +61,7 @@ pub struct ConvexSettings {
     /// each part with a time scale of its own, merged at the largest ([`super::rounds`]); and
     /// solve a subproblem of at most `ipm_max_airframes` airframes by [`crate::ipm`] in the
     /// condensed variables ([`super::condensed`]), or of more with few rows between them
-    /// (`ipm_max_schur`), or of many without keep-outs (`ipm_arrow`), clarabel where that does not
+    /// (`ipm_max_schur`), or of many (`ipm_arrow`), clarabel where that does not
     /// end solved. Three by default: paper10's
     /// first round couples three airframes, whose normal matrix of 181 variables our method
     /// factors in fewer instructions than clarabel's sparse one.
@@ -79,9 +79,10 @@ pub struct ConvexSettings {
     /// of clarabel's time up to about that order and 1.15-5.8 beyond it (docs/planner.md).
     pub ipm_max_schur: usize,
     /// A subproblem beyond `ipm_max_schur` goes to [`crate::ipm`] too where its Newton system is
-    /// a block arrow ([`crate::ipm::arrow`]: at least [`super::condensed::ARROW_FROM`] airframes
-    /// and no keep-outs), from a cold start: generated N = 40's first subproblem (40 airframes,
-    /// 574 separation rows) in 0.61 s against clarabel's 0.73 s (docs/planner.md, stop 34).
+    /// a block arrow ([`crate::ipm::arrow`]: at least [`super::condensed::ARROW_FROM`] airframes),
+    /// from a cold start: generated N = 40's first subproblem (40 airframes, 574 separation rows)
+    /// in 0.61 s against clarabel's 0.73 s, its 14-airframe repair (220 keep-outs) in a fraction
+    /// of clarabel's 0.22 s (docs/planner.md, stop 34).
     pub ipm_arrow: bool,
     /// Threads that solve the parts of a separable round (1: one after the other).
     pub part_threads: usize,
@@ -268,9 +269,9 @@ impl<'a> Iteration<'a> {
             // them, goes to our interior-point method in the condensed variables; clarabel solves
             // it where that does not end solved, and every other one.
             // And, with `ipm_arrow`, one of many airframes and many rows whose Newton system is a
-            // block arrow (no keep-outs), from a cold start.
+            // block arrow, from a cold start.
             let small = lay.na <= s.ipm_max_airframes || schur_order(tr, lay.na, &seps) <= s.ipm_max_schur;
-            let large = !small && s.ipm_arrow && Condensed::has_arrow(lay.na, &seps);
+            let large = !small && s.ipm_arrow && Condensed::has_arrow(lay.na);
             let ours = s.separable && (small || large);
             let one = ours.then(|| Condensed::new(tr, lay, zb, &seps, self.penalty));
             self.eval_s += t_eval.elapsed().as_secs_f64();

@@ -3,15 +3,17 @@
 //!
 //! `H_D` (module doc of [`super::kkt`]) of such a program has a dense block per airframe (its
 //! force components, `size` of them), `σ`'s row and column (the one variable all airframes
-//! share), and a diagonal over the variables after `σ` (the separation rows' slacks): the shape
-//! [`ArrowShape`] names, the storage [`ArrowMatrix`] holds. Ordered blocks, diagonal, `σ`, its
-//! Cholesky factor keeps that shape: `L_i` per block, `√d` on the diagonal, and `σ`'s row
-//! `(g_i, g_d, l_σσ)` with `L_i g_i = h_σ,i`. A column of `C = [U Aᵀ]` concerns one or two
-//! airframes, `σ` and its own slack, so a row of `Y = L⁻¹ C` is nonzero on those blocks, that
-//! slack and `σ` alone ([`Sparse`] rows), and `S = Yᵀ Y + diag(I, 0)` is the rows' overlaps on
-//! the blocks they share plus the rank-one term of their entries at `σ`. `S` is formed that way
-//! and factored densely ([`super::dense`]): its order (the equalities and the separation rows
-//! between airframes) is what the work grows with.
+//! share), and after `σ` the separation rows' slacks on the diagonal and a partial round's
+//! keep-outs' slacks, each coupled to its airframe's block alone (an attached variable): the
+//! shape [`ArrowShape`] names, the storage [`ArrowMatrix`] holds. Ordered variables after `σ`,
+//! blocks, `σ`, its Cholesky factor keeps that shape: `√d` for each variable after `σ` (and an
+//! attached one's column in its block, whose Schur complement it updates), `L_i` per block, and
+//! `σ`'s row. A column of `C = [U Aᵀ]` concerns one or two airframes, `σ` and its own slack, so
+//! a row of `Y = L⁻¹ C` is nonzero on those blocks, that slack and `σ` alone ([`Sparse`] rows),
+//! and `S = Yᵀ Y + diag(I, 0)` is the rows' overlaps on the blocks they share plus the rank-one
+//! term `ρρᵀ` of their entries at `σ`. Up to [`DENSE_S_MAX`] rows `S` is formed that way and
+//! factored densely ([`super::dense`]); above, `S₀ = S − ρρᵀ`, nonzero only between rows that
+//! share an airframe, by clarabel's QDLDL and `ρ` by Sherman-Morrison.
 
 use super::dense;
 use super::kkt::{max_abs, orthant_entries};
@@ -55,6 +57,11 @@ pub struct ArrowMatrix {
     pub sig: Vec<f64>,
     /// The diagonal after `σ`.
     pub diag: Vec<f64>,
+    /// Per variable after `σ`, the block it is attached to (its row there at `att_vals[offset..]`,
+    /// `size` entries): a keep-out's slack, coupled to its airframe's block and `σ` alone.
+    pub att: Vec<Option<(usize, usize)>>,
+    /// The attached variables' rows in their blocks.
+    pub att_vals: Vec<f64>,
     /// Sum of the magnitudes written outside the shape.
     pub outside: f64,
 }
@@ -73,6 +80,9 @@ impl ArrowMatrix {
             v.clear();
             v.resize(len, 0.0);
         }
+        self.att.clear();
+        self.att.resize(n - shape.sigma() - 1, None);
+        self.att_vals.clear();
         self.outside = 0.0;
     }
 
@@ -86,6 +96,8 @@ impl ArrowMatrix {
         self.b.copy_from_slice(&other.b);
         self.sig.copy_from_slice(&other.sig);
         self.diag.copy_from_slice(&other.diag);
+        self.att.clone_from(&other.att);
+        self.att_vals.clone_from(&other.att_vals);
         self.outside = other.outside;
     }
 
@@ -108,6 +120,13 @@ impl ArrowMatrix {
         }
         for (t, d) in self.diag.iter().enumerate() {
             y[is + 1 + t] += d * x[is + 1 + t];
+            if let Some((b, off)) = self.att[t] {
+                let a = &self.att_vals[off..off + bs];
+                y[is + 1 + t] += dense::dot(a, &x[b * bs..(b + 1) * bs]);
+                for (o, v) in y[b * bs..(b + 1) * bs].iter_mut().zip(a) {
+                    *o += v * x[is + 1 + t];
+                }
+            }
         }
     }
 }
@@ -130,6 +149,26 @@ impl NormalTarget for ArrowMatrix {
             // The mirror of `σ`'s row, written as well by a symmetric program.
         } else if r == c {
             self.diag[r - is - 1] += v;
+        } else if r > is && c < is {
+            // A variable after `σ` attached to the block of column `c` (its row kept; the
+            // mirror below is the same entry).
+            let (t, b) = (r - is - 1, c / bs);
+            let off = match self.att[t] {
+                Some((bb, off)) if bb == b => off,
+                Some(_) => {
+                    self.outside += v.abs();
+                    return;
+                }
+                None => {
+                    let off = self.att_vals.len();
+                    self.att_vals.resize(off + bs, 0.0);
+                    self.att[t] = Some((b, off));
+                    off
+                }
+            };
+            self.att_vals[off + c % bs] += v;
+        } else if r < is && c > is {
+            // The mirror of an attached variable's row.
         } else {
             self.outside += v.abs();
         }
@@ -168,6 +207,8 @@ pub struct ArrowKkt {
     /// its own entry.
     ld: Vec<f64>,
     gb: Vec<f64>,
+    /// An attached variable's column of `L` in its block (`ArrowMatrix::att_vals`' layout).
+    ea: Vec<f64>,
     gd: Vec<f64>,
     lss: f64,
     /// `C`'s rows (`U`'s columns, then `Aᵀ`'s) and `Y`'s, the same pattern.
@@ -244,10 +285,46 @@ impl ArrowKkt {
         self.gb.resize(nb * bs, 0.0);
         self.gd.resize(nd, 0.0);
         let mut factored = false;
+        self.ea.resize(h.att_vals.len(), 0.0);
         for r in [reg, 1e3 * reg, 1e6 * reg] {
             let add = r * dmax;
             self.l.copy_from_slice(&h.b);
+            self.gb.copy_from_slice(&h.sig[..nb * bs]);
+            let mut pivot = h.sig[is] + add;
+            // The variables after σ first: their square roots, their columns' entries at σ and,
+            // for an attached one, in its block, whose Schur complement (and σ's row there) the
+            // column updates.
             let mut ok = true;
+            for t in 0..nd {
+                let dt = h.diag[t] + add;
+                if !(dt > 0.0 && dt.is_finite()) {
+                    ok = false;
+                    break;
+                }
+                let lt = dt.sqrt();
+                self.ld[t] = lt;
+                self.gd[t] = h.sig[is + 1 + t] / lt;
+                pivot -= self.gd[t] * self.gd[t];
+                if let Some((b, off)) = h.att[t] {
+                    let e = &mut self.ea[off..off + bs];
+                    for (x, a) in e.iter_mut().zip(&h.att_vals[off..off + bs]) {
+                        *x = a / lt;
+                    }
+                    let lb = &mut self.l[b * bs * bs..(b + 1) * bs * bs];
+                    for (rr, er) in e.iter().enumerate() {
+                        for (x, ec) in lb[rr * bs..rr * bs + rr + 1].iter_mut().zip(&e[..=rr]) {
+                            *x -= er * ec;
+                        }
+                    }
+                    let g = self.gd[t];
+                    for (x, ec) in self.gb[b * bs..(b + 1) * bs].iter_mut().zip(e.iter()) {
+                        *x -= g * ec;
+                    }
+                }
+            }
+            if !ok {
+                continue;
+            }
             for i in 0..nb {
                 let li = &mut self.l[i * bs * bs..(i + 1) * bs * bs];
                 for j in 0..bs {
@@ -262,14 +339,7 @@ impl ArrowKkt {
                 if !ok {
                     break;
                 }
-            }
-            if !ok {
-                continue;
-            }
-            let mut pivot = h.sig[is] + add;
-            for i in 0..nb {
                 let g = &mut self.gb[i * bs..(i + 1) * bs];
-                g.copy_from_slice(&h.sig[i * bs..(i + 1) * bs]);
                 dense::forward(
                     &self.l[i * bs * bs..(i + 1) * bs * bs],
                     bs,
@@ -278,16 +348,6 @@ impl ArrowKkt {
                     g,
                 );
                 pivot -= dense::dot(g, g);
-            }
-            for t in 0..nd {
-                let dt = h.diag[t] + add;
-                if !(dt > 0.0) {
-                    ok = false;
-                    break;
-                }
-                self.ld[t] = dt.sqrt();
-                self.gd[t] = h.sig[is + 1 + t] / self.ld[t];
-                pivot -= self.gd[t] * self.gd[t];
             }
             if ok && pivot > 0.0 && pivot.is_finite() {
                 self.lss = pivot.sqrt();
@@ -337,6 +397,10 @@ impl ArrowKkt {
             for t in 0..nd {
                 let v = sc[is + 1 + t];
                 if v != 0.0 {
+                    if self.h.att[t].is_some() {
+                        // A row of C on an attached variable: not the shape this factor solves.
+                        return Err(ArrowError::NotAnArrow);
+                    }
                     row.diag.push((t, v));
                     self.by_diag[t].push(a);
                     sc[is + 1 + t] = 0.0;
@@ -483,11 +547,21 @@ impl ArrowKkt {
         &self.yv[row.at + b * bs..row.at + (b + 1) * bs]
     }
 
-    /// `u ← L⁻¹ u`.
+    /// `u ← L⁻¹ u`: the variables after `σ`, the blocks, `σ`.
     fn forward(&self, u: &mut [f64]) {
         let sh = self.h.shape();
         let (bs, is) = (sh.size, sh.sigma());
         let mut us = u[is];
+        for (t, (l, g)) in self.ld.iter().zip(&self.gd).enumerate() {
+            let ut = u[is + 1 + t] / l;
+            u[is + 1 + t] = ut;
+            us -= g * ut;
+            if let Some((b, off)) = self.h.att[t] {
+                for (x, e) in u[b * bs..(b + 1) * bs].iter_mut().zip(&self.ea[off..off + bs]) {
+                    *x -= e * ut;
+                }
+            }
+        }
         for i in 0..sh.blocks {
             let ui = &mut u[i * bs..(i + 1) * bs];
             dense::forward(
@@ -499,22 +573,15 @@ impl ArrowKkt {
             );
             us -= dense::dot(&self.gb[i * bs..(i + 1) * bs], ui);
         }
-        for (t, (l, g)) in self.ld.iter().zip(&self.gd).enumerate() {
-            u[is + 1 + t] /= l;
-            us -= g * u[is + 1 + t];
-        }
         u[is] = us / self.lss;
     }
 
-    /// `u ← L⁻ᵀ u`.
+    /// `u ← L⁻ᵀ u`: `σ`, the blocks, the variables after `σ`.
     fn backward(&self, u: &mut [f64]) {
         let sh = self.h.shape();
         let (bs, is) = (sh.size, sh.sigma());
         u[is] /= self.lss;
         let xs = u[is];
-        for (t, (l, g)) in self.ld.iter().zip(&self.gd).enumerate() {
-            u[is + 1 + t] = (u[is + 1 + t] - g * xs) / l;
-        }
         for i in 0..sh.blocks {
             let ui = &mut u[i * bs..(i + 1) * bs];
             for (x, g) in ui.iter_mut().zip(&self.gb[i * bs..(i + 1) * bs]) {
@@ -527,6 +594,13 @@ impl ArrowKkt {
                 &self.l_first[i * bs..(i + 1) * bs],
                 ui,
             );
+        }
+        for (t, (l, g)) in self.ld.iter().zip(&self.gd).enumerate() {
+            let mut v = u[is + 1 + t] - g * xs;
+            if let Some((b, off)) = self.h.att[t] {
+                v -= dense::dot(&self.ea[off..off + bs], &u[b * bs..(b + 1) * bs]);
+            }
+            u[is + 1 + t] = v / l;
         }
     }
 
