@@ -1104,17 +1104,9 @@ impl Condensed {
             // V itself, as a view of `Vᵀ` with the strides swapped.
             let v = DMatrixView::from_slice_with_strides(gr.vt.as_slice(), r, k, k, 1);
             blk.gemm(1.0, &vtw, &v, 0.0);
-            for i in 0..k {
-                for j in 0..k {
-                    hm.add(gr.ba + i, gr.bb + j, blk[(i, j)]);
-                }
-            }
+            hm.add_block(gr.ba, gr.bb, k, |i, j| blk[(i, j)]);
             if gr.ba != gr.bb {
-                for i in 0..k {
-                    for j in 0..k {
-                        hm.add(gr.bb + i, gr.ba + j, blk[(i, j)]);
-                    }
-                }
+                hm.add_block(gr.bb, gr.ba, k, |i, j| blk[(i, j)]);
             }
         }
     }

@@ -132,6 +132,41 @@ impl ArrowMatrix {
 }
 
 impl NormalTarget for ArrowMatrix {
+    fn add_row(&mut self, r: usize, c0: usize, w: f64, vals: &[f64]) {
+        let is = self.shape().sigma();
+        if r == is {
+            for (o, a) in self.sig[c0..c0 + vals.len()].iter_mut().zip(vals) {
+                *o += w * a;
+            }
+        } else {
+            for (i, a) in vals.iter().enumerate() {
+                self.add(r, c0 + i, w * a);
+            }
+        }
+    }
+
+    fn add_block(&mut self, r0: usize, c0: usize, k: usize, v: impl Fn(usize, usize) -> f64) {
+        let sh = self.shape();
+        let (bs, is) = (sh.size, sh.sigma());
+        let one = |a: usize| a + k <= is && a / bs == (a + k - 1) / bs;
+        if k > 0 && one(r0) && one(c0) && r0 / bs == c0 / bs {
+            // Within one block: its rows directly.
+            let base = (r0 / bs) * bs * bs;
+            for i in 0..k {
+                let row = base + (r0 % bs + i) * bs + c0 % bs;
+                for (j, o) in self.b[row..row + k].iter_mut().enumerate() {
+                    *o += v(i, j);
+                }
+            }
+        } else {
+            for i in 0..k {
+                for j in 0..k {
+                    self.add(r0 + i, c0 + j, v(i, j));
+                }
+            }
+        }
+    }
+
     #[inline]
     fn add(&mut self, r: usize, c: usize, v: f64) {
         let sh = self.shape();
@@ -371,15 +406,16 @@ impl ArrowKkt {
         self.by_diag.resize(nd, Vec::new());
         for a in 0..k {
             let sc = &mut self.scratch;
+            // A low-rank column is `w g` (scaled below, on its nonzeros alone).
+            let scale = if a < p { w[a] } else { 1.0 };
             if a < p {
                 prog.g_row(low[a], sc);
-                sc.iter_mut().for_each(|v| *v *= w[a]);
             } else {
                 prog.a_row(a - p, sc);
             }
             let mut row = Sparse {
                 at: self.cv.len(),
-                sig: sc[is],
+                sig: sc[is] * scale,
                 ..Sparse::default()
             };
             for i in 0..nb {
@@ -389,7 +425,7 @@ impl ArrowKkt {
                 // largest cost outside the factors.
                 if seg.iter().fold(0u64, |acc, v| acc | (v.to_bits() << 1)) != 0 {
                     row.blocks.push(i);
-                    self.cv.extend_from_slice(seg);
+                    self.cv.extend(seg.iter().map(|v| v * scale));
                     seg.iter_mut().for_each(|v| *v = 0.0);
                     self.by_block[i].push(a);
                 }
@@ -401,7 +437,7 @@ impl ArrowKkt {
                         // A row of C on an attached variable: not the shape this factor solves.
                         return Err(ArrowError::NotAnArrow);
                     }
-                    row.diag.push((t, v));
+                    row.diag.push((t, v * scale));
                     self.by_diag[t].push(a);
                     sc[is + 1 + t] = 0.0;
                 }

@@ -18,6 +18,17 @@ pub trait NormalTarget {
             self.add(r, c0 + i, w * a);
         }
     }
+    /// Adds `v(i, j)` at `(r0 + i, c0 + j)` for `i, j < k`, row by row.
+    fn add_block(&mut self, r0: usize, c0: usize, k: usize, v: impl Fn(usize, usize) -> f64)
+    where
+        Self: Sized,
+    {
+        for i in 0..k {
+            for j in 0..k {
+                self.add(r0 + i, c0 + j, v(i, j));
+            }
+        }
+    }
 }
 
 /// The dense normal matrix, row-major `n × n`.
@@ -39,6 +50,16 @@ impl NormalTarget for Dense<'_> {
         let at = r * self.n + c0;
         for (o, a) in self.hm[at..at + vals.len()].iter_mut().zip(vals) {
             *o += w * a;
+        }
+    }
+
+    #[inline(always)]
+    fn add_block(&mut self, r0: usize, c0: usize, k: usize, v: impl Fn(usize, usize) -> f64) {
+        for i in 0..k {
+            let at = (r0 + i) * self.n + c0;
+            for (j, o) in self.hm[at..at + k].iter_mut().enumerate() {
+                *o += v(i, j);
+            }
         }
     }
 }
