@@ -1335,8 +1335,9 @@ mod tests {
     /// K = 11 with every pair's rows (S of order 231, factored densely) and 8 (order 396, `S₀` by
     /// QDLDL and σ's term by Sherman-Morrison), each without and with three keep-outs (attached
     /// variables). The arrow's normal matrix holds the dense one's entries exactly and nothing
-    /// outside its shape, the keep-outs' slacks are its attached variables, and the solves of
-    /// random right-hand sides agree to 1e-9 (relative to the largest entry); the whole
+    /// outside its shape, the keep-outs' slacks are its attached variables, one unrefined solve
+    /// leaves a residual below 1e-5 relative to its right-hand side, and the refined solves of
+    /// random right-hand sides agree with the dense system's to 1e-9 (relative to the largest entry); the whole
     /// interior-point solve on the 8-airframe programs agrees with clarabel's on the sparse one in
     /// σ to 1e-8.
     #[test]
@@ -1416,6 +1417,19 @@ mod tests {
             let mut ka = crate::ipm::kkt::Kkt::factor(&prog, &blocks, 1e-16, &mut buf).expect("the arrow factors");
             let mut kd = crate::ipm::kkt::Kkt::factor(&dense, &blocks, 1e-16, &mut buf_d).expect("the dense factors");
             let m = prog.m_eq();
+            // The factor itself, before any refinement: the residual of one unrefined solve
+            // against the unregularised system (a wrong factor leaves 1e-2 and more; two
+            // refinement steps would hide it from the comparison below).
+            let mut ak = crate::ipm::arrow::ArrowKkt::default();
+            assert!(ak.factor(&prog, shape, &blocks, 1e-16, &mut Vec::new()).is_ok());
+            let rx: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let ry: Vec<f64> = (0..m).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let (mut xa, mut ya) = (vec![0.0; n], vec![0.0; m]);
+            let res = ak.solve(&prog, &rx, &ry, &mut xa, &mut ya, (0.0, 0));
+            assert!(
+                res < 1e-5,
+                "{na} airframes, keep-outs {with_keepouts}: unrefined residual {res:.2e}"
+            );
             for _ in 0..3 {
                 let rx: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
                 let ry: Vec<f64> = (0..m).map(|_| rng.uniform(-1.0, 1.0)).collect();

@@ -542,8 +542,10 @@ impl ArrowKkt {
         // The pattern is the rows' blocks, the same at every iteration of a solve: the symbolic
         // factorisation (AMD ordering, elimination tree) once, then new values.
         let same = self.s0.is_some() && self.s0_pattern.0 == colptr && self.s0_pattern.1 == rowval;
-        let mut f = if same {
-            let mut f = self.s0.take().expect("a factorisation");
+        // The factor leaves `self.s0` until it has passed its checks: a failed one leaves none,
+        // so that a later pattern is never matched against a factor of another.
+        let previous = self.s0.take();
+        let mut f = if let (true, Some(mut f)) = (same, previous) {
             if self.s0_idx.len() != nzval.len() {
                 self.s0_idx = (0..nzval.len()).collect();
             }
@@ -571,6 +573,9 @@ impl ArrowKkt {
         self.sm_w.extend_from_slice(&self.ysig);
         f.solve(&mut self.sm_w);
         self.sm_gamma = 1.0 + dense::dot(&self.ysig, &self.sm_w);
+        if !(self.sm_gamma.is_finite() && self.sm_gamma > 0.0) {
+            return Err(ArrowError::Equalities);
+        }
         self.s0 = Some(f);
         Ok(())
     }
@@ -711,8 +716,9 @@ impl ArrowKkt {
         self.backward(dx);
     }
 
-    /// Solves for `(Δx, Δy)`, refined at most twice against the unregularised system while the
-    /// residual exceeds `tol` relative to the right-hand side (as [`super::kkt::Kkt::solve`]).
+    /// Solves for `(Δx, Δy)`, refined at most `steps` times against the unregularised system while
+    /// the residual exceeds `tol` relative to the right-hand side (as [`super::kkt::Kkt::solve`],
+    /// which asks for two); returns that relative residual, the last one computed.
     pub fn solve<P: ConeProgram>(
         &mut self,
         prog: &P,
@@ -720,8 +726,8 @@ impl ArrowKkt {
         ry: &[f64],
         dx: &mut [f64],
         dy: &mut [f64],
-        tol: f64,
-    ) {
+        (tol, steps): (f64, usize),
+    ) -> f64 {
         let (n, m, k) = (self.n, self.m, self.p + self.m);
         let mut sv = std::mem::take(&mut self.sv);
         let [t, ex, ey, cx, cy, neg_dy] = &mut sv;
@@ -737,7 +743,8 @@ impl ArrowKkt {
         }
         self.solve_once(rx, ry, dx, dy, t);
         let scale = max_abs(rx).max(max_abs(ry));
-        for _ in 0..2 {
+        let mut residual = f64::NAN;
+        for step in 0..=steps {
             ex.iter_mut().for_each(|v| *v = 0.0);
             self.h.mul_add(dx, ex);
             for a in 0..self.p {
@@ -756,7 +763,8 @@ impl ArrowKkt {
             for (e, r) in ey.iter_mut().zip(ry) {
                 *e = r - *e;
             }
-            if max_abs(ex).max(max_abs(ey)) <= tol * scale {
+            residual = max_abs(ex).max(max_abs(ey)) / scale;
+            if !(residual > tol) || step == steps {
                 break;
             }
             self.solve_once(ex, ey, cx, cy, t);
@@ -768,5 +776,6 @@ impl ArrowKkt {
             }
         }
         self.sv = sv;
+        residual
     }
 }

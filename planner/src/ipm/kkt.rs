@@ -295,7 +295,8 @@ impl Kkt {
     pub fn solve<P: ConeProgram>(&mut self, prog: &P, rx: &[f64], ry: &[f64], dx: &mut [f64], dy: &mut [f64]) {
         if self.use_arrow {
             let ak = self.arrow.as_mut().expect("factored as an arrow");
-            return ak.solve(prog, rx, ry, dx, dy, REFINE_TOL);
+            ak.solve(prog, rx, ry, dx, dy, (REFINE_TOL, 2));
+            return;
         }
         let mut sc = std::mem::take(&mut self.sc);
         self.solve_once(rx, ry, dx, dy, &mut sc.t);
