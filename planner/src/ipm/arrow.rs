@@ -220,6 +220,22 @@ struct Sparse {
     sig: f64,
 }
 
+/// Block `i`'s factor, `1 / L_ii` and first nonzeros (of [`dense::cholesky`]) in the storage of
+/// blocks of `bs` variables.
+fn block_factor<'a>(
+    l: &'a [f64],
+    inv: &'a [f64],
+    first: &'a [usize],
+    bs: usize,
+    i: usize,
+) -> (&'a [f64], &'a [f64], &'a [usize]) {
+    (
+        &l[i * bs * bs..(i + 1) * bs * bs],
+        &inv[i * bs..(i + 1) * bs],
+        &first[i * bs..(i + 1) * bs],
+    )
+}
+
 /// Row `d`'s entry on diagonal variable `t` (one of its own).
 fn diag_of(d: &[(usize, f64)], t: usize) -> f64 {
     d.iter().find(|e| e.0 == t).map_or(0.0, |e| e.1)
@@ -375,13 +391,8 @@ impl ArrowKkt {
                     break;
                 }
                 let g = &mut self.gb[i * bs..(i + 1) * bs];
-                dense::forward(
-                    &self.l[i * bs * bs..(i + 1) * bs * bs],
-                    bs,
-                    &self.l_inv[i * bs..(i + 1) * bs],
-                    &self.l_first[i * bs..(i + 1) * bs],
-                    g,
-                );
+                let (li, inv, first) = block_factor(&self.l, &self.l_inv, &self.l_first, bs, i);
+                dense::forward(li, bs, inv, first, g);
                 pivot -= dense::dot(g, g);
             }
             if ok && pivot > 0.0 && pivot.is_finite() {
@@ -451,13 +462,8 @@ impl ArrowKkt {
             let mut ysig = row.sig;
             for (b, &i) in row.blocks.iter().enumerate() {
                 let y = &mut self.yv[row.at + b * bs..row.at + (b + 1) * bs];
-                dense::forward(
-                    &self.l[i * bs * bs..(i + 1) * bs * bs],
-                    bs,
-                    &self.l_inv[i * bs..(i + 1) * bs],
-                    &self.l_first[i * bs..(i + 1) * bs],
-                    y,
-                );
+                let (li, inv, first) = block_factor(&self.l, &self.l_inv, &self.l_first, bs, i);
+                dense::forward(li, bs, inv, first, y);
                 ysig -= dense::dot(&self.gb[i * bs..(i + 1) * bs], y);
             }
             let yd: smallvec::SmallVec<[(usize, f64); 1]> =
@@ -605,13 +611,8 @@ impl ArrowKkt {
         }
         for i in 0..sh.blocks {
             let ui = &mut u[i * bs..(i + 1) * bs];
-            dense::forward(
-                &self.l[i * bs * bs..(i + 1) * bs * bs],
-                bs,
-                &self.l_inv[i * bs..(i + 1) * bs],
-                &self.l_first[i * bs..(i + 1) * bs],
-                ui,
-            );
+            let (li, inv, first) = block_factor(&self.l, &self.l_inv, &self.l_first, bs, i);
+            dense::forward(li, bs, inv, first, ui);
             us -= dense::dot(&self.gb[i * bs..(i + 1) * bs], ui);
         }
         u[is] = us / self.lss;
@@ -628,13 +629,8 @@ impl ArrowKkt {
             for (x, g) in ui.iter_mut().zip(&self.gb[i * bs..(i + 1) * bs]) {
                 *x -= g * xs;
             }
-            dense::backward(
-                &self.l[i * bs * bs..(i + 1) * bs * bs],
-                bs,
-                &self.l_inv[i * bs..(i + 1) * bs],
-                &self.l_first[i * bs..(i + 1) * bs],
-                ui,
-            );
+            let (li, inv, first) = block_factor(&self.l, &self.l_inv, &self.l_first, bs, i);
+            dense::backward(li, bs, inv, first, ui);
         }
         for (t, (l, g)) in self.ld.iter().zip(&self.gd).enumerate() {
             let mut v = u[is + 1 + t] - g * xs;
